@@ -1,0 +1,41 @@
+# coop-sim: `make help` lists the targets. `make run` and `make test` install on first use.
+SHELL := /bin/bash
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+RUN_OUT ?= results/run
+
+.DEFAULT_GOAL := help
+.PHONY: help install run test nets lint bench clean
+
+help: ## list the targets
+	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+install: $(STAMP) ## create .venv and install coop-sim with its pinned dependencies (idempotent)
+
+run: $(STAMP) ## the main job: the paper's three scenarios (reactive), results in results/run/
+	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive --seeds 1 --out $(RUN_OUT)
+
+test: $(STAMP) ## all tests, real SUMO included
+	$(PY) -m pytest -q
+
+nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netconvert
+	$(PY) -m coop_sim.nets
+
+lint: $(STAMP) ## ruff (lint and format check) and mypy
+	$(VENV)/bin/ruff check coop_sim tests benchmarks
+	$(VENV)/bin/ruff format --check coop_sim tests benchmarks
+	$(VENV)/bin/mypy coop_sim
+
+bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, real-time factors
+	$(PY) benchmarks/bench_loop.py
+
+clean: ## remove results and caches (keeps .venv)
+	rm -rf results .pytest_cache .hypothesis

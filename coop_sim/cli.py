@@ -1,0 +1,91 @@
+"""``coop-sim``: the command line.
+
+    coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
+    coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from coop_sim import scenario as scenario_mod
+from coop_sim.scenario import MODES, ScenarioError
+from coop_sim.sumo_backend import BackendError
+
+PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
+
+
+def _run_one(path: str, mode: str, out: Path, seed: int | None, overrides: list[str]) -> dict[str, object]:
+    from coop_sim.loop import run_scenario, write_result
+
+    sc = scenario_mod.load(path, seed=seed, overrides=overrides)
+    result = run_scenario(sc, mode)
+    write_result(result, out)
+    return result.summary
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    summary = _run_one(args.scenario, args.mode, Path(args.out), args.seed, args.set or [])
+    print(
+        f"{args.scenario} [{args.mode}]: {summary['sim_time_s']:.1f} s simulated, peak decel "
+        f"{summary['peak_decel_mps2']:.2f} m/s^2, collisions {summary['collisions']}, "
+        f"{summary['real_time_factor']:.0f}x real time -> {args.out}/"
+    )
+    return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    modes = [m for m in args.modes.split(",") if m]
+    for m in modes:
+        if m not in MODES:
+            raise ScenarioError(f"--modes: unknown mode {m!r}; use any of {', '.join(MODES)}")
+    seeds = list(range(args.seeds))
+    out = Path(args.out)
+    jobs = [(s, m, seed) for s in scenarios for m in modes for seed in seeds]
+    t0 = time.perf_counter()
+    for i, (s, m, seed) in enumerate(jobs, 1):
+        run_dir = out / f"scenario={s}" / f"mode={m}" / f"seed={seed}"
+        summary = _run_one(s, m, run_dir, seed, [])
+        print(
+            f"[{i}/{len(jobs)}] {s} {m} seed {seed}: peak decel {summary['peak_decel_mps2']:.2f} m/s^2, "
+            f"collisions {summary['collisions']} ({time.perf_counter() - t0:.0f} s elapsed)",
+            flush=True,
+        )
+    print(f"results: {out}/ (one directory per scenario/mode/seed, each with summary/ego/vehicles/events.parquet)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run one scenario and write its result files")
+    r.add_argument("scenario", help="scenario file or name in scenarios/ (e.g. s1_truck_overtake)")
+    r.add_argument("--mode", choices=MODES, default="reactive")
+    r.add_argument("--out", required=True, help="output directory")
+    r.add_argument("--seed", type=int, default=None, help="0: nominal scenario; k >= 1: variant k (default: the file's seed)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value, e.g. ego.speed_mps=25")
+    r.set_defaults(func=cmd_run)
+    b = sub.add_parser("batch", help="run scenarios x modes x seeds")
+    b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
+    b.add_argument("--modes", default="reactive")
+    b.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
+    b.add_argument("--out", required=True)
+    b.set_defaults(func=cmd_batch)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ScenarioError, BackendError, NotImplementedError) as exc:
+        print(f"coop-sim: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

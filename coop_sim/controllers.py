@@ -1,0 +1,51 @@
+"""Ego controllers: the exchangeable part of the loop that decides what the ego does.
+
+A controller that ``takes_ego`` returns an :class:`EgoCommand` every step and the loop actuates it
+(SUMO's own driver models are off for the ego). The ``reactive`` controller does not take the ego:
+SUMO's car-following and lane-change models drive it, the baseline without foresight.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+from coop_sim.frames import Corridor
+from coop_sim.scenario import Scenario
+from coop_sim.types import EgoCommand, WorldSnapshot
+
+
+class Controller(Protocol):
+    name: str
+    takes_ego: bool
+
+    def setup(self, scenario: Scenario, corridor: Corridor) -> None: ...
+
+    def step(self, snapshot: WorldSnapshot) -> EgoCommand | None:
+        """Called every sim step after the world is read; the command is applied for the next step."""
+        ...
+
+    def record(self) -> dict[str, Any]:
+        """Extra per-step columns for ``ego.parquet`` (behaviour, plan status, ...)."""
+        ...
+
+
+class ReactiveController:
+    """SUMO drives the ego (IDM car following, LC2013 lane changes): no prediction, no plan."""
+
+    name = "reactive"
+    takes_ego = False
+
+    def setup(self, scenario: Scenario, corridor: Corridor) -> None:
+        pass
+
+    def step(self, snapshot: WorldSnapshot) -> EgoCommand | None:
+        return None
+
+    def record(self) -> dict[str, Any]:
+        return {}
+
+
+def make_controller(mode: str) -> Controller:
+    if mode == "reactive":
+        return ReactiveController()
+    raise NotImplementedError(f"mode {mode!r} is not available yet: use --mode reactive")

@@ -1,0 +1,74 @@
+"""Parquet writing and reading: the only module of coop-sim that imports pyarrow.
+
+Units go into each field's metadata (derived from the column name's suffix), the run's resolved
+scenario and versions into the file metadata. Every file is written as ``NAME.parquet.tmp`` and
+renamed, so readers (and ``*.parquet`` globs) never see a half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+#: Column-name suffix -> unit, longest suffix first.
+UNIT_SUFFIXES = (
+    ("_mps3", "m/s^3"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_rad", "rad"),
+    ("_ms", "ms"), ("_m", "m"), ("_s", "s"), ("_vph", "1/h"),
+)  # fmt: skip
+_TYPES = {"str": pa.string(), "int": pa.int64(), "bool": pa.bool_()}
+
+
+def unit_of(column: str) -> str | None:
+    for suffix, unit in UNIT_SUFFIXES:
+        if column.endswith(suffix):
+            return unit
+    return None
+
+
+def table(columns: Mapping[str, Sequence[Any]], kinds: Mapping[str, str], metadata: Mapping[str, Any]) -> pa.Table:
+    fields = []
+    arrays = []
+    for name, values in columns.items():
+        typ = _TYPES.get(kinds.get(name, ""), pa.float64())
+        unit = unit_of(name) if typ == pa.float64() else None
+        fields.append(pa.field(name, typ, metadata={"unit": unit} if unit else None))
+        arrays.append(pa.array(list(values), type=typ, from_pandas=False))
+    meta = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+
+
+def write_tables(out_dir: Path, tables: Mapping[str, pa.Table]) -> dict[str, Path]:
+    """Write ``{name: table}`` as ``out_dir/name.parquet``, all or nothing.
+
+    All files are first written to ``*.parquet.tmp``; only when every one is complete are they
+    renamed into place. On any error the temporary files are removed and nothing new is visible.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp_paths: dict[str, Path] = {}
+    try:
+        for name, tab in tables.items():
+            tmp = out_dir / f"{name}.parquet.tmp"
+            tmp_paths[name] = tmp
+            pq.write_table(tab, tmp, compression="zstd")
+        final = {}
+        for name, tmp in tmp_paths.items():
+            final[name] = out_dir / f"{name}.parquet"
+            os.replace(tmp, final[name])
+        return final
+    finally:
+        for tmp in tmp_paths.values():
+            tmp.unlink(missing_ok=True)
+
+
+def read_table(path: Path) -> pa.Table:
+    return pq.read_table(path)
+
+
+def pyarrow_version() -> str:
+    return str(pa.__version__)
