@@ -17,6 +17,8 @@ from dataclasses import dataclass
 def sumo_angle_to_yaw(angle_deg: float) -> float:
     """SUMO heading (degrees clockwise from north) -> yaw (radians CCW from +x), in (-pi, pi]."""
     yaw = math.radians(90.0 - angle_deg)
+    if -math.pi < yaw <= math.pi:  # the common case, without trigonometry
+        return yaw
     return math.atan2(math.sin(yaw), math.cos(yaw))
 
 
@@ -35,6 +37,13 @@ def centre_to_front(x_m: float, y_m: float, yaw_rad: float, length_m: float) -> 
     """Centre position -> front-bumper position of a vehicle of ``length_m``."""
     half = 0.5 * length_m
     return x_m + half * math.cos(yaw_rad), y_m + half * math.sin(yaw_rad)
+
+
+def sumo_to_centre_pose(x_front_m: float, y_front_m: float, angle_deg: float, length_m: float) -> tuple[float, float, float]:
+    """SUMO's (front bumper, heading) -> (centre x, centre y, yaw); the per-vehicle hot path."""
+    yaw = sumo_angle_to_yaw(angle_deg)
+    half = 0.5 * length_m
+    return x_front_m - half * math.cos(yaw), y_front_m - half * math.sin(yaw), yaw
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

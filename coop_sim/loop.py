@@ -26,8 +26,6 @@ from coop_sim.scenario import Scenario
 from coop_sim.sumo_backend import BackendError, SumoBackend
 from coop_sim.types import EGO_ID, Event, WorldSnapshot
 
-#: Steps SUMO may take to insert the scenario's vehicles before the run is refused.
-INSERTION_STEPS = 1
 #: Free distance an inflow vehicle needs at the corridor start.
 INFLOW_GAP_M = 40.0
 
@@ -76,9 +74,11 @@ class _Background:
         if self.spec is None or self.spec.density_veh_per_km_lane <= 0:
             return
         keep_out = [(scenario.ego.lane, scenario.ego.s_m)] + [(a.lane, scenario.ego.s_m + a.rel_s_m) for a in scenario.actors]
-        mean_spacing = 1000.0 / self.spec.density_veh_per_km_lane
+        # spacing = a minimum plus an exponential remainder, so the mean matches the density
+        min_spacing = 20.0
+        extra = max(1000.0 / self.spec.density_veh_per_km_lane - min_spacing, 1.0)
         for lane in range(self.corridor.main_lanes):
-            s = 20.0 + float(self.rng.exponential(mean_spacing))
+            s = 20.0 + float(self.rng.exponential(extra))
             while s < self.corridor.length_m - 150.0:
                 vtype, speed = self._draw()
                 if vtype == "truck" and lane == self.corridor.main_lanes - 1:
@@ -86,7 +86,7 @@ class _Background:
                 if all(abs(s - ks) > self.spec.clearance_m for _, ks in keep_out):
                     self.count += 1
                     self.backend.add_vehicle(f"bg{self.count:04d}", vtype, lane=lane, s_m=s, speed_mps=speed, desired_speed_mps=speed)
-                s += 25.0 + float(self.rng.exponential(mean_spacing))
+                s += min_spacing + float(self.rng.exponential(extra))
 
     def inflow(self) -> None:
         if self.spec is None or self.spec.inflow_veh_per_h <= 0:
@@ -97,6 +97,30 @@ class _Background:
             vid = f"bg{self.count + 1:04d}"
             if self.backend.add_inflow_vehicle(vid, vtype, lane=lane, speed_mps=speed, min_gap_m=INFLOW_GAP_M):
                 self.count += 1
+
+
+def spawn(scenario: Scenario, corridor: Corridor, backend: SumoBackend) -> _Background:
+    """Insert the ego, the actors and the initial background traffic (they appear at the next step)."""
+    ego = scenario.ego
+    backend.add_vehicle(EGO_ID, "ego", lane=ego.lane, s_m=ego.s_m, speed_mps=ego.speed_mps, desired_speed_mps=ego.desired_speed_mps)
+    for a in scenario.actors:
+        backend.add_vehicle(
+            a.actor_id, a.vtype, lane=a.lane, s_m=ego.s_m + a.rel_s_m, speed_mps=a.speed_mps,
+            desired_speed_mps=a.desired_speed_mps, lane_changes=a.lane_changes,
+        )  # fmt: skip
+    background = _Background(scenario, corridor, backend)
+    background.spawn_initial(scenario)
+    return background
+
+
+def check_inserted(scenario: Scenario, backend: SumoBackend) -> None:
+    scripted = {EGO_ID, *(a.actor_id for a in scenario.actors)}
+    missing = scripted & set(backend.pending_vehicles())
+    if missing:
+        raise BackendError(
+            f"{scenario.source}: SUMO could not insert {', '.join(sorted(missing))} where the scenario puts them "
+            "(they overlap another vehicle); move them apart (rel_s_m) or change their lane"
+        )
 
 
 def run_scenario(
@@ -121,23 +145,9 @@ def run_scenario(
         corridor = backend.start(scenario.network, step_length_s=scenario.step_length_s, seed=scenario.seed, world_range_m=scenario.world_range_m)
         recorder = RunRecorder(corridor.lane_width_m)
         watchers = (recorder, *observers)
-        ego = scenario.ego
-        backend.add_vehicle(EGO_ID, "ego", lane=ego.lane, s_m=ego.s_m, speed_mps=ego.speed_mps, desired_speed_mps=ego.desired_speed_mps)
-        for a in scenario.actors:
-            backend.add_vehicle(
-                a.actor_id, a.vtype, lane=a.lane, s_m=ego.s_m + a.rel_s_m, speed_mps=a.speed_mps,
-                desired_speed_mps=a.desired_speed_mps, lane_changes=a.lane_changes,
-            )  # fmt: skip
-        background = _Background(scenario, corridor, backend)
-        background.spawn_initial(scenario)
+        background = spawn(scenario, corridor, backend)
         snapshot = backend.step()
-        scripted = {EGO_ID, *(a.actor_id for a in scenario.actors)}
-        missing = scripted & set(backend.pending_vehicles())
-        if missing:
-            raise BackendError(
-                f"{scenario.source}: SUMO could not insert {', '.join(sorted(missing))} where the scenario puts them "
-                "(they overlap another vehicle); move them apart (rel_s_m) or change their lane"
-            )
+        check_inserted(scenario, backend)
         controller.setup(scenario, corridor)
         if controller.takes_ego:
             backend.take_ego()

@@ -9,7 +9,7 @@ import math
 from typing import Any
 
 from coop_sim.ssm import leader_of
-from coop_sim.types import Event, WorldSnapshot
+from coop_sim.types import Event, VehicleState, WorldSnapshot
 
 EGO_COLUMNS = (
     "t_s", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
@@ -38,7 +38,9 @@ class RunRecorder:
     def __init__(self, lane_width_m: float) -> None:
         self.lane_width_m = lane_width_m
         self.ego: dict[str, list[Any]] = {c: [] for c in EGO_COLUMNS}
-        self.vehicles: dict[str, list[Any]] = {c: [] for c in VEHICLE_COLUMNS}
+        self._states: list[VehicleState] = []
+        self._t_of: list[float] = []
+        self._extra: dict[tuple[float, str], dict[str, Any]] = {}
         self.events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS}
 
     def on_event(self, event: Event) -> None:
@@ -67,24 +69,35 @@ class RunRecorder:
             row.update(controller_record)
             for c in EGO_COLUMNS:
                 self.ego[c].append(row[c])
-        cols = self.vehicles
-        for v in snapshot.others:
-            extra = vehicle_extra.get(v.vehicle_id, {})
-            cols["t_s"].append(t)
-            cols["vehicle_id"].append(v.vehicle_id)
-            cols["vtype"].append(v.vtype)
-            cols["x_m"].append(v.x_m)
-            cols["y_m"].append(v.y_m)
-            cols["yaw_rad"].append(v.yaw_rad)
-            cols["s_m"].append(v.s_m)
-            cols["d_m"].append(v.d_m)
-            cols["lane"].append(v.lane)
-            cols["speed_mps"].append(v.speed_mps)
-            cols["accel_mps2"].append(v.accel_mps2)
-            cols["length_m"].append(v.length_m)
-            cols["indicator_left"].append(v.signals.indicator_left)
-            cols["indicator_right"].append(v.signals.indicator_right)
-            cols["brake_light"].append(v.signals.brake_light)
-            cols["p_change_left"].append(extra.get("p_change_left"))
-            cols["p_change_right"].append(extra.get("p_change_right"))
-            cols["injected"].append(extra.get("injected"))
+        self._states.extend(snapshot.others)
+        self._t_of.extend([t] * len(snapshot.others))
+        if vehicle_extra:
+            self._extra.update({(t, vid): extra for vid, extra in vehicle_extra.items()})
+
+    @property
+    def vehicles(self) -> dict[str, list[Any]]:
+        """vehicles.parquet columns, built once from the recorded states (cheaper than per-step appends)."""
+        states = self._states
+        t_of = self._t_of
+        extra = [self._extra.get((t, v.vehicle_id), {}) for t, v in zip(t_of, states, strict=True)] if self._extra else None
+        cols: dict[str, list[Any]] = {
+            "t_s": list(t_of),
+            "vehicle_id": [v.vehicle_id for v in states],
+            "vtype": [v.vtype for v in states],
+            "x_m": [v.x_m for v in states],
+            "y_m": [v.y_m for v in states],
+            "yaw_rad": [v.yaw_rad for v in states],
+            "s_m": [v.s_m for v in states],
+            "d_m": [v.d_m for v in states],
+            "lane": [v.lane for v in states],
+            "speed_mps": [v.speed_mps for v in states],
+            "accel_mps2": [v.accel_mps2 for v in states],
+            "length_m": [v.length_m for v in states],
+            "indicator_left": [v.signals.indicator_left for v in states],
+            "indicator_right": [v.signals.indicator_right for v in states],
+            "brake_light": [v.signals.brake_light for v in states],
+        }
+        for key in ("p_change_left", "p_change_right", "injected"):
+            cols[key] = [e.get(key) for e in extra] if extra is not None else [None] * len(states)
+        assert tuple(cols) == VEHICLE_COLUMNS
+        return cols

@@ -292,7 +292,8 @@ def sample_variant(raw: dict[str, Any], variant: int, origin: str) -> dict[str, 
     """Sample the ``[variants]`` ranges with seed ``variant`` (0: nominal); returns path -> value.
 
     A range ``[lo, hi]`` of numbers is sampled uniformly (integers if both ends are integers);
-    ``{ choices = [...] }`` picks one entry.
+    ``{ choices = [...] }`` picks one entry. A key of several paths joined by ``+`` sets all of them
+    to the one sampled value (e.g. a vehicle's speed and desired speed).
     """
     spec = raw.get("variants", {})
     if not isinstance(spec, dict):
@@ -320,7 +321,7 @@ def sample_variant(raw: dict[str, Any], variant: int, origin: str) -> dict[str, 
             raise ScenarioError(
                 f"{origin}: variants.{path}: expected [lo, hi] with lo <= hi or {{ choices = [...] }}, got {rule!r}"
             )
-    return out
+    return {single: value for joined, value in out.items() for single in joined.split("+")}
 
 
 # --------------------------------------------------------------------------- loading
@@ -411,6 +412,7 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
         desired_speed_mps=ego_t.number("desired_speed_mps", lo=1.0, hi=60.0, unit=" m/s"),
     )
     ego_t.done()
+    _check_speed(ego_t, ego.speed_mps, ego.desired_speed_mps)
 
     actors = _actors(top, net, ego, origin)
     manoeuvres = _manoeuvres(top, net, actors, origin)
@@ -451,6 +453,15 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
     )
 
 
+def _check_speed(t: _Table, speed_mps: float, desired_speed_mps: float) -> None:
+    if speed_mps > desired_speed_mps + 1e-9:
+        raise t.fail(
+            "speed_mps",
+            f"{speed_mps:g} m/s is above desired_speed_mps {desired_speed_mps:g} m/s (SUMO cannot insert a vehicle faster than it wants to go)",
+            "lower speed_mps or raise desired_speed_mps (in [variants], link both with '+')",
+        )
+
+
 def _lane(t: _Table, key: str, net: NetworkInfo, *, allow_ramp: bool) -> int:
     lo = -1 if (allow_ramp and net.has_ramp) else 0
     lane = t.integer(key)
@@ -481,6 +492,7 @@ def _actors(top: _Table, net: NetworkInfo, ego: EgoSpec, origin: str) -> tuple[A
             desired_speed_mps=t.number("desired_speed_mps", lo=1.0, hi=60.0, unit=" m/s"),
             lane_changes=t.boolean("lane_changes", False),
         )
+        _check_speed(t, spec.speed_mps, spec.desired_speed_mps)
         s_m = ego.s_m + spec.rel_s_m
         if not 10.0 <= s_m <= net.length_m - 10.0:
             raise t.fail("rel_s_m", f"puts the actor at s = {s_m:.0f} m, off the {net.length_m:.0f} m corridor", "move it or the ego")

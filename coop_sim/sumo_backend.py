@@ -37,6 +37,7 @@ _VARS = (
     tc.VAR_TYPE,
     tc.VAR_SIGNALS,
 )
+_POS, _ANGLE, _SPEED, _ACCEL, _LANE, _TYPE, _SIG = _VARS
 # SUMO signal bits (TraCI vehicle signalling)
 _BLINKER_RIGHT = 1
 _BLINKER_LEFT = 2
@@ -62,6 +63,9 @@ def signals_from_bits(bits: int) -> Signals:
         indicator_right=bool(bits & _BLINKER_RIGHT),
         brake_light=bool(bits & _BRAKELIGHT),
     )
+
+
+_SIGNALS = {bits: signals_from_bits(bits) for bits in range(16)}
 
 
 def bits_from_signals(signals: Signals) -> int:
@@ -148,6 +152,7 @@ class SumoBackend:
             key=lambda e: libsumo.lane.getShape(f"{e}_0")[0][0],
         )
         self._lane_map = {}
+        self._ramp_lanes: set[str] = set()
         self._edges = []
         accel_end = None
         corridor_end = x0
@@ -159,6 +164,7 @@ class SumoBackend:
             edge = libsumo.lane.getEdgeID(lane_id)
             if edge.startswith("ramp_"):
                 self._lane_map[lane_id] = -1
+                self._ramp_lanes.add(lane_id)
             else:
                 self._lane_map[lane_id] = proto.lane_of_d(shape[-1][1] - y0)
         for edge in main_edges:
@@ -277,8 +283,16 @@ class SumoBackend:
         libsumo.vehicle.setSignals(EGO_ID, bits_from_signals(cmd.signals))
 
     # ------------------------------------------------------------------ stepping
-    def step(self) -> WorldSnapshot:
+    def advance(self) -> None:
+        """One bare SUMO step, reading nothing (the reference of the loop-overhead benchmark)."""
         libsumo.simulationStep()
+        self._step += 1
+
+    def step(self) -> WorldSnapshot:
+        try:
+            libsumo.simulationStep()
+        except (libsumo.TraCIException, libsumo.FatalTraCIError) as exc:
+            raise BackendError(f"SUMO failed at t = {self._step * self._dt:.1f} s: {exc}") from exc
         self._step += 1
         ego_present = EGO_ID in libsumo.vehicle.getIDList() if not self._subscribed else True
         if not self._subscribed and ego_present:
@@ -296,17 +310,21 @@ class SumoBackend:
         return WorldSnapshot(step=self._step, t_s=self._step * self._dt, ego=ego, others=tuple(others), collisions=self._new_collisions())
 
     def _state(self, vid: str, r: dict[int, object]) -> VehicleState:
-        assert self.corridor is not None
-        vtype = str(r[tc.VAR_TYPE])
-        length, width = self._dimensions(vtype)
-        xf, yf = r[tc.VAR_POSITION]  # type: ignore[misc]
-        yaw = frames.sumo_angle_to_yaw(float(r[tc.VAR_ANGLE]))  # type: ignore[arg-type]
-        x, y = frames.front_to_centre(xf, yf, yaw, length)
-        s, d = self.corridor.to_road(x, y)
-        lane_id = str(r[tc.VAR_LANE_ID])
-        lane = self._lane_map.get(lane_id)
+        # hot path (every vehicle, every step): static data cached, no repeated lookups
+        corridor = self.corridor
+        assert corridor is not None
+        vtype = r[_TYPE]
+        dims = self._dims.get(vtype) or self._dimensions(vtype)
+        length = dims[0]
+        xf, yf = r[_POS]  # type: ignore[misc]
+        x, y, yaw = frames.sumo_to_centre_pose(xf, yf, r[_ANGLE], length)  # type: ignore[arg-type]
+        s, d = x - corridor.x0_m, y - corridor.y0_m
+        lane_id = r[_LANE]
+        lane = self._lane_map.get(lane_id)  # type: ignore[call-overload]
         if lane is None:
-            lane = self.corridor.lane_of_d(d)
+            lane = corridor.lane_of_d(d)
+        bits = r[_SIG]
+        signals = _SIGNALS.get(bits) or signals_from_bits(bits)  # type: ignore[arg-type]
         return VehicleState(
             vehicle_id=vid,
             vtype=vtype,
@@ -316,12 +334,12 @@ class SumoBackend:
             s_m=s,
             d_m=d,
             lane=lane,
-            on_ramp=lane_id.startswith("ramp_"),
-            speed_mps=float(r[tc.VAR_SPEED]),  # type: ignore[arg-type]
-            accel_mps2=float(r[tc.VAR_ACCELERATION]),  # type: ignore[arg-type]
+            on_ramp=lane_id in self._ramp_lanes,
+            speed_mps=r[_SPEED],  # type: ignore[arg-type]
+            accel_mps2=r[_ACCEL],  # type: ignore[arg-type]
             length_m=length,
-            width_m=width,
-            signals=signals_from_bits(int(r[tc.VAR_SIGNALS])),  # type: ignore[call-overload]
+            width_m=dims[1],
+            signals=signals,
         )
 
     def _new_collisions(self) -> tuple[tuple[str, str], ...]:

@@ -10,7 +10,8 @@ acceleration lane. SUMO's own conventions never leave :mod:`coop_sim.frames` and
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 EGO_ID = "ego"
 
@@ -24,9 +25,13 @@ class Signals:
     brake_light: bool = False
 
 
-@dataclass(frozen=True, slots=True, kw_only=True)
-class VehicleState:
-    """Ground truth of one vehicle at one step (centre pose)."""
+class VehicleState(NamedTuple):
+    """Ground truth of one vehicle at one step (centre pose).
+
+    A NamedTuple rather than a frozen dataclass: about 50 of these are made every step, and a
+    frozen dataclass's ``__init__`` (one ``object.__setattr__`` per field) cost 10 % of the loop.
+    Equally immutable; construct it with keywords.
+    """
 
     vehicle_id: str
     vtype: str
@@ -43,7 +48,7 @@ class VehicleState:
     accel_mps2: float
     length_m: float
     width_m: float
-    signals: Signals = field(default_factory=Signals)
+    signals: Signals = Signals()
 
     @property
     def front_s_m(self) -> float:

@@ -23,10 +23,10 @@ def test_paper_scenarios_load_nominal_and_variants(name: str) -> None:
     spec = raw(name)["variants"]
     for seed in (1, 2, 3):
         sc = scenario.load(name, seed=seed)
-        assert set(sc.variant_values) == set(spec)
-        for path, value in sc.variant_values.items():
-            lo, hi = spec[path]
-            assert lo <= value <= hi, path
+        for joined, (lo, hi) in spec.items():
+            values = {sc.variant_values[path] for path in joined.split("+")}
+            assert len(values) == 1, f"linked paths of {joined} share one value"
+            assert lo <= values.pop() <= hi, joined
     assert scenario.load(name, seed=5).variant_values == scenario.load(name, seed=5).variant_values
     assert scenario.load(name, seed=5).variant_values != scenario.load(name, seed=6).variant_values
 

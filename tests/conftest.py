@@ -1,0 +1,42 @@
+import math
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from coop_sim import scenario
+from coop_sim.loop import RunResult, run_scenario, write_result
+
+
+def read(run_dir: Path, name: str) -> dict:
+    return pq.read_table(run_dir / f"{name}.parquet").to_pydict()
+
+
+def events_of(run_dir: Path) -> list[dict]:
+    return pq.read_table(run_dir / "events.parquet").to_pylist()
+
+
+def first_event(events: list[dict], kind: str, vehicle_id: str) -> dict:
+    found = [e for e in events if e["kind"] == kind and e["vehicle_id"] == vehicle_id]
+    assert found, f"no {kind} event for {vehicle_id}: {events}"
+    return found[0]
+
+
+def series_at(cols: dict, vehicle_id: str, t_s: float) -> dict:
+    """The row of ``vehicle_id`` at time ``t_s`` in vehicles.parquet columns."""
+    for i, (t, v) in enumerate(zip(cols["t_s"], cols["vehicle_id"], strict=True)):
+        if v == vehicle_id and math.isclose(t, t_s, abs_tol=1e-6):
+            return {k: cols[k][i] for k in cols}
+    raise AssertionError(f"{vehicle_id} not recorded at t = {t_s}")
+
+
+@pytest.fixture
+def run_to(tmp_path):
+    def _run(name: str, mode: str = "reactive", seed: int | None = None, overrides=(), **kwargs) -> tuple[RunResult, Path]:
+        sc = scenario.load(name, seed=seed, overrides=list(overrides))
+        result = run_scenario(sc, mode, **kwargs)
+        out = tmp_path / f"{name}-{mode}-{seed}-{len(list(tmp_path.iterdir()))}"
+        write_result(result, out)
+        return result, out
+
+    return _run

@@ -1,0 +1,40 @@
+"""The committed networks are what their sources build, and match what the code assumes of them."""
+
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from coop_sim import nets
+from coop_sim.scenario import VTYPE_DIMENSIONS_M
+from coop_sim.sumo_backend import SumoBackend
+
+
+@pytest.mark.parametrize("name", sorted(nets.NETWORKS))
+def test_rebuilt_network_matches_committed(name: str, tmp_path) -> None:
+    info = nets.NETWORKS[name]
+    rebuilt = tmp_path / f"{name}.net.xml"
+    nets.build(info, rebuilt)
+    assert nets.comparable(rebuilt.read_text()) == nets.comparable(info.net_file.read_text()), (
+        f"{info.net_file.name} is stale: run `make nets` and commit the result"
+    )
+
+
+@pytest.mark.parametrize("name", sorted(nets.NETWORKS))
+def test_network_registry_matches_the_net(name: str) -> None:
+    info = nets.NETWORKS[name]
+    with SumoBackend() as backend:
+        corridor = backend.start(info, step_length_s=0.1, seed=0, world_range_m=300.0)
+    assert corridor.main_lanes == info.main_lanes
+    assert corridor.length_m == pytest.approx(info.length_m, abs=1.0)
+    assert corridor.lane_width_m == pytest.approx(3.5)
+    if info.accel_lane_s_m is None:
+        assert -1 not in corridor.lane_end_s_m
+    else:
+        assert corridor.lane_end_s_m[-1] == pytest.approx(info.accel_lane_s_m[1], abs=0.5)
+        assert 240.0 <= info.accel_lane_s_m[1] - info.accel_lane_s_m[0] <= 260.0, "about 250 m of acceleration lane"
+
+
+def test_vtype_dimensions_match_the_sumo_types() -> None:
+    root = ET.parse(nets.VTYPES_FILE).getroot()
+    types = {t.get("id"): (float(t.get("length")), float(t.get("width"))) for t in root.iter("vType")}
+    assert types == VTYPE_DIMENSIONS_M

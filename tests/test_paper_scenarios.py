@@ -1,0 +1,80 @@
+"""The paper's scripted manoeuvres happen in real libsumo runs (reactive mode), in metres and seconds."""
+
+import math
+
+import pytest
+
+from coop_sim.sumo_backend import LANE_CHANGE_DURATION_S
+from tests.conftest import events_of, first_event, read, series_at
+
+
+def lateral_phase(cols: dict, vehicle_id: str, t0: float, t1: float) -> list[float]:
+    return [d for t, v, d in zip(cols["t_s"], cols["vehicle_id"], cols["d_m"], strict=True) if v == vehicle_id and t0 <= t <= t1]
+
+
+def check_lateral_phase(cols: dict, vehicle_id: str, start: float, end: float) -> None:
+    """A lane change takes about LANE_CHANGE_DURATION_S and moves at most ~0.15 m per 0.1 s step."""
+    assert end - start == pytest.approx(LANE_CHANGE_DURATION_S, abs=0.4)
+    d = lateral_phase(cols, vehicle_id, start - 0.5, end + 0.1)
+    steps = [abs(b - a) for a, b in zip(d, d[1:], strict=False)]
+    assert max(steps) < 0.2, "a lane change must not jump"
+    assert abs(d[-1] - d[0]) == pytest.approx(3.5, abs=0.05)
+
+
+def test_s1_car_pulls_left_when_closing_on_the_truck(run_to) -> None:
+    result, out = run_to("s1_truck_overtake")
+    ev = events_of(out)
+    veh = read(out, "vehicles")
+    cut = first_event(ev, "cut_in_start", "car")
+    start = first_event(ev, "lane_change_start", "car")
+    end = first_event(ev, "cut_in_end", "car")
+    car = series_at(veh, "car", cut["t_s"])
+    truck = series_at(veh, "truck", cut["t_s"])
+    gap = (truck["s_m"] - truck["length_m"] / 2) - (car["s_m"] + car["length_m"] / 2)
+    assert car["lane"] == 0 and truck["lane"] == 0
+    assert 45.0 <= gap <= 50.0, "triggered at the scenario's 50 m gap to the truck"
+    assert car["speed_mps"] > truck["speed_mps"] + 2.0, "the car is closing on the truck"
+    assert end["detail"] == "lane 0 -> 1"
+    check_lateral_phase(veh, "car", start["t_s"], end["t_s"])
+    assert result.summary["collisions"] == 0
+
+
+def test_s2_sports_car_takes_the_first_acceptable_gap(run_to) -> None:
+    result, out = run_to("s2_sports_car")
+    ev = events_of(out)
+    veh = read(out, "vehicles")
+    ego = read(out, "ego")
+    cut = first_event(ev, "cut_in_start", "sports_car")
+    sc = series_at(veh, "sports_car", cut["t_s"])
+    truck = series_at(veh, "truck", cut["t_s"])
+    i = min(range(len(ego["t_s"])), key=lambda k: abs(ego["t_s"][k] - cut["t_s"]))
+    gap_to_ego = (sc["s_m"] - sc["length_m"] / 2) - (ego["s_m"][i] + 2.4)
+    assert 20.0 <= gap_to_ego <= 25.0, "pulls out as soon as the gap ahead of the ego is 25 m"
+    assert abs(sc["speed_mps"] - truck["speed_mps"]) < 0.5, "it waited behind the truck, not closing"
+    assert sc["lane"] == 0 and ego["lane"][i] == 1
+    end = first_event(ev, "cut_in_end", "sports_car")
+    assert end["detail"] == "lane 0 -> 1"
+    check_lateral_phase(veh, "sports_car", first_event(ev, "lane_change_start", "sports_car")["t_s"], end["t_s"])
+    # without foresight SUMO's ego must brake hard for it
+    assert result.summary["peak_decel_mps2"] >= 2.0
+
+
+def test_s3_van_merges_before_its_lane_ends_with_the_left_lane_blocked(run_to) -> None:
+    result, out = run_to("s3_ramp_merge")
+    ev = events_of(out)
+    veh = read(out, "vehicles")
+    ego = read(out, "ego")
+    cut = first_event(ev, "cut_in_start", "van")
+    end = first_event(ev, "cut_in_end", "van")
+    assert end["detail"] == "lane -1 -> 0"
+    van_end = series_at(veh, "van", end["t_s"])
+    assert van_end["s_m"] + van_end["length_m"] / 2 < 1446.0, "the merge ends before the acceleration lane does"
+    blocker = series_at(veh, "blocker", cut["t_s"])
+    i = min(range(len(ego["t_s"])), key=lambda k: abs(ego["t_s"][k] - cut["t_s"]))
+    assert blocker["lane"] == 1 and ego["lane"][i] == 0
+    assert abs(blocker["s_m"] - ego["s_m"][i]) < 10.0, "the car beside the ego blocks its left lane"
+    van = series_at(veh, "van", cut["t_s"])
+    assert 0.0 < van["s_m"] - ego["s_m"][i] < 80.0, "the van merges in front of the ego"
+    check_lateral_phase(veh, "van", first_event(ev, "lane_change_start", "van")["t_s"], end["t_s"])
+    assert result.summary["peak_decel_mps2"] >= 2.0
+    assert math.isfinite(result.summary["min_ttc_s"])
