@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Protocol
 
+from coop_sim.foresight import ForesightOutput
 from coop_sim.frames import Corridor
 from coop_sim.scenario import Scenario
 from coop_sim.types import EgoCommand, WorldSnapshot
@@ -20,8 +21,11 @@ class Controller(Protocol):
 
     def setup(self, scenario: Scenario, corridor: Corridor) -> None: ...
 
-    def step(self, snapshot: WorldSnapshot) -> EgoCommand | None:
-        """Called every sim step after the world is read; the command is applied for the next step."""
+    def step(self, snapshot: WorldSnapshot, foresight: ForesightOutput | None) -> EgoCommand | None:
+        """Called every sim step after the world is read; the command is applied for the next step.
+
+        ``foresight`` is the latest perception and prediction (updated on controller ticks).
+        """
         ...
 
     def record(self) -> dict[str, Any]:
@@ -38,7 +42,7 @@ class ReactiveController:
     def setup(self, scenario: Scenario, corridor: Corridor) -> None:
         pass
 
-    def step(self, snapshot: WorldSnapshot) -> EgoCommand | None:
+    def step(self, snapshot: WorldSnapshot, foresight: ForesightOutput | None) -> EgoCommand | None:
         return None
 
     def record(self) -> dict[str, Any]:

@@ -57,6 +57,7 @@ class LaneChangeDetector:
             del self._states[gone]
         return events
 
-    def changing(self, vehicle_id: str) -> bool:
+    def direction(self, vehicle_id: str) -> int:
+        """+1 while moving left, -1 while moving right, 0 otherwise."""
         st = self._states.get(vehicle_id)
-        return st is not None and st.changing
+        return st.direction if st is not None and st.changing else 0

@@ -18,11 +18,13 @@ import numpy as np
 
 from coop_sim import __version__, metrics
 from coop_sim.controllers import Controller, make_controller
+from coop_sim.foresight import Foresight, direction_from_side
 from coop_sim.frames import Corridor
 from coop_sim.lanechange import LaneChangeDetector
 from coop_sim.manoeuvres import ScriptRunner
+from coop_sim.prediction import ALTERNATIVES
 from coop_sim.recording import COLUMN_KINDS, RunRecorder
-from coop_sim.scenario import Scenario
+from coop_sim.scenario import InjectionSpec, Scenario
 from coop_sim.sumo_backend import BackendError, SumoBackend
 from coop_sim.types import EGO_ID, Event, WorldSnapshot
 
@@ -99,6 +101,17 @@ class _Background:
                 self.count += 1
 
 
+def _scripted_injection(spec: InjectionSpec, foresight: Foresight, snapshot: WorldSnapshot, corridor: Corridor, behaviour: str) -> Event:
+    assert snapshot.ego is not None
+    track = foresight.last.tracks.get(spec.vehicle) if foresight.last else None
+    if track is None:
+        return Event(t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="not tracked")
+    direction = spec.direction or direction_from_side(track.lane, corridor.lane_of_d(snapshot.ego.d_m))
+    if direction is None:
+        return Event(t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="in the ego's lane: no lane change to inject")
+    return foresight.inject(spec.vehicle, direction, snapshot.t_s, behaviour)
+
+
 def spawn(scenario: Scenario, corridor: Corridor, backend: SumoBackend) -> _Background:
     """Insert the ego, the actors and the initial background traffic (they appear at the next step)."""
     ego = scenario.ego
@@ -154,6 +167,11 @@ def run_scenario(
         lanes = LaneChangeDetector(corridor)
         script = ScriptRunner(scenario.manoeuvres, corridor)
         cut_ins: set[str] = set()
+        foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
+        pending_injections = sorted(scenario.injections, key=lambda i: i.at_s)
+        output = None
+        beliefs: dict[str, dict[str, Any]] = {}
+        record: dict[str, Any] = {}
         while True:
             if snapshot.ego is None:
                 end_reason = "ego_left"
@@ -176,12 +194,22 @@ def run_scenario(
                 if m.cut_in:
                     cut_ins.add(m.actor_id)
                     emit(Event(t_s=snapshot.t_s, kind="cut_in_start", vehicle_id=m.actor_id, detail=m.action))
-            command = controller.step(snapshot)
+            behaviour = record.get("behaviour")
+            if behaviour not in ALTERNATIVES:  # a controller without behaviours: what the ego does now
+                behaviour = {1: "left", -1: "right"}.get(lanes.direction(EGO_ID), "keep")
+            if snapshot.step % scenario.controller_every_steps == 0:
+                output, released = foresight.tick(snapshot)
+                for ev in released:
+                    emit(ev)
+                while pending_injections and pending_injections[0].at_s <= snapshot.t_s + 1e-9:
+                    emit(_scripted_injection(pending_injections.pop(0), foresight, snapshot, corridor, behaviour))
+                beliefs = foresight.vehicle_columns(behaviour)
+            command = controller.step(snapshot, output)
             if command is not None:
                 backend.actuate_ego(command)
             record = controller.record()
             for w in watchers:
-                w.on_step(snapshot, record, {})
+                w.on_step(snapshot, record, beliefs)
             if ego_hit and stop_on_collision:
                 end_reason = "collision"
                 break

@@ -21,14 +21,17 @@ VEHICLE_COLUMNS = (
     "t_s", "vehicle_id", "vtype", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
     "length_m", "indicator_left", "indicator_right", "brake_light",
     "p_change_left", "p_change_right", "injected",
+    "est_s_m", "est_d_m", "est_speed_mps", "est_accel_mps2", "est_lat_speed_mps", "track_confirmed",
 )  # fmt: skip
+#: Columns that come from the foresight stage (null where a vehicle is not tracked).
+BELIEF_COLUMNS = VEHICLE_COLUMNS[VEHICLE_COLUMNS.index("p_change_left") :]
 EVENT_COLUMNS = ("t_s", "kind", "vehicle_id", "detail")
 
 #: Arrow type of each column that is not float64 ("str", "int", "bool").
 COLUMN_KINDS: dict[str, str] = {
     "vehicle_id": "str", "vtype": "str", "leader_id": "str", "behaviour": "str", "plan_status": "str",
     "kind": "str", "detail": "str", "lane": "int",
-    "indicator_left": "bool", "indicator_right": "bool", "brake_light": "bool", "injected": "bool",
+    "indicator_left": "bool", "indicator_right": "bool", "brake_light": "bool", "injected": "bool", "track_confirmed": "bool",
 }  # fmt: skip
 
 
@@ -40,7 +43,8 @@ class RunRecorder:
         self.ego: dict[str, list[Any]] = {c: [] for c in EGO_COLUMNS}
         self._states: list[VehicleState] = []
         self._t_of: list[float] = []
-        self._extra: dict[tuple[float, str], dict[str, Any]] = {}
+        self._beliefs: list[dict[str, dict[str, Any]]] = []
+        """Per recorded step: vehicle_id -> belief columns (shared dicts, built by the foresight stage)."""
         self.events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS}
 
     def on_event(self, event: Event) -> None:
@@ -71,15 +75,15 @@ class RunRecorder:
                 self.ego[c].append(row[c])
         self._states.extend(snapshot.others)
         self._t_of.extend([t] * len(snapshot.others))
-        if vehicle_extra:
-            self._extra.update({(t, vid): extra for vid, extra in vehicle_extra.items()})
+        self._beliefs.extend([vehicle_extra] * len(snapshot.others))
 
     @property
     def vehicles(self) -> dict[str, list[Any]]:
         """vehicles.parquet columns, built once from the recorded states (cheaper than per-step appends)."""
         states = self._states
         t_of = self._t_of
-        extra = [self._extra.get((t, v.vehicle_id), {}) for t, v in zip(t_of, states, strict=True)] if self._extra else None
+        empty: dict[str, Any] = {}
+        beliefs = [b.get(v.vehicle_id, empty) for b, v in zip(self._beliefs, states, strict=True)]
         cols: dict[str, list[Any]] = {
             "t_s": list(t_of),
             "vehicle_id": [v.vehicle_id for v in states],
@@ -97,7 +101,7 @@ class RunRecorder:
             "indicator_right": [v.signals.indicator_right for v in states],
             "brake_light": [v.signals.brake_light for v in states],
         }
-        for key in ("p_change_left", "p_change_right", "injected"):
-            cols[key] = [e.get(key) for e in extra] if extra is not None else [None] * len(states)
+        for key in BELIEF_COLUMNS:
+            cols[key] = [b.get(key) for b in beliefs]
         assert tuple(cols) == VEHICLE_COLUMNS
         return cols

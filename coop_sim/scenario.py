@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from coop_sim.nets import NETWORKS, NetworkInfo
+from coop_sim.perception import SensorConfig
+from coop_sim.prediction import PredictionConfig
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -109,6 +111,16 @@ class BackgroundSpec:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class InjectionSpec:
+    """A scripted driver input: at ``at_s`` the driver says ``vehicle`` will change lanes."""
+
+    vehicle: str
+    at_s: float
+    direction: int | None
+    """+1 left, -1 right; None: from the vehicle's side of the ego at that time."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Scenario:
     name: str
     description: str
@@ -126,6 +138,9 @@ class Scenario:
     actors: tuple[ActorSpec, ...]
     manoeuvres: tuple[ManoeuvreSpec, ...]
     background: BackgroundSpec | None
+    sensor: SensorConfig
+    prediction: PredictionConfig
+    injections: tuple[InjectionSpec, ...]
     variant_values: dict[str, Any]
     resolved: dict[str, Any]
     """The raw scenario after variants and overrides (what was run), JSON-serialisable."""
@@ -265,9 +280,10 @@ def _list_index(node: list[Any], part: str, path: str, origin: str) -> int:
 def _child(node: Any, part: str, so_far: str, path: str, origin: str) -> Any:
     if isinstance(node, list):
         return node[_list_index(node, part, path, origin)]
-    if isinstance(node, dict) and part in node:
-        return node[part]
-    raise ScenarioError(f"{origin}: {path}: {so_far} does not exist in the scenario; check the spelling")
+    if isinstance(node, dict):
+        # a missing table is created; validation then reports any key that does not belong there
+        return node.setdefault(part, {})
+    raise ScenarioError(f"{origin}: {path}: {so_far} is not a table; check the path")
 
 
 def set_path(raw: dict[str, Any], path: str, value: Any, origin: str) -> None:
@@ -430,6 +446,9 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
             clearance_m=bg_t.number("clearance_m", 40.0, lo=0.0, hi=500.0, unit=" m"),
         )
         bg_t.done()
+    sensor = _config_table(top, "sensor", SensorConfig)
+    prediction = _config_table(top, "prediction", PredictionConfig)
+    injections = _injections(top, actors, origin)
     top.raw("variants", {})
     top.done()
     return Scenario(
@@ -447,10 +466,54 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
         actors=actors,
         manoeuvres=manoeuvres,
         background=background,
+        sensor=sensor,
+        prediction=prediction,
+        injections=injections,
         variant_values=variant_values,
         resolved=json.loads(json.dumps(raw)),
         file_sha256=sha,
     )
+
+
+def _config_table(top: _Table, key: str, cls: type) -> Any:
+    """A table whose keys are the fields of a frozen config dataclass (defaults for missing keys)."""
+    t = top.table(key, {})
+    assert t is not None
+    fields = {f.name: f for f in __import__("dataclasses").fields(cls)}
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        if not t.has(name):
+            t.used.add(name)
+            continue
+        default = f.default
+        if isinstance(default, bool):
+            values[name] = t.boolean(name)
+        elif isinstance(default, int):
+            values[name] = t.integer(name)
+        else:
+            values[name] = t.number(name)
+    t.done()
+    try:
+        return cls(**values)
+    except ValueError as exc:
+        raise ScenarioError(f"{top.origin}: {exc}; fix the [{key}] table") from exc
+
+
+def _injections(top: _Table, actors: tuple[ActorSpec, ...], origin: str) -> tuple[InjectionSpec, ...]:
+    raw_list = top.raw("injections", [])
+    if not isinstance(raw_list, list):
+        raise top.fail("injections", "must be an array of tables", "write each as [[injections]]")
+    ids = {a.actor_id for a in actors}
+    out = []
+    for i, item in enumerate(raw_list):
+        t = _Table(item, f"injections[{i}]", origin)
+        vehicle = t.string("vehicle")
+        if vehicle not in ids:
+            raise t.fail("vehicle", f"no actor {vehicle!r}", f"use one of {', '.join(sorted(ids)) or '(no actors defined)'}")
+        direction = t.string("direction", "auto", choices=("auto", "left", "right"))
+        out.append(InjectionSpec(vehicle=vehicle, at_s=t.number("at_s", lo=0.0, hi=3600.0, unit=" s"), direction={"auto": None, "left": 1, "right": -1}[direction]))
+        t.done()
+    return tuple(out)
 
 
 def _check_speed(t: _Table, speed_mps: float, desired_speed_mps: float) -> None:

@@ -67,7 +67,9 @@ def test_result_files_follow_the_contract(run_to) -> None:
     assert ego.column("plan_status").null_count == ego.num_rows, "no planner in reactive mode: null"
     veh = pq.read_table(out / "vehicles.parquet")
     assert tuple(veh.column_names) == VEHICLE_COLUMNS
-    assert veh.column("p_change_left").null_count == veh.num_rows
+    p_left = [p for p in veh.column("p_change_left").to_pylist() if p is not None]
+    assert len(p_left) > 0.9 * veh.num_rows, "the prediction runs in every mode (null only before a track exists)"
+    assert all(0.0 <= p <= 1.0 for p in p_left)
     assert {"van", "blocker"} <= set(veh.column("vehicle_id").to_pylist())
     meta = ego.schema.metadata
     assert b'"network": "ramp3"' in meta[b"coop_sim.scenario"]
@@ -103,7 +105,7 @@ class DriveStraight:
     def setup(self, sc: Scenario, corridor: Corridor) -> None:
         self.corridor = corridor
 
-    def step(self, snap: WorldSnapshot) -> EgoCommand:
+    def step(self, snap: WorldSnapshot, foresight=None) -> EgoCommand:
         ego = snap.ego
         assert ego is not None
         t_next = snap.t_s + 0.1
