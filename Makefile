@@ -7,10 +7,10 @@ STAMP := $(VENV)/.installed
 RUN_OUT ?= results/run
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test nets lint bench clean
+.PHONY: help install run test nets lint bench eval-prediction clean
 
 help: ## list the targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -34,8 +34,12 @@ lint: $(STAMP) ## ruff (lint and format check) and mypy
 	$(VENV)/bin/ruff format --check coop_sim tests benchmarks
 	$(VENV)/bin/mypy coop_sim
 
-bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, real-time factors
+bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, prediction time per tick
 	$(PY) benchmarks/bench_loop.py
+	$(PY) benchmarks/bench_prediction.py
+
+eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
+	$(PY) -m coop_sim.eval_prediction --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md
 
 clean: ## remove results and caches (keeps .venv)
 	rm -rf results .pytest_cache .hypothesis

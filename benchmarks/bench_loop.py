@@ -60,7 +60,9 @@ def main() -> None:
     pairwise = statistics.median(x / y for x, y in zip(fulls, bares, strict=True))
     print(f"scenario {sc.name}: {sc.duration_s:g} s simulated, {sc.steps} steps, {n_veh:.0f} vehicles in the ego's range per step")
     print(f"bare libsumo stepping  : best {b:.3f} s of {args.repeats}  ({sc.duration_s / b:.0f}x real time)")
-    print(f"loop with recording    : best {f:.3f} s of {args.repeats}  ({max(rtfs):.0f}x real time, reactive; median {statistics.median(rtfs):.0f}x)")
+    print(
+        f"loop with recording    : best {f:.3f} s of {args.repeats}  ({max(rtfs):.0f}x real time, reactive; median {statistics.median(rtfs):.0f}x)"
+    )
     print(f"loop / bare            : {f / b:.2f}x best-of-{args.repeats}, {pairwise:.2f}x median pairwise  (target <= 1.5x)")
 
 

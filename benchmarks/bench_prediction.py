@@ -46,7 +46,9 @@ def main() -> None:
     print(f"{len(step_ms)} ticks, median {statistics.median(n_tracks):.0f} confirmed tracks (range {min(n_tracks[30:])}-{max(n_tracks)})")
     print(f"SUMO step (with the ego's context subscription): median {s:.3f} ms")
     print(f"sensor + tracker                               : median {tr:.3f} ms  ({tr / s:.2f}x a SUMO step)")
-    print(f"prediction (3 ego alternatives, compositions)  : median {pr:.3f} ms  ({pr / s:.2f}x a SUMO step), p95 {sorted(predict_ms)[int(0.95 * len(predict_ms))]:.3f} ms  (target: median < 1 ms)")
+    print(
+        f"prediction (3 ego alternatives, compositions)  : median {pr:.3f} ms  ({pr / s:.2f}x a SUMO step), p95 {sorted(predict_ms)[int(0.95 * len(predict_ms))]:.3f} ms  (target: median < 1 ms)"
+    )
 
 
 if __name__ == "__main__":

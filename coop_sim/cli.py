@@ -1,7 +1,7 @@
 """``coop-sim``: the command line.
 
-    coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
-    coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
+coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
+coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
 """
 
 from __future__ import annotations

@@ -45,17 +45,22 @@ class Foresight:
         self.predictor = Predictor(corridor, config)
         self.rng = np.random.default_rng([seed, 0x5E])
         self.last: ForesightOutput | None = None
-        self._own: Prediction | None = None
-        """The motif prediction without injections (what the system itself believes)."""
+        self._tracks: dict[str, Track] = {}
 
-    def tick(self, snapshot: WorldSnapshot) -> tuple[ForesightOutput, list[Event]]:
-        """Sense, track, release injections that ended, predict."""
+    def tick(self, snapshot: WorldSnapshot, before_predict=None) -> tuple[ForesightOutput, list[Event]]:  # type: ignore[no-untyped-def]
+        """Sense, track, release injections that ended, (``before_predict(tracks)``: apply the
+        driver's input of this tick), predict."""
         assert snapshot.ego is not None
         tracks = {t.vehicle_id: t for t in self.tracker.step(sense(snapshot, self.sensor, self.rng))}
+        self._tracks = tracks
         events = [
-            Event(t_s=snapshot.t_s, kind="injection_released", vehicle_id=inj.vehicle_id, detail=f"{DIRECTION_NAMES[inj.direction]}: {reason}")
+            Event(
+                t_s=snapshot.t_s, kind="injection_released", vehicle_id=inj.vehicle_id, detail=f"{DIRECTION_NAMES[inj.direction]}: {reason}"
+            )
             for inj, reason in self.predictor.injections.release_due(snapshot.t_s, tracks, snapshot.ego, self.corridor, self.config)
         ]
+        if before_predict is not None:
+            events += before_predict(tracks)
         prediction = self.predictor.predict(snapshot.t_s, snapshot.ego, list(tracks.values()))
         self.last = ForesightOutput(t_s=snapshot.t_s, tracks=tracks, prediction=prediction)
         return self.last, events
@@ -63,11 +68,12 @@ class Foresight:
     def inject(self, vehicle_id: str, direction: int, t_s: float, ego_behaviour: str = "keep") -> Event:
         """The driver says ``vehicle_id`` will change lanes in ``direction`` (+1 left, -1 right).
 
-        Redundant when the system already predicts that change at or above the display threshold.
+        Takes effect with the next prediction. Redundant when the system's latest prediction (what the
+        driver sees) already has that change at or above the display threshold.
         """
         if ego_behaviour not in ALTERNATIVES:
             raise ValueError(f"ego_behaviour must be one of {ALTERNATIVES}")
-        track = self.last.tracks.get(vehicle_id) if self.last else None
+        track = self._tracks.get(vehicle_id)
         if track is None:
             return Event(t_s=t_s, kind="injection_rejected", vehicle_id=vehicle_id, detail="not tracked")
         own = self.last.prediction.vehicles[ego_behaviour].get(vehicle_id) if self.last else None

@@ -46,7 +46,9 @@ class LaneChangeDetector:
                 if abs(offset) > START_OFFSET_M:
                     st.changing, st.direction = True, 1 if offset > 0 else -1
                     side = "left" if offset > 0 else "right"
-                    events.append(Event(t_s=snapshot.t_s, kind="lane_change_start", vehicle_id=v.vehicle_id, detail=f"{side} from lane {st.lane}"))
+                    events.append(
+                        Event(t_s=snapshot.t_s, kind="lane_change_start", vehicle_id=v.vehicle_id, detail=f"{side} from lane {st.lane}")
+                    )
                 continue
             nearest = self._corridor.lane_of_d(v.d_m)
             if abs(v.d_m - self._corridor.lane_centre_d(nearest)) < END_OFFSET_M:

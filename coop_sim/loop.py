@@ -22,6 +22,7 @@ from coop_sim.foresight import Foresight, direction_from_side
 from coop_sim.frames import Corridor
 from coop_sim.lanechange import LaneChangeDetector
 from coop_sim.manoeuvres import ScriptRunner
+from coop_sim.perception import Track
 from coop_sim.prediction import ALTERNATIVES
 from coop_sim.recording import COLUMN_KINDS, RunRecorder
 from coop_sim.scenario import InjectionSpec, Scenario
@@ -75,7 +76,7 @@ class _Background:
     def spawn_initial(self, scenario: Scenario) -> None:
         if self.spec is None or self.spec.density_veh_per_km_lane <= 0:
             return
-        keep_out = [(scenario.ego.lane, scenario.ego.s_m)] + [(a.lane, scenario.ego.s_m + a.rel_s_m) for a in scenario.actors]
+        keep_out = [(scenario.ego.lane, scenario.ego.s_m)] + [(a.lane, a.s_m) for a in scenario.actors]
         # spacing = a minimum plus an exponential remainder, so the mean matches the density
         min_spacing = 20.0
         extra = max(1000.0 / self.spec.density_veh_per_km_lane - min_spacing, 1.0)
@@ -101,14 +102,18 @@ class _Background:
                 self.count += 1
 
 
-def _scripted_injection(spec: InjectionSpec, foresight: Foresight, snapshot: WorldSnapshot, corridor: Corridor, behaviour: str) -> Event:
+def _scripted_injection(
+    spec: InjectionSpec, foresight: Foresight, tracks: dict[str, Track], snapshot: WorldSnapshot, corridor: Corridor, behaviour: str
+) -> Event:
     assert snapshot.ego is not None
-    track = foresight.last.tracks.get(spec.vehicle) if foresight.last else None
+    track = tracks.get(spec.vehicle)
     if track is None:
         return Event(t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="not tracked")
     direction = spec.direction or direction_from_side(track.lane, corridor.lane_of_d(snapshot.ego.d_m))
     if direction is None:
-        return Event(t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="in the ego's lane: no lane change to inject")
+        return Event(
+            t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="in the ego's lane: no lane change to inject"
+        )
     return foresight.inject(spec.vehicle, direction, snapshot.t_s, behaviour)
 
 
@@ -118,7 +123,7 @@ def spawn(scenario: Scenario, corridor: Corridor, backend: SumoBackend) -> _Back
     backend.add_vehicle(EGO_ID, "ego", lane=ego.lane, s_m=ego.s_m, speed_mps=ego.speed_mps, desired_speed_mps=ego.desired_speed_mps)
     for a in scenario.actors:
         backend.add_vehicle(
-            a.actor_id, a.vtype, lane=a.lane, s_m=ego.s_m + a.rel_s_m, speed_mps=a.speed_mps,
+            a.actor_id, a.vtype, lane=a.lane, s_m=a.s_m, speed_mps=a.speed_mps,
             desired_speed_mps=a.desired_speed_mps, lane_changes=a.lane_changes,
         )  # fmt: skip
     background = _Background(scenario, corridor, backend)
@@ -155,7 +160,9 @@ def run_scenario(
             w.on_event(event)
 
     with backend:
-        corridor = backend.start(scenario.network, step_length_s=scenario.step_length_s, seed=scenario.seed, world_range_m=scenario.world_range_m)
+        corridor = backend.start(
+            scenario.network, step_length_s=scenario.step_length_s, seed=scenario.seed, world_range_m=scenario.world_range_m
+        )
         recorder = RunRecorder(corridor.lane_width_m)
         watchers = (recorder, *observers)
         background = spawn(scenario, corridor, backend)
@@ -190,7 +197,14 @@ def run_scenario(
                 backend.change_lane(m.actor_id, m.direction)
                 if m.desired_speed_mps is not None:
                     backend.set_desired_speed(m.actor_id, m.desired_speed_mps)
-                emit(Event(t_s=snapshot.t_s, kind="manoeuvre", vehicle_id=m.actor_id, detail=f"{m.action} on {m.trigger.kind} <= {m.trigger.threshold:g}"))
+                emit(
+                    Event(
+                        t_s=snapshot.t_s,
+                        kind="manoeuvre",
+                        vehicle_id=m.actor_id,
+                        detail=f"{m.action} on {m.trigger.kind} <= {m.trigger.threshold:g}",
+                    )
+                )
                 if m.cut_in:
                     cut_ins.add(m.actor_id)
                     emit(Event(t_s=snapshot.t_s, kind="cut_in_start", vehicle_id=m.actor_id, detail=m.action))
@@ -198,11 +212,16 @@ def run_scenario(
             if behaviour not in ALTERNATIVES:  # a controller without behaviours: what the ego does now
                 behaviour = {1: "left", -1: "right"}.get(lanes.direction(EGO_ID), "keep")
             if snapshot.step % scenario.controller_every_steps == 0:
-                output, released = foresight.tick(snapshot)
-                for ev in released:
+
+                def driver_input(tracks: dict[str, Track], snap: WorldSnapshot = snapshot, behaviour: str = behaviour) -> list[Event]:
+                    due = []
+                    while pending_injections and pending_injections[0].at_s <= snap.t_s + 1e-9:
+                        due.append(_scripted_injection(pending_injections.pop(0), foresight, tracks, snap, corridor, behaviour))
+                    return due
+
+                output, tick_events = foresight.tick(snapshot, driver_input)
+                for ev in tick_events:
                     emit(ev)
-                while pending_injections and pending_injections[0].at_s <= snapshot.t_s + 1e-9:
-                    emit(_scripted_injection(pending_injections.pop(0), foresight, snapshot, corridor, behaviour))
                 beliefs = foresight.vehicle_columns(behaviour)
             command = controller.step(snapshot, output)
             if command is not None:
@@ -222,7 +241,9 @@ def run_scenario(
     summary = metrics.summarise(recorder.ego, recorder.events, scenario.step_length_s)
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = summary["sim_time_s"] / wall if wall > 0 else math.nan
-    return RunResult(scenario=scenario, mode=mode, recorder=recorder, summary=summary, versions=versions, end_reason=end_reason, wall_time_s=wall)
+    return RunResult(
+        scenario=scenario, mode=mode, recorder=recorder, summary=summary, versions=versions, end_reason=end_reason, wall_time_s=wall
+    )
 
 
 #: Columns that measure the machine, not the simulation (excluded from determinism comparisons).

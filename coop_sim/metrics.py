@@ -23,7 +23,9 @@ def _first_time(events: dict[str, list[Any]], kind: str, vehicle_id: str) -> flo
 
 
 def _count(events: dict[str, list[Any]], kind: str, vehicle_id: str | None = None) -> int:
-    return sum(1 for k, v in zip(events["kind"], events["vehicle_id"], strict=True) if k == kind and (vehicle_id is None or v == vehicle_id))
+    return sum(
+        1 for k, v in zip(events["kind"], events["vehicle_id"], strict=True) if k == kind and (vehicle_id is None or v == vehicle_id)
+    )
 
 
 def summarise(ego: dict[str, list[Any]], events: dict[str, list[Any]], step_length_s: float) -> dict[str, Any]:
@@ -60,5 +62,7 @@ def summarise(ego: dict[str, list[Any]], events: dict[str, list[Any]], step_leng
         "mean_speed_mps": float(v.mean()) if v.size else math.nan,
         "speed_loss_mps": float(v[0] - v.min()) if v.size else math.nan,
         "interventions": _count(events, "injection"),
-        "interventions_redundant": sum(1 for k, d in zip(events["kind"], events["detail"], strict=True) if k == "injection" and "redundant" in d),
+        "interventions_redundant": sum(
+            1 for k, d in zip(events["kind"], events["detail"], strict=True) if k == "injection" and "redundant" in d
+        ),
     }

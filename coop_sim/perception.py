@@ -134,9 +134,7 @@ def _unoccluded(vehicles: list[VehicleState], ego: VehicleState) -> list[Vehicle
     out = []
     for v in vehicles:
         dv = v.s_m - ego.s_m
-        hidden = any(
-            t is not v and t.lane == v.lane and (t.s_m - ego.s_m) * dv > 0 and abs(t.s_m - ego.s_m) < abs(dv) for t in tall
-        )
+        hidden = any(t is not v and t.lane == v.lane and (t.s_m - ego.s_m) * dv > 0 and abs(t.s_m - ego.s_m) < abs(dv) for t in tall)
         if not hidden:
             out.append(v)
     return out
@@ -201,8 +199,8 @@ class Tracker:
         rows, zs, new = [], [], []
         for m in measurements:
             self.stats.measurements += 1
-            z = (m.s_m, m.speed_mps, m.d_m)
-            if not all(math.isfinite(v) for v in z):
+            values = (m.s_m, m.speed_mps, m.d_m)
+            if not all(math.isfinite(v) for v in values):
                 self.stats.rejected_non_finite += 1
                 continue
             if abs(m.speed_mps) > ABSURD_SPEED_MPS or abs(m.d_m) > ABSURD_D_M:
@@ -213,7 +211,7 @@ class Tracker:
                 new.append(m)
             else:
                 rows.append(i)
-                zs.append(z)
+                zs.append(values)
         if rows:
             idx = np.asarray(rows)
             z = np.asarray(zs)
@@ -263,6 +261,20 @@ class Tracker:
         out = []
         for vid, x, meta in zip(self.ids, self.x.tolist(), self._meta, strict=True):
             out.append(
-                Track(vid, meta[0], x[0], x[3], x[1], x[2], x[4], self._lane_of_d(x[3]), meta[1], meta[2], meta[3] >= hits_needed, meta[4], meta[5])
+                Track(
+                    vid,
+                    meta[0],
+                    x[0],
+                    x[3],
+                    x[1],
+                    x[2],
+                    x[4],
+                    self._lane_of_d(x[3]),
+                    meta[1],
+                    meta[2],
+                    meta[3] >= hits_needed,
+                    meta[4],
+                    meta[5],
+                )
             )
         return out

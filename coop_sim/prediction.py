@@ -171,7 +171,9 @@ class Injections:
     def cancel(self, vehicle_id: str) -> Injection | None:
         return self.active.pop(vehicle_id, None)
 
-    def release_due(self, t_s: float, tracks: dict[str, Track], ego: VehicleState, corridor: Corridor, config: PredictionConfig) -> list[tuple[Injection, str]]:
+    def release_due(
+        self, t_s: float, tracks: dict[str, Track], ego: VehicleState, corridor: Corridor, config: PredictionConfig
+    ) -> list[tuple[Injection, str]]:
         """Injections that end now, with the reason: done, overtaken, irrelevant, gone, timeout."""
         out = []
         for vid, inj in list(self.active.items()):

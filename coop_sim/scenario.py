@@ -68,7 +68,11 @@ class ActorSpec:
     vtype: str
     lane: int
     rel_s_m: float
-    """Centre position relative to the ego's centre (positive: ahead)."""
+    """Centre position relative to the centre of ``rel_to`` (positive: ahead)."""
+    rel_to: str
+    """"ego" or the id of an actor defined before this one."""
+    s_m: float
+    """Resolved centre position along the corridor."""
     speed_mps: float
     desired_speed_mps: float
     lane_changes: bool
@@ -192,7 +196,8 @@ class _Table:
             return default
         return self.data[key]
 
-    def number(self, key: str, default: Any = ..., *, lo: float | None = None, hi: float | None = None, unit: str = "") -> float:
+    def number(self, key: str, default: Any = ..., *, lo: float | None = None, hi: float | None = None, unit: str = "") -> Any:
+        """A finite float in [lo, hi] (or the default, which may be None)."""
         value = self.raw(key, default)
         if value is None:
             return value
@@ -201,7 +206,7 @@ class _Table:
         value = float(value)
         if not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value}", "write a finite number")
-        if lo is not None and value < lo or hi is not None and value > hi:
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise self.fail(key, f"{value:g}{unit} is out of range", f"use a value in [{lo:g}, {hi:g}]{unit}")
         return value
 
@@ -209,7 +214,7 @@ class _Table:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(key, f"expected an integer, got {value!r}", "write a whole number without a decimal point")
-        if lo is not None and value < lo or hi is not None and value > hi:
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise self.fail(key, f"{value} is out of range", f"use a value in [{lo}, {hi}]")
         return value
 
@@ -334,9 +339,7 @@ def sample_variant(raw: dict[str, Any], variant: int, origin: str) -> dict[str, 
             else:
                 out[path] = float(rng.uniform(lo, hi))
         else:
-            raise ScenarioError(
-                f"{origin}: variants.{path}: expected [lo, hi] with lo <= hi or {{ choices = [...] }}, got {rule!r}"
-            )
+            raise ScenarioError(f"{origin}: variants.{path}: expected [lo, hi] with lo <= hi or {{ choices = [...] }}, got {rule!r}")
     return {single: value for joined, value in out.items() for single in joined.split("+")}
 
 
@@ -436,8 +439,15 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
     background = None
     if bg_t is not None:
         speeds = bg_t.raw("speed_range_mps", [24.0, 34.0])
-        if not (isinstance(speeds, list) and len(speeds) == 2 and all(isinstance(v, int | float) for v in speeds) and 0 < speeds[0] <= speeds[1] <= 60):
-            raise bg_t.fail("speed_range_mps", f"expected [lo, hi] in m/s with 0 < lo <= hi <= 60, got {speeds!r}", "write e.g. [24.0, 34.0]")
+        if not (
+            isinstance(speeds, list)
+            and len(speeds) == 2
+            and all(isinstance(v, int | float) for v in speeds)
+            and 0 < speeds[0] <= speeds[1] <= 60
+        ):
+            raise bg_t.fail(
+                "speed_range_mps", f"expected [lo, hi] in m/s with 0 < lo <= hi <= 60, got {speeds!r}", "write e.g. [24.0, 34.0]"
+            )
         background = BackgroundSpec(
             density_veh_per_km_lane=bg_t.number("density_veh_per_km_lane", 6.0, lo=0.0, hi=60.0),
             inflow_veh_per_h=bg_t.number("inflow_veh_per_h", 0.0, lo=0.0, hi=7200.0),
@@ -511,7 +521,13 @@ def _injections(top: _Table, actors: tuple[ActorSpec, ...], origin: str) -> tupl
         if vehicle not in ids:
             raise t.fail("vehicle", f"no actor {vehicle!r}", f"use one of {', '.join(sorted(ids)) or '(no actors defined)'}")
         direction = t.string("direction", "auto", choices=("auto", "left", "right"))
-        out.append(InjectionSpec(vehicle=vehicle, at_s=t.number("at_s", lo=0.0, hi=3600.0, unit=" s"), direction={"auto": None, "left": 1, "right": -1}[direction]))
+        out.append(
+            InjectionSpec(
+                vehicle=vehicle,
+                at_s=t.number("at_s", lo=0.0, hi=3600.0, unit=" s"),
+                direction={"auto": None, "left": 1, "right": -1}[direction],
+            )
+        )
         t.done()
     return tuple(out)
 
@@ -546,17 +562,24 @@ def _actors(top: _Table, net: NetworkInfo, ego: EgoSpec, origin: str) -> tuple[A
             raise t.fail("id", f"{actor_id!r} is not a usable id", "use letters, digits and _ (not 'ego')")
         if any(a.actor_id == actor_id for a in out):
             raise t.fail("id", f"duplicate actor id {actor_id!r}", "give every actor its own id")
+        rel_to = t.string("rel_to", "ego")
+        anchors = {"ego": ego.s_m, **{a.actor_id: a.s_m for a in out}}
+        if rel_to not in anchors:
+            raise t.fail("rel_to", f"{rel_to!r} is not the ego or an actor defined above", f"use one of {', '.join(anchors)}")
+        rel_s_m = t.number("rel_s_m", lo=-500.0, hi=500.0, unit=" m")
         spec = ActorSpec(
             actor_id=actor_id,
             vtype=t.string("type", choices=ACTOR_TYPES),
             lane=_lane(t, "lane", net, allow_ramp=True),
-            rel_s_m=t.number("rel_s_m", lo=-500.0, hi=500.0, unit=" m"),
+            rel_s_m=rel_s_m,
+            rel_to=rel_to,
+            s_m=anchors[rel_to] + rel_s_m,
             speed_mps=t.number("speed_mps", lo=0.0, hi=60.0, unit=" m/s"),
             desired_speed_mps=t.number("desired_speed_mps", lo=1.0, hi=60.0, unit=" m/s"),
             lane_changes=t.boolean("lane_changes", False),
         )
         _check_speed(t, spec.speed_mps, spec.desired_speed_mps)
-        s_m = ego.s_m + spec.rel_s_m
+        s_m = spec.s_m
         if not 10.0 <= s_m <= net.length_m - 10.0:
             raise t.fail("rel_s_m", f"puts the actor at s = {s_m:.0f} m, off the {net.length_m:.0f} m corridor", "move it or the ego")
         if spec.lane == -1:
@@ -571,7 +594,7 @@ def _actors(top: _Table, net: NetworkInfo, ego: EgoSpec, origin: str) -> tuple[A
                 )
         t.done()
         out.append(spec)
-    placed = [("ego", "ego", ego.lane, ego.s_m)] + [(a.actor_id, a.vtype, a.lane, ego.s_m + a.rel_s_m) for a in out]
+    placed = [("ego", "ego", ego.lane, ego.s_m)] + [(a.actor_id, a.vtype, a.lane, a.s_m) for a in out]
     for i, (id_a, type_a, lane_a, s_a) in enumerate(placed):
         for id_b, type_b, lane_b, s_b in placed[i + 1 :]:
             need = 0.5 * (VTYPE_DIMENSIONS_M[type_a][0] + VTYPE_DIMENSIONS_M[type_b][0]) + 2.0
@@ -606,7 +629,11 @@ def _manoeuvres(top: _Table, net: NetworkInfo, actors: tuple[ActorSpec, ...], or
         threshold = trig.number(param, lo=0.0, hi=3600.0)
         trigger = Trigger(kind=kind, threshold=threshold, not_before_s=trig.number("not_before_s", 0.0, lo=0.0, hi=3600.0, unit=" s"))
         if kind == "distance_to_lane_end" and lane != -1:
-            raise trig.fail("kind", f"distance_to_lane_end needs an actor on a lane that ends, {actor_id!r} is on lane {lane}", "use another trigger kind")
+            raise trig.fail(
+                "kind",
+                f"distance_to_lane_end needs an actor on a lane that ends, {actor_id!r} is on lane {lane}",
+                "use another trigger kind",
+            )
         trig.done()
         out.append(
             ManoeuvreSpec(

@@ -7,7 +7,6 @@ from collections.abc import Iterable
 
 from coop_sim.types import LeaderInfo, VehicleState
 
-
 #: A vehicle counts as in a lane when its body reaches this far into the lane (a vehicle changing
 #: lanes occupies both, as SUMO's shadow lanes do).
 LANE_OVERLAP_M = 0.3
@@ -18,9 +17,7 @@ def occupies(other: VehicleState, lane_centre_d_m: float, lane_width_m: float) -
     return abs(other.d_m - lane_centre_d_m) < 0.5 * (lane_width_m + other.width_m) - LANE_OVERLAP_M
 
 
-def leader_of(
-    vehicle: VehicleState, others: Iterable[VehicleState], lane_width_m: float, lane: int | None = None
-) -> LeaderInfo | None:
+def leader_of(vehicle: VehicleState, others: Iterable[VehicleState], lane_width_m: float, lane: int | None = None) -> LeaderInfo | None:
     """The nearest vehicle ahead of ``vehicle`` occupying corridor ``lane`` (default: its own lane).
 
     TTC = gap / closing speed and DRAC = 0.5 dv^2 / gap when closing (SUMO SSM device);

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 with warnings.catch_warnings():
     # libsumo ships its own Arrow and warns about a different pyarrow in the same process.
@@ -219,7 +220,13 @@ class SumoBackend:
         length, _ = self._dimensions(vtype)
         edge, idx, pos = self._place(lane, s_m + 0.5 * length)
         libsumo.vehicle.add(
-            vehicle_id, self._route_from(edge), vtype, depart="now", departLane=str(idx), departPos=f"{pos:.3f}", departSpeed=f"{speed_mps:.3f}"
+            vehicle_id,
+            self._route_from(edge),
+            vtype,
+            depart="now",
+            departLane=str(idx),
+            departPos=f"{pos:.3f}",
+            departSpeed=f"{speed_mps:.3f}",
         )
         libsumo.vehicle.setMaxSpeed(vehicle_id, desired_speed_mps)
         if not lane_changes:
@@ -238,7 +245,15 @@ class SumoBackend:
             return False
         if libsumo.simulation.getPendingVehicles():
             return False
-        libsumo.vehicle.add(vehicle_id, self._route_from(edge.edge_id), vtype, depart="now", departLane=str(idx), departPos="0", departSpeed=f"{speed_mps:.3f}")
+        libsumo.vehicle.add(
+            vehicle_id,
+            self._route_from(edge.edge_id),
+            vtype,
+            depart="now",
+            departLane=str(idx),
+            departPos="0",
+            departSpeed=f"{speed_mps:.3f}",
+        )
         libsumo.vehicle.setMaxSpeed(vehicle_id, speed_mps)
         return True
 
@@ -309,22 +324,22 @@ class SumoBackend:
                 others.append(state)
         return WorldSnapshot(step=self._step, t_s=self._step * self._dt, ego=ego, others=tuple(others), collisions=self._new_collisions())
 
-    def _state(self, vid: str, r: dict[int, object]) -> VehicleState:
+    def _state(self, vid: str, r: dict[int, Any]) -> VehicleState:
         # hot path (every vehicle, every step): static data cached, no repeated lookups
         corridor = self.corridor
         assert corridor is not None
         vtype = r[_TYPE]
         dims = self._dims.get(vtype) or self._dimensions(vtype)
         length = dims[0]
-        xf, yf = r[_POS]  # type: ignore[misc]
-        x, y, yaw = frames.sumo_to_centre_pose(xf, yf, r[_ANGLE], length)  # type: ignore[arg-type]
+        xf, yf = r[_POS]
+        x, y, yaw = frames.sumo_to_centre_pose(xf, yf, r[_ANGLE], length)
         s, d = x - corridor.x0_m, y - corridor.y0_m
         lane_id = r[_LANE]
-        lane = self._lane_map.get(lane_id)  # type: ignore[call-overload]
+        lane = self._lane_map.get(lane_id)
         if lane is None:
             lane = corridor.lane_of_d(d)
         bits = r[_SIG]
-        signals = _SIGNALS.get(bits) or signals_from_bits(bits)  # type: ignore[arg-type]
+        signals = _SIGNALS.get(bits) or signals_from_bits(bits)
         return VehicleState(
             vehicle_id=vid,
             vtype=vtype,
@@ -335,8 +350,8 @@ class SumoBackend:
             d_m=d,
             lane=lane,
             on_ramp=lane_id in self._ramp_lanes,
-            speed_mps=r[_SPEED],  # type: ignore[arg-type]
-            accel_mps2=r[_ACCEL],  # type: ignore[arg-type]
+            speed_mps=r[_SPEED],
+            accel_mps2=r[_ACCEL],
             length_m=length,
             width_m=dims[1],
             signals=signals,

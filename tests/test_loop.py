@@ -52,7 +52,7 @@ def test_same_scenario_and_seed_give_identical_files_and_several_runs_share_a_pr
 
 
 def test_result_files_follow_the_contract(run_to) -> None:
-    result, out = run_to("s3_ramp_merge")
+    _, out = run_to("s3_ramp_merge")
     summary = pq.read_table(out / "summary.parquet")
     assert summary.num_rows == 1
     assert set(SUMMARY_CONTRACT) <= set(summary.column_names)
@@ -128,7 +128,7 @@ class DriveStraight:
 
 
 def test_ego_follows_commanded_pose_speed_and_lights() -> None:
-    sc = scenario.load("s1_truck_overtake", overrides=["duration_s=8.0", "actors.car.rel_s_m=-60", "actors.truck.rel_s_m=-120"])
+    sc = scenario.load("s1_truck_overtake", overrides=["duration_s=8.0", "actors.car.rel_s_m=-60", "actors.truck.rel_s_m=-60"])
     ctrl = DriveStraight(25.0, lane_change_at_s=2.0)
     result = run_scenario(sc, controller=ctrl)
     ego = result.recorder.ego
@@ -145,7 +145,10 @@ def test_ego_follows_commanded_pose_speed_and_lights() -> None:
         checked += 1
     assert checked >= 70
     assert ego["lane"][-1] == 2
-    assert any(k == "lane_change_start" and v == "ego" for k, v in zip(result.recorder.events["kind"], result.recorder.events["vehicle_id"], strict=True))
+    assert any(
+        k == "lane_change_start" and v == "ego"
+        for k, v in zip(result.recorder.events["kind"], result.recorder.events["vehicle_id"], strict=True)
+    )
     assert set(ego["plan_status"]) == {"ok"}
 
 
@@ -160,7 +163,13 @@ def test_collision_is_detected_once_and_ends_the_run() -> None:
     # the ego is driven at 35 m/s straight into the car 40 m ahead in its lane, which drives at 20 m/s
     sc = scenario.load(
         "s1_truck_overtake",
-        overrides=["actors.car.lane=1", "actors.car.rel_s_m=40", "actors.car.speed_mps=20", "actors.car.desired_speed_mps=20", "manoeuvres=[]"],
+        overrides=[
+            "actors.car.lane=1",
+            "actors.car.rel_s_m=40",
+            "actors.car.speed_mps=20",
+            "actors.car.desired_speed_mps=20",
+            "manoeuvres=[]",
+        ],
     )
     result = run_scenario(sc, controller=DriveStraight(35.0))
     ev = result.recorder.events
@@ -176,8 +185,8 @@ def test_collision_is_detected_once_and_ends_the_run() -> None:
 def test_scripted_vehicle_that_cannot_be_inserted_is_a_clear_error() -> None:
     # validation refuses overlapping actors; bypass it to check the backend's own guard
     sc = scenario.load("s1_truck_overtake")
-    car = dataclasses.replace(sc.actor("car"), lane=1, rel_s_m=2.0)
-    sc = dataclasses.replace(sc, actors=(sc.actor("truck"), car))
+    car = dataclasses.replace(sc.actor("car"), lane=1, rel_s_m=2.0, s_m=sc.ego.s_m + 2.0)
+    sc = dataclasses.replace(sc, actors=(car, sc.actor("truck")))
     with pytest.raises(BackendError, match="could not insert car"):
         run_scenario(sc)
 
@@ -203,10 +212,22 @@ def test_failed_export_leaves_no_file_readers_pick_up(tmp_path, monkeypatch) -> 
 def test_cli_run_writes_the_four_files_and_bad_input_is_a_clear_error(tmp_path) -> None:
     exe = [sys.executable, "-m", "coop_sim.cli"]
     out = tmp_path / "s1"
-    done = subprocess.run([*exe, "run", "s1_truck_overtake", "--mode", "reactive", "--out", str(out), "--set", "duration_s=3"], capture_output=True, text=True, cwd=REPO, timeout=120)
+    done = subprocess.run(
+        [*exe, "run", "s1_truck_overtake", "--mode", "reactive", "--out", str(out), "--set", "duration_s=3"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in out.iterdir()) == ["ego.parquet", "events.parquet", "summary.parquet", "vehicles.parquet"]
-    bad = subprocess.run([*exe, "run", "s1_truck_overtake", "--out", str(tmp_path / "x"), "--set", "ego.lane=7"], capture_output=True, text=True, cwd=REPO, timeout=120)
+    bad = subprocess.run(
+        [*exe, "run", "s1_truck_overtake", "--out", str(tmp_path / "x"), "--set", "ego.lane=7"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert bad.returncode == 2
     assert "ego.lane: network highway3 has no lane 7; use a lane in 0..2" in bad.stderr
     assert not (tmp_path / "x").exists()

@@ -1,5 +1,6 @@
 """The paper's scripted manoeuvres happen in real libsumo runs (reactive mode), in metres and seconds."""
 
+import itertools
 import math
 
 import pytest
@@ -16,7 +17,7 @@ def check_lateral_phase(cols: dict, vehicle_id: str, start: float, end: float) -
     """A lane change takes about LANE_CHANGE_DURATION_S and moves at most ~0.15 m per 0.1 s step."""
     assert end - start == pytest.approx(LANE_CHANGE_DURATION_S, abs=0.4)
     d = lateral_phase(cols, vehicle_id, start - 0.5, end + 0.1)
-    steps = [abs(b - a) for a, b in zip(d, d[1:], strict=False)]
+    steps = [abs(b - a) for a, b in itertools.pairwise(d)]
     assert max(steps) < 0.2, "a lane change must not jump"
     assert abs(d[-1] - d[0]) == pytest.approx(3.5, abs=0.05)
 

@@ -130,5 +130,5 @@ def test_sensor_range_and_occlusion() -> None:
 
 
 def test_bad_sensor_config_names_the_field() -> None:
-    with pytest.raises(ValueError, match="sensor.front_range_m must be a positive number"):
+    with pytest.raises(ValueError, match=r"sensor\.front_range_m must be a positive number"):
         SensorConfig(front_range_m=0.0)

@@ -12,8 +12,18 @@ from coop_sim.perception import SensorConfig, Track
 from coop_sim.prediction import ALTERNATIVES, PredictionConfig, Predictor
 from coop_sim.types import VehicleState, WorldSnapshot
 
-HIGHWAY = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={0: 3000.0, 1: 3000.0, 2: 3000.0})
-RAMP = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=True, lane_end_s_m={-1: 1446.0, 0: 3000.0, 1: 3000.0, 2: 3000.0})
+HIGHWAY = Corridor(
+    x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={0: 3000.0, 1: 3000.0, 2: 3000.0}
+)
+RAMP = Corridor(
+    x0_m=0.0,
+    y0_m=0.0,
+    lane_width_m=3.5,
+    main_lanes=3,
+    length_m=3000.0,
+    has_ramp=True,
+    lane_end_s_m={-1: 1446.0, 0: 3000.0, 1: 3000.0, 2: 3000.0},
+)
 LENGTH = {"car": 4.5, "truck": 16.5, "van": 5.5, "sports_car": 4.4}
 
 
@@ -183,7 +193,14 @@ def test_injection_of_a_vehicle_that_leaves_and_cancel() -> None:
 def test_an_injection_the_system_already_predicts_is_redundant() -> None:
     fs = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(), seed=0)
     for k in range(4):
-        fs.tick(snapshot(0.1 * k, ego_at(300.0 + 2.8 * k, 1, 28.0), vehicle("car", 400 + 3 * k, 0.0, 30.0), vehicle("truck", 455.5 + 2.2 * k, 0.0, 22.0, "truck")))
+        fs.tick(
+            snapshot(
+                0.1 * k,
+                ego_at(300.0 + 2.8 * k, 1, 28.0),
+                vehicle("car", 400 + 3 * k, 0.0, 30.0),
+                vehicle("truck", 455.5 + 2.2 * k, 0.0, 22.0, "truck"),
+            )
+        )
     ev = fs.inject("car", 1, 0.3)
     assert ev.kind == "injection" and ev.detail.startswith("left redundant")
 

@@ -74,11 +74,17 @@ def test_unknown_type_suggests() -> None:
 
 
 def test_overlapping_actors() -> None:
-    check_error(lambda d: d["actors"][1].update(lane=0, rel_s_m=118.0), "'truck' and 'car' overlap on lane 0", "change rel_s_m")
+    check_error(lambda d: d["actors"][1].update(rel_s_m=8.0), "'car' and 'truck' overlap on lane 0", "change rel_s_m")
+
+
+def test_relative_placement() -> None:
+    sc = scenario.load("s1_truck_overtake")
+    assert sc.actor("truck").s_m == sc.actor("car").s_m + 90.0
+    check_error(lambda d: d["actors"][0].update(rel_to="truck"), "actors[0].rel_to", "not the ego or an actor defined above")
 
 
 def test_manoeuvre_for_unknown_actor() -> None:
-    check_error(lambda d: d["manoeuvres"][0].update(actor="bus"), "manoeuvres[0].actor", "no actor 'bus'", "truck, car")
+    check_error(lambda d: d["manoeuvres"][0].update(actor="bus"), "manoeuvres[0].actor", "no actor 'bus'", "car, truck")
 
 
 def test_manoeuvre_off_the_road() -> None:
@@ -90,7 +96,9 @@ def test_trigger_missing_threshold() -> None:
 
 
 def test_controller_period_must_be_a_multiple_of_the_step() -> None:
-    check_error(lambda d: d.update(step_length_s=0.1, controller_period_s=0.15), "controller_period_s", "multiple of the sim step", "0.15 s")
+    check_error(
+        lambda d: d.update(step_length_s=0.1, controller_period_s=0.15), "controller_period_s", "multiple of the sim step", "0.15 s"
+    )
 
 
 def test_unknown_network() -> None:
@@ -122,7 +130,7 @@ def test_bad_override_syntax() -> None:
 def test_invalid_toml_names_the_file(tmp_path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("name = \n")
-    with pytest.raises(ScenarioError, match="bad.toml: not valid TOML"):
+    with pytest.raises(ScenarioError, match=r"bad\.toml: not valid TOML"):
         scenario.load(bad)
 
 

@@ -1,0 +1,75 @@
+"""Prediction in real libsumo runs: the paper's premise over variant families, injections in the results."""
+
+import pytest
+
+from coop_sim import eval_prediction
+from tests.conftest import events_of, read
+
+
+@pytest.fixture(scope="module")
+def quality():
+    return eval_prediction.evaluate(variants=3, bg_seeds=1, progress=False)
+
+
+def test_s1_is_predicted_well_before_the_cut_in(quality) -> None:
+    for r in quality["lead"]["s1_truck_overtake"]:
+        assert r.before_cut_in_s >= 1.5, r
+
+
+@pytest.mark.parametrize("family", ["s2_sports_car", "s3_ramp_merge"])
+def test_s2_and_s3_are_not_predicted_before_the_cut_in(quality, family) -> None:
+    # the paper's premise: no overtaking motif covers them; the system sees them only once they move
+    for r in quality["lead"][family]:
+        assert r.before_cut_in_s < 0, r
+        assert 0 < r.before_crossing_s < 2.0, "the lateral motion is seen before the lane line is crossed"
+
+
+def test_merge_end_motif_predicts_s3(quality) -> None:
+    for r in quality["lead"]["s3_ramp_merge + merge-end motif"]:
+        assert r.before_cut_in_s >= 1.5, r
+
+
+def test_false_alarms_on_background_traffic_are_rare(quality) -> None:
+    alarms, hits, minutes, _ = quality["false_alarms"][0]
+    assert minutes > 10
+    assert alarms / minutes < 0.2
+    assert hits > 0, "background lane changes are predicted (at least by their lateral motion)"
+
+
+def test_tracked_estimates_beside_the_ground_truth(run_to) -> None:
+    _, out = run_to("s1_truck_overtake")
+    veh = read(out, "vehicles")
+    errors = [abs(e - s) for e, s, c in zip(veh["est_s_m"], veh["s_m"], veh["track_confirmed"], strict=True) if e is not None and c]
+    assert len(errors) > 300
+    assert max(errors) < 0.5, "noise-free sensor: the confirmed track is within 0.5 m of the truth"
+
+
+def test_scripted_injection_appears_in_the_results(run_to) -> None:
+    _, out = run_to("s2_sports_car", overrides=['injections=[{vehicle = "sports_car", at_s = 2.0}]'])
+    ev = events_of(out)
+    inj = [e for e in ev if e["kind"] == "injection"]
+    assert len(inj) == 1 and inj[0]["vehicle_id"] == "sports_car" and inj[0]["t_s"] == pytest.approx(2.0)
+    assert inj[0]["detail"].startswith("left (system p = 0.0"), "not redundant: the system did not predict it"
+    rel = [e for e in ev if e["kind"] == "injection_released"]
+    assert len(rel) == 1 and rel[0]["detail"] == "left: done"
+    cut_end = next(e["t_s"] for e in ev if e["kind"] == "cut_in_end")
+    assert rel[0]["t_s"] == pytest.approx(cut_end, abs=0.3)
+    veh = read(out, "vehicles")
+    during = [
+        (p, i)
+        for t, v, p, i in zip(veh["t_s"], veh["vehicle_id"], veh["p_change_left"], veh["injected"], strict=True)
+        if v == "sports_car" and 2.0 <= t < rel[0]["t_s"]
+    ]
+    assert during and all(p == 1.0 and i for p, i in during)
+    before = [p for t, v, p in zip(veh["t_s"], veh["vehicle_id"], veh["p_change_left"], strict=True) if v == "sports_car" and 1.0 < t < 2.0]
+    assert before and max(before) < 0.1
+    summary = read(out, "summary")
+    assert summary["interventions"] == [1] and summary["interventions_redundant"] == [0]
+
+
+def test_injection_of_a_vehicle_in_the_ego_lane_is_rejected(run_to) -> None:
+    _, out = run_to("s1_truck_overtake", overrides=["actors.car.lane=1", 'injections=[{vehicle = "car", at_s = 1.0}]'])
+    ev = events_of(out)
+    rejected = [e for e in ev if e["kind"] == "injection_rejected"]
+    assert len(rejected) == 1 and "ego's lane" in rejected[0]["detail"]
+    assert not [e for e in ev if e["kind"] == "injection"]
