@@ -12,7 +12,7 @@ from typing import Any, Protocol
 from coop_sim.foresight import ForesightOutput
 from coop_sim.frames import Corridor
 from coop_sim.scenario import Scenario
-from coop_sim.types import EgoCommand, WorldSnapshot
+from coop_sim.types import EgoCommand, Event, WorldSnapshot
 
 
 class Controller(Protocol):
@@ -32,6 +32,10 @@ class Controller(Protocol):
         """Extra per-step columns for ``ego.parquet`` (behaviour, plan status, ...)."""
         ...
 
+    def drain_events(self) -> list[Event]:
+        """Events since the last call (indicator_on, planner_fallback, ...)."""
+        ...
+
 
 class ReactiveController:
     """SUMO drives the ego (IDM car following, LC2013 lane changes): no prediction, no plan."""
@@ -48,8 +52,15 @@ class ReactiveController:
     def record(self) -> dict[str, Any]:
         return {}
 
+    def drain_events(self) -> list[Event]:
+        return []
+
 
 def make_controller(mode: str) -> Controller:
     if mode == "reactive":
         return ReactiveController()
-    raise NotImplementedError(f"mode {mode!r} is not available yet: use --mode reactive")
+    if mode == "automated":
+        from coop_sim.automated import AutomatedController
+
+        return AutomatedController()
+    raise NotImplementedError(f"mode {mode!r} is not available yet: use --mode reactive or automated")

@@ -25,9 +25,12 @@ class _State:
 class LaneChangeDetector:
     """Per vehicle, tells when its lateral move away from its lane starts and when it settles."""
 
-    def __init__(self, corridor: Corridor) -> None:
+    def __init__(self, corridor: Corridor, skip: frozenset[str] = frozenset()) -> None:
+        """``skip``: vehicles whose lane changes are reported by whoever drives them (the ego under
+        our controllers: its lateral move starts when the plan says, before it is visible)."""
         self._corridor = corridor
         self._states: dict[str, _State] = {}
+        self._skip = skip
 
     def update(self, snapshot: WorldSnapshot) -> list[Event]:
         events: list[Event] = []
@@ -37,6 +40,8 @@ class LaneChangeDetector:
             if v.on_ramp:
                 continue
             seen.add(v.vehicle_id)
+            if v.vehicle_id in self._skip:
+                continue
             st = self._states.get(v.vehicle_id)
             if st is None:
                 self._states[v.vehicle_id] = _State(lane=self._corridor.lane_of_d(v.d_m))

@@ -171,7 +171,7 @@ def run_scenario(
         controller.setup(scenario, corridor)
         if controller.takes_ego:
             backend.take_ego()
-        lanes = LaneChangeDetector(corridor)
+        lanes = LaneChangeDetector(corridor, skip=frozenset({EGO_ID}) if controller.takes_ego else frozenset())
         script = ScriptRunner(scenario.manoeuvres, corridor)
         cut_ins: set[str] = set()
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
@@ -226,6 +226,8 @@ def run_scenario(
             command = controller.step(snapshot, output)
             if command is not None:
                 backend.actuate_ego(command)
+            for ev in controller.drain_events():
+                emit(ev)
             record = controller.record()
             for w in watchers:
                 w.on_step(snapshot, record, beliefs)

@@ -15,7 +15,8 @@ EGO_COLUMNS = (
     "t_s", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
     "indicator_left", "indicator_right", "brake_light",
     "leader_id", "gap_m", "ttc_s", "thw_s", "drac_mps2",
-    "behaviour", "plan_status", "solve_time_ms",
+    "behaviour", "plan_status", "solve_time_ms", "qps_solved", "plan_cost",
+    "plan_v_end_mps", "plan_s_mid_m", "plan_d_mid_m", "plan_s_end_m", "plan_d_end_m",
 )  # fmt: skip
 VEHICLE_COLUMNS = (
     "t_s", "vehicle_id", "vtype", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
@@ -30,7 +31,7 @@ EVENT_COLUMNS = ("t_s", "kind", "vehicle_id", "detail")
 #: Arrow type of each column that is not float64 ("str", "int", "bool").
 COLUMN_KINDS: dict[str, str] = {
     "vehicle_id": "str", "vtype": "str", "leader_id": "str", "behaviour": "str", "plan_status": "str",
-    "kind": "str", "detail": "str", "lane": "int",
+    "kind": "str", "detail": "str", "lane": "int", "qps_solved": "int",
     "indicator_left": "bool", "indicator_right": "bool", "brake_light": "bool", "injected": "bool", "track_confirmed": "bool",
 }  # fmt: skip
 
@@ -68,7 +69,8 @@ class RunRecorder:
                 "ttc_s": lead.ttc_s if lead else math.inf,
                 "thw_s": lead.thw_s if lead else math.inf,
                 "drac_mps2": lead.drac_mps2 if lead else 0.0,
-                "behaviour": None, "plan_status": None, "solve_time_ms": None,
+                "behaviour": None, "plan_status": None, "solve_time_ms": None, "qps_solved": None, "plan_cost": None,
+                "plan_v_end_mps": None, "plan_s_mid_m": None, "plan_d_mid_m": None, "plan_s_end_m": None, "plan_d_end_m": None,
             }  # fmt: skip
             row.update(controller_record)
             for c in EGO_COLUMNS:

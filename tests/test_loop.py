@@ -126,6 +126,9 @@ class DriveStraight:
     def record(self) -> dict:
         return {"behaviour": "test", "plan_status": "ok"}
 
+    def drain_events(self) -> list:
+        return []
+
 
 def test_ego_follows_commanded_pose_speed_and_lights() -> None:
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=8.0", "actors.car.rel_s_m=-60", "actors.truck.rel_s_m=-60"])
