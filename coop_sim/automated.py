@@ -22,6 +22,8 @@ from coop_sim.types import EGO_ID, EgoCommand, Event, Signals, WorldSnapshot
 class AutomatedController:
     name = "automated"
     takes_ego = True
+    reports_lane_changes = True
+    """It emits the ego's lane_change_start/end itself (when the planned lateral move starts/ends)."""
 
     def __init__(self, config: PlannerConfig | None = None) -> None:
         self.config = config or PlannerConfig()

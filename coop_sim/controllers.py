@@ -18,6 +18,8 @@ from coop_sim.types import EgoCommand, Event, WorldSnapshot
 class Controller(Protocol):
     name: str
     takes_ego: bool
+    # optional attribute ``reports_lane_changes``: True if the controller emits the ego's
+    # lane_change_start/end events itself (else they are detected from the ego's lateral position)
 
     def setup(self, scenario: Scenario, corridor: Corridor) -> None: ...
 

@@ -171,7 +171,8 @@ def run_scenario(
         controller.setup(scenario, corridor)
         if controller.takes_ego:
             backend.take_ego()
-        lanes = LaneChangeDetector(corridor, skip=frozenset({EGO_ID}) if controller.takes_ego else frozenset())
+        own_events = getattr(controller, "reports_lane_changes", False)
+        lanes = LaneChangeDetector(corridor, skip=frozenset({EGO_ID}) if own_events else frozenset())
         script = ScriptRunner(scenario.manoeuvres, corridor)
         cut_ins: set[str] = set()
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)

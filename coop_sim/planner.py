@@ -29,7 +29,7 @@ from coop_sim.clarabel_solver import SolveResult
 from coop_sim.frames import Corridor
 from coop_sim.perception import Track
 from coop_sim.prediction import Composition, Prediction
-from coop_sim.qp import QPInstance, QPTemplate, build
+from coop_sim.qp import QPTemplate, build, consistent_initial_accel
 
 #: Cost of a candidate whose QP failed or was infeasible (any feasible plan is cheaper).
 FAILED_COST = 1.0e7
@@ -308,7 +308,8 @@ class Planner:
             for comp in comps:
                 upper, lower = occ.bounds(cand.lateral, comp, ego.t_s)
                 tpl = self.templates[bool(np.isfinite(lower).any())]
-                qp = build(tpl, s0_m=ego.s_m, v0_mps=max(ego.v_mps, 0.0), a0_mps2=ego.a_mps2, v_ref_mps=self.desired_speed_mps,
+                v0 = max(ego.v_mps, 0.0)
+                qp = build(tpl, s0_m=ego.s_m, v0_mps=v0, a0_mps2=consistent_initial_accel(v0, ego.a_mps2, tpl), v_ref_mps=self.desired_speed_mps,
                            leader_bound_m=upper, follower_bound_m=lower)  # fmt: skip
                 key = qp.key() + bytes([tpl.with_follower])
                 res = cache.get(key)

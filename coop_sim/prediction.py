@@ -13,7 +13,9 @@ probability with smooth functions (logistic sigmoids ``sig(x) = 1 / (1 + exp(-x)
   (the acceleration lane) near its end: ``p = sig((MERGE_T_END_S - t_end) / MERGE_T_WIDTH)`` with
   ``t_end`` the time to the lane end at the current speed.
 * **lateral motion**: the vehicle already moves sideways towards the target lane:
-  ``p = sig((vd * dir - LATERAL_SPEED_MPS) / LATERAL_WIDTH)``.
+  ``p = sig((vd * dir - LATERAL_SPEED_MPS) / LATERAL_WIDTH)``, times
+  ``sig((offset * dir + SETTLING_OFFSET_M) / SETTLING_WIDTH_M)`` (``offset`` from its lane centre), so
+  a vehicle settling onto the centre of the lane it has just entered is not predicted to go on.
 
 The intention motifs (closing, merge-end) are multiplied by the **gap acceptance** on the target
 lane (front and rear time gaps, rear TTC), the lateral motif is not (a vehicle already moving has
@@ -60,6 +62,10 @@ MERGE_T_WIDTH = 1.0
 # at about 1.2 m/s.
 LATERAL_SPEED_MPS = 0.5
 LATERAL_WIDTH = 0.12
+#: ... unless the vehicle is more than this on the other side of its lane centre, i.e. it has just
+#: crossed into this lane and is settling onto the centre.
+SETTLING_OFFSET_M = 0.3
+SETTLING_WIDTH_M = 0.1
 # --- gap acceptance. Critical gaps estimated for motorway lane changes are around 1 s for the
 # lead gap and somewhat more for the lag gap (Toledo, Koutsopoulos & Ben-Akiva 2003; Ahmed 1999);
 # the aggressive cut-ins this tool studies accept less, so the thresholds are permissive.
@@ -285,8 +291,11 @@ class Predictor:
                 for alt in ALTERNATIVES:
                     per_alt[alt][tr.vehicle_id] = forced
                 continue
-            lat_left = sig((tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH)
-            lat_right = sig((-tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH)
+            # moving sideways away from its lane centre (towards the line); moving back towards the
+            # centre is settling after a change that crossed the line, not a new one
+            offset = tr.d_m - corridor.lane_centre_d(tr.lane)
+            lat_left = sig((tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH) * sig((offset + SETTLING_OFFSET_M) / SETTLING_WIDTH_M)
+            lat_right = sig((-tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH) * sig((SETTLING_OFFSET_M - offset) / SETTLING_WIDTH_M)
             leader, _ = _around(lanes, tr.lane, tr.s_m, tr.vehicle_id)
             left_lane, right_lane = tr.lane + 1, tr.lane - 1
             left = _around(lanes, left_lane, tr.s_m, tr.vehicle_id) if left_lane < corridor.main_lanes else None

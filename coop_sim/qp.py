@@ -39,9 +39,10 @@ class QPWeights:
     """Per knot, per (m/s^2)^2 (comfort)."""
     jerk: float = 0.5
     """Per knot, per (m/s^3)^2 (comfort)."""
-    safety_quadratic: float = 2.0e4
-    safety_linear: float = 2.0e3
-    comfort_quadratic: float = 2.0
+    safety_quadratic: float = 1.0e4
+    safety_linear: float = 1.0e3
+    comfort_quadratic: float = 0.05
+    """Light: after a cut-in the desired headway is restored over seconds, not by hard braking."""
     follower_quadratic: float = 2.0e3
     follower_linear: float = 2.0e2
 
@@ -53,8 +54,9 @@ class QPLimits:
     """Full braking capability; the cost keeps normal braking far from it."""
     a_max_mps2: float = 2.5
     j_max_mps3: float = 10.0
-    t_safe_s: float = 0.6
-    """Minimum time headway of the safety bound (heavily weighted slack)."""
+    t_safe_s: float = 0.5
+    """Minimum time headway of the safety bound (heavily weighted slack); below half the 0.9 s
+    that German law fines (and below which rear-end risk rises steeply)."""
     t_comfort_s: float = 1.5
     """Desired time headway (comfort, lightly weighted)."""
     standstill_gap_m: float = 3.0
@@ -214,6 +216,13 @@ class QPInstance:
     def key(self) -> bytes:
         """Identical problems have identical keys (solved once per tick)."""
         return self.q.tobytes() + self.b.tobytes()
+
+
+def consistent_initial_accel(v0_mps: float, a0_mps2: float, template: QPTemplate) -> float:
+    """The initial acceleration raised just enough that the speed can stay >= 0 over the first
+    interval under the jerk limit (a slow ego still braking would otherwise make the QP infeasible)."""
+    dt, j = template.dt_s, template.limits.j_max_mps3
+    return max(a0_mps2, -max(v0_mps, 0.0) / dt - 0.5 * j * dt)
 
 
 def build(

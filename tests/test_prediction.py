@@ -76,7 +76,7 @@ def test_cut_in_probability_is_conditioned_on_the_ego() -> None:
 
 def test_lateral_motion_means_a_lane_change() -> None:
     pred = predict([track("car", 400, 1, 28.0, lat_speed=-1.1)], ego_at(300, 1, 28.0))
-    assert pred.vehicles["keep"]["car"].p_right > 0.95
+    assert pred.vehicles["keep"]["car"].p_right > 0.9
 
 
 def test_merge_end_motif_is_off_by_default() -> None:

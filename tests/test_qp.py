@@ -1,0 +1,119 @@
+"""The longitudinal QP: structure, physical expectations, properties, and failures reported as such."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from coop_sim import clarabel_solver
+from coop_sim.qp import QPTemplate, build, consistent_initial_accel
+
+TPL = QPTemplate(16, 0.5, with_follower=False)
+TPL_F = QPTemplate(16, 0.5, with_follower=True)
+N = 16
+FREE = np.full(N, np.inf)
+NO_FOLLOWER = np.full(N, -np.inf)
+
+
+def solve(s0=0.0, v0=25.0, a0=0.0, v_ref=30.0, upper=FREE, lower=NO_FOLLOWER, tpl=TPL):
+    res = clarabel_solver.solve(build(tpl, s0_m=s0, v0_mps=v0, a0_mps2=a0, v_ref_mps=v_ref, leader_bound_m=upper, follower_bound_m=lower))
+    x = res.x
+    return res, x[tpl.s(0) : tpl.s(N) + 1], x[tpl.v(0) : tpl.v(N) + 1], x[tpl.a(0) : tpl.a(N) + 1]
+
+
+def leader(gap_m: float, speed_mps: float, ego_v: float = 30.0) -> np.ndarray:
+    """Upper bound of a leader whose rear is ``gap_m`` ahead of the ego's front (ego length 4.8 m)."""
+    t = TPL.times()[1:]
+    return gap_m + 2.4 + speed_mps * t - 3.0  # minus the standstill gap, like the planner's bounds
+
+
+def test_structure() -> None:
+    P = TPL.P.tocoo()
+    assert (P.row <= P.col).all(), "P is upper triangular"
+    assert TPL.A.shape == (TPL.n_eq + TPL.n_ineq, TPL.n_vars)
+    assert TPL_F.n_vars == TPL.n_vars + N
+    qp = build(TPL, s0_m=0, v0_mps=20, a0_mps2=0, v_ref_mps=25, leader_bound_m=FREE, follower_bound_m=NO_FOLLOWER)
+    safe, comf, _ = TPL.bound_rows
+    assert np.isinf(qp.b[safe]).all() and np.isinf(qp.b[comf]).all(), "inactive bounds are infinite"
+    assert np.isfinite(qp.b[: TPL.n_eq]).all()
+
+
+def test_bad_input_is_refused() -> None:
+    with pytest.raises(ValueError, match="v0_mps = nan"):
+        build(TPL, s0_m=0, v0_mps=math.nan, a0_mps2=0, v_ref_mps=25, leader_bound_m=FREE, follower_bound_m=NO_FOLLOWER)
+    with pytest.raises(ValueError, match="NaN"):
+        build(TPL, s0_m=0, v0_mps=1, a0_mps2=0, v_ref_mps=25, leader_bound_m=np.full(N, np.nan), follower_bound_m=NO_FOLLOWER)
+    with pytest.raises(ValueError, match="with_follower"):
+        build(TPL, s0_m=0, v0_mps=1, a0_mps2=0, v_ref_mps=25, leader_bound_m=FREE, follower_bound_m=np.zeros(N))
+
+
+def test_infeasible_problem_is_reported_not_used() -> None:
+    # an initial deceleration beyond what the jerk limit can bring back within bounds: no solution
+    res, *_ = solve(a0=-20.0)
+    assert not res.ok and res.status != "Solved" and math.isinf(res.cost)
+
+
+def test_free_road_accelerates_to_the_reference_within_limits() -> None:
+    res, s, v, a = solve(v0=25.0, v_ref=30.0)
+    assert res.ok
+    assert v[-1] == pytest.approx(30.0, abs=0.5)
+    assert a.max() <= TPL.limits.a_max_mps2 + 1e-6
+
+
+def test_stopped_obstacle_ahead_is_approached_safely_without_using_the_safety_slack() -> None:
+    # an obstacle whose rear is 120 m ahead at 25 m/s: 2.6 m/s^2 average braking is enough
+    res, s, v, a = solve(v0=25.0, v_ref=30.0, upper=leader(120.0, 0.0))
+    assert res.ok
+    bound = 120.0 + 2.4 - 3.0
+    assert (s[1:] + TPL.limits.t_safe_s * v[1:] <= bound + 1e-3).all(), "it could stop behind it at every knot"
+    assert v[-1] < 10.0
+    slack = res.x[TPL.slack(0, 1) : TPL.slack(0, N) + 1]
+    assert slack.max() < 1e-3
+    assert a.min() > -6.0
+
+
+def test_cut_in_at_one_second_gap_is_resolved_gently() -> None:
+    # a car cuts in 20 m ahead at 25 m/s while the ego drives 28 m/s: keep it comfortable and safe
+    res, s, v, a = solve(v0=28.0, v_ref=28.0, upper=leader(20.0, 25.0, 28.0))
+    assert res.ok
+    assert -3.5 < a.min() < -0.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    v0=st.floats(0.0, 40.0),
+    a0=st.floats(-4.0, 2.0),
+    v_ref=st.floats(5.0, 38.0),
+    gap=st.one_of(st.none(), st.floats(-5.0, 150.0)),
+    lead_v=st.floats(0.0, 40.0),
+)
+def test_solutions_respect_speed_accel_and_jerk_bounds(v0, a0, v_ref, gap, lead_v) -> None:
+    a0 = consistent_initial_accel(v0, a0, TPL)
+    upper = FREE if gap is None else leader(gap, lead_v)
+    res, s, v, a = solve(v0=v0, a0=a0, v_ref=v_ref, upper=upper)
+    assert res.ok, res.status
+    lim = TPL.limits
+    tol = 1e-5
+    assert (v[1:] >= -tol).all() and (v[1:] <= lim.v_max_mps + tol).all()
+    assert (a[1:] >= lim.a_min_mps2 - tol).all() and (a[1:] <= lim.a_max_mps2 + tol).all()
+    assert (np.abs(np.diff(a)) <= lim.j_max_mps3 * TPL.dt_s + tol).all()
+    assert s[0] == pytest.approx(0.0, abs=1e-6) and v[0] == pytest.approx(v0, abs=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(gap=st.floats(2.0, 80.0), closer=st.floats(0.5, 30.0), lead_v=st.floats(10.0, 28.0))
+def test_a_closer_cut_in_never_gives_less_braking(gap, closer, lead_v) -> None:
+    _, _, _, a_far = solve(v0=30.0, v_ref=30.0, upper=leader(gap, lead_v))
+    _, _, _, a_near = solve(v0=30.0, v_ref=30.0, upper=leader(max(gap - closer, 0.0), lead_v))
+    assert a_near.min() <= a_far.min() + 1e-3
+
+
+def test_follower_bound_keeps_the_ego_ahead() -> None:
+    # a follower 10 m behind at 30 m/s on the target lane: the ego at 26 m/s must speed up or fail softly
+    t = TPL.times()[1:]
+    lower = -10.0 + 30.0 * t + 4.8 + 0.6 * 30.0
+    res, s, v, a = solve(v0=26.0, v_ref=26.0, lower=lower, tpl=TPL_F)
+    assert res.ok
+    assert a.max() > 1.0, "it accelerates to keep ahead of the follower"
