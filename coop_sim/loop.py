@@ -277,7 +277,7 @@ def write_result(result: RunResult, out_dir: Path) -> dict[str, Path]:
         **result.extra_metadata,
     }
     kinds = {**COLUMN_KINDS, "scenario": "str", "mode": "str", "status": "str", "end_reason": "str", "variant": "int", "seed": "int",
-             "collisions": "int", "lane_changes": "int", "interventions": "int", "interventions_redundant": "int"}  # fmt: skip
+             "collisions": "int", "lane_changes": "int", "interventions": "int", "interventions_redundant": "int", "planner_fallbacks": "int"}  # fmt: skip
     rec = result.recorder
     tables = {
         "summary": parquet_io.table({k: [v] for k, v in summary_row.items()}, kinds, meta),

@@ -61,6 +61,7 @@ def summarise(ego: dict[str, list[Any]], events: dict[str, list[Any]], step_leng
         "lane_change_minus_cut_in_s": first_lc - cut_ins[0] if cut_ins else math.nan,
         "mean_speed_mps": float(v.mean()) if v.size else math.nan,
         "speed_loss_mps": float(v[0] - v.min()) if v.size else math.nan,
+        "planner_fallbacks": _count(events, "planner_fallback"),
         "interventions": _count(events, "injection"),
         "interventions_redundant": sum(
             1 for k, d in zip(events["kind"], events["detail"], strict=True) if k == "injection" and "redundant" in d

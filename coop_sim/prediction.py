@@ -189,6 +189,8 @@ class Injections:
                 reason = "gone"
             elif tr.lane == inj.origin_lane + inj.direction and abs(tr.d_m - corridor.lane_centre_d(tr.lane)) < 0.3:
                 reason = "done"
+            elif tr.lat_speed_mps * inj.direction < -LATERAL_SPEED_MPS:
+                reason = "contradicted"
             elif tr.front_s_m < ego.s_m - 0.5 * ego.length_m:
                 reason = "overtaken"
             elif abs(tr.s_m - ego.s_m) > config.relevance_range_m:

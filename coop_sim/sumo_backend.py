@@ -99,6 +99,7 @@ class SumoBackend:
         self._dt = 0.1
         self._range_m = 300.0
         self._ego_controlled = False
+        self._move_pending = False
 
     # ------------------------------------------------------------------ lifecycle
     def start(self, net: NetworkInfo, *, step_length_s: float, seed: int, world_range_m: float) -> Corridor:
@@ -134,8 +135,16 @@ class SumoBackend:
 
     def close(self) -> None:
         if self._running:
+            if self._move_pending:
+                # libsumo carries a moveToXY not yet executed into the *next* simulation of this
+                # process (seen: a vehicle of the next run vanished at insertion); execute it here
+                try:
+                    libsumo.simulationStep()
+                except (libsumo.TraCIException, libsumo.FatalTraCIError):
+                    pass
             libsumo.close()
             self._running = False
+            self._move_pending = False
 
     def __enter__(self) -> SumoBackend:
         return self
@@ -294,6 +303,7 @@ class SumoBackend:
         length, _ = self._dimensions("ego")
         xf, yf = frames.centre_to_front(x, y, yaw, length)
         libsumo.vehicle.moveToXY(EGO_ID, "", -1, xf, yf, frames.yaw_to_sumo_angle(yaw), 2)
+        self._move_pending = True
         libsumo.vehicle.setSpeed(EGO_ID, speed)
         libsumo.vehicle.setSignals(EGO_ID, bits_from_signals(cmd.signals))
 
@@ -301,11 +311,13 @@ class SumoBackend:
     def advance(self) -> None:
         """One bare SUMO step, reading nothing (the reference of the loop-overhead benchmark)."""
         libsumo.simulationStep()
+        self._move_pending = False
         self._step += 1
 
     def step(self) -> WorldSnapshot:
         try:
             libsumo.simulationStep()
+            self._move_pending = False
         except (libsumo.TraCIException, libsumo.FatalTraCIError) as exc:
             raise BackendError(f"SUMO failed at t = {self._step * self._dt:.1f} s: {exc}") from exc
         self._step += 1

@@ -209,3 +209,25 @@ def test_direction_from_side() -> None:
     assert direction_from_side(0, 1) == 1 and direction_from_side(-1, 0) == 1
     assert direction_from_side(2, 1) == -1
     assert direction_from_side(1, 1) is None
+
+
+def test_a_wrong_injection_cannot_hide_a_real_cut_in() -> None:
+    fs = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(), seed=0)
+    for k in range(4):
+        fs.tick(scene(0.1 * k))
+    assert fs.inject("sc", -1, 0.3).kind == "injection_rejected", "no lane to the right of lane 0"
+    fs.inject("sc", 1, 0.3)
+    # the driver said left, but the vehicle is on lane 1 moving right: the system's evidence wins
+    fs2 = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(), seed=0)
+    snap = lambda t, d: snapshot(t, ego_at(250.0 + 28.0 * t, 1, 28.0), vehicle("x", 320.0 + 25.0 * t, d, 25.0))  # noqa: E731
+    for k in range(4):
+        fs2.tick(snap(0.1 * k, 7.0))
+    fs2.inject("x", 1, 0.3)
+    assert fs2.inject("x", 1, 0.3).detail.startswith("left")
+    released, d, k = [], 7.0, 4
+    while not released and k < 30:
+        d -= 0.12
+        out, released = fs2.tick(snap(0.1 * k, d))
+        k += 1
+    assert [r.detail for r in released] == ["left: contradicted"]
+    assert out.prediction.vehicles["keep"]["x"].p_right > 0.5 and not out.prediction.vehicles["keep"]["x"].injected

@@ -1,0 +1,118 @@
+"""The automated mode end to end on the paper's scenarios (real libsumo, real Clarabel)."""
+
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from coop_sim import scenario
+from coop_sim.frames import Corridor
+from coop_sim.loop import run_scenario
+from coop_sim.planner import EgoState, LateralPlan, PlannerConfig, candidates, smoothstep
+from tests.conftest import events_of, first_event, read
+
+HIGHWAY = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={})
+
+
+def test_lateral_profile_and_candidates() -> None:
+    assert smoothstep(0.0) == 0.0 and smoothstep(1.0) == 1.0 and smoothstep(0.5) == pytest.approx(0.5)
+    cfg = PlannerConfig()
+    ego = EgoState(t_s=10.0, s_m=500.0, d_m=3.5, v_mps=28.0, a_mps2=0.0, length_m=4.8, lane=1)
+    names = [c.name for c in candidates(ego, None, HIGHWAY, cfg)]
+    assert names == ["keep", "change_left", "change_right"]
+    change = next(c for c in candidates(ego, None, HIGHWAY, cfg) if c.name == "change_left").lateral
+    assert change.move_start_t_s == pytest.approx(13.0), "the lateral move starts 3 s after the decision (indicator)"
+    assert change.crossing_t_s == pytest.approx(15.0) and change.lane_at(14.9) == 1 and change.lane_at(15.0) == 2
+    assert change.d_at(13.0, HIGHWAY) == pytest.approx(3.5) and change.d_at(17.0, HIGHWAY) == pytest.approx(7.0)
+    during = EgoState(t_s=14.0, s_m=530.0, d_m=4.0, v_mps=28.0, a_mps2=0.0, length_m=4.8, lane=1)
+    assert [c.name for c in candidates(during, change, HIGHWAY, cfg)] == ["continue", "abort"]
+    after = EgoState(t_s=15.5, s_m=560.0, d_m=6.0, v_mps=28.0, a_mps2=0.0, length_m=4.8, lane=2)
+    assert [c.name for c in candidates(after, change, HIGHWAY, cfg)] == ["continue"], "no abort after the line"
+    left_lane = EgoState(t_s=1.0, s_m=500.0, d_m=7.0, v_mps=28.0, a_mps2=0.0, length_m=4.8, lane=2)
+    assert [c.name for c in candidates(left_lane, None, HIGHWAY, cfg)] == ["keep", "change_right"]
+    assert isinstance(change, LateralPlan)
+
+
+@pytest.fixture(scope="module")
+def s1(tmp_path_factory):
+    from coop_sim.loop import write_result
+
+    out = tmp_path_factory.mktemp("s1")
+    result = run_scenario(scenario.load("s1_truck_overtake"), "automated")
+    write_result(result, out)
+    return result, out
+
+
+def test_s1_the_ego_moves_left_before_the_cut_in_with_the_indicator_3_s_ahead(s1) -> None:
+    result, out = s1
+    ev = events_of(out)
+    ind = first_event(ev, "indicator_on", "ego")
+    lc = first_event(ev, "lane_change_start", "ego")
+    cut = first_event(ev, "cut_in_start", "car")
+    assert lc["t_s"] - ind["t_s"] == pytest.approx(3.0, abs=0.11)
+    assert lc["t_s"] < cut["t_s"], "the system predicted the cut-in and moved left before it"
+    assert first_event(ev, "lane_change_end", "ego")["detail"] == "lane 1 -> 2"
+    assert result.summary["peak_decel_mps2"] <= 1.0
+    assert result.summary["collisions"] == 0
+    ego = read(out, "ego")
+    lit = [il for t, il in zip(ego["t_s"], ego["indicator_left"], strict=True) if ind["t_s"] + 0.15 <= t <= lc["t_s"]]
+    assert lit and all(lit), "the indicator is on from the decision to the lateral move"
+    assert set(ego["plan_status"]) <= {"ok", "following"}
+    assert all(b in ("keep", "left", "right") for b in ego["behaviour"])
+
+
+@pytest.mark.parametrize(("name", "min_decel"), [("s2_sports_car", 2.0), ("s3_ramp_merge", 3.0)])
+def test_without_prediction_the_ego_must_brake(name: str, min_decel: float) -> None:
+    # the paper's premise: no motif covers the sports car (s2) or the van at the end of its lane (s3)
+    result = run_scenario(scenario.load(name), "automated")
+    assert result.summary["peak_decel_mps2"] >= min_decel
+    assert result.summary["collisions"] == 0
+
+
+def test_brake_light_mirrors_deceleration() -> None:
+    result = run_scenario(scenario.load("s2_sports_car"), "automated")
+    ego = result.recorder.ego
+    for a, brake in zip(ego["accel_mps2"], ego["brake_light"], strict=True):
+        if a < -0.6:
+            assert brake
+        if a > -0.4:
+            assert not brake
+
+
+def test_automated_runs_repeat_exactly_in_one_process() -> None:
+    # a pending moveToXY must not leak into the next simulation of the process
+    a = run_scenario(scenario.load("s1_truck_overtake", seed=4), "automated").summary
+    b = run_scenario(scenario.load("s1_truck_overtake", seed=4), "automated").summary
+    keys = [k for k in a if k not in ("wall_time_s", "real_time_factor")]
+    assert [a[k] for k in keys] == pytest.approx([b[k] for k in keys], nan_ok=True)
+
+
+@pytest.mark.parametrize("name", ["s1_truck_overtake", "s2_sports_car", "s3_ramp_merge"])
+def test_no_collision_across_variants(name: str) -> None:
+    for seed in (1, 2, 3):
+        assert run_scenario(scenario.load(name, seed=seed), "automated").summary["collisions"] == 0, seed
+
+
+BASELINE: dict[str, dict] = {}
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    name=st.sampled_from(["s2_sports_car", "s3_ramp_merge"]),
+    actor=st.integers(0, 1),
+    direction=st.sampled_from(["left", "right"]),
+    at_s=st.floats(0.5, 12.0),
+)
+def test_human_input_cannot_make_the_car_unsafe(name, actor, direction, at_s) -> None:
+    """Random injections (any vehicle, direction, time): no collision, no worse headway than automated."""
+    sc = scenario.load(name)
+    vehicle = sc.actors[actor].actor_id
+    if name not in BASELINE:
+        BASELINE[name] = run_scenario(sc, "automated").summary
+    inj = run_scenario(
+        scenario.load(name, overrides=[f'injections=[{{vehicle = "{vehicle}", at_s = {at_s:.2f}, direction = "{direction}"}}]']), "automated"
+    ).summary
+    assert inj["collisions"] == 0
+    # NaN: never behind anyone (e.g. the ego moved to a free lane)
+    assert math.isnan(inj["min_thw_s"]) or inj["min_thw_s"] >= min(BASELINE[name]["min_thw_s"], 0.5) - 0.05
