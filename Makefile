@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 RUN_OUT ?= results/run
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test nets lint bench eval-prediction clean
+.PHONY: help install run test nets lint bench eval-prediction eval-modes clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -20,8 +20,8 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP) ## create .venv and install coop-sim with its pinned dependencies (idempotent)
 
-run: $(STAMP) ## the main job: the paper's three scenarios (reactive), results in results/run/
-	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive --seeds 1 --out $(RUN_OUT)
+run: $(STAMP) ## the main job: the paper's three scenarios (reactive, automated), results in results/run/
+	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated --seeds 3 --out $(RUN_OUT)
 
 test: $(STAMP) ## all tests, real SUMO included
 	$(PY) -m pytest -q
@@ -37,9 +37,13 @@ lint: $(STAMP) ## ruff (lint and format check) and mypy
 bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, prediction time per tick
 	$(PY) benchmarks/bench_loop.py
 	$(PY) benchmarks/bench_prediction.py
+	$(PY) benchmarks/bench_planning.py --dense
 
 eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
 	$(PY) -m coop_sim.eval_prediction --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md
+
+eval-modes: $(STAMP) ## outcomes per family and mode (21 variants each) -> docs/AUTOMATED_RESULTS.md
+	$(PY) -m coop_sim.eval_modes --modes reactive,automated --variants 20 --out docs/AUTOMATED_RESULTS.md
 
 clean: ## remove results and caches (keeps .venv)
 	rm -rf results .pytest_cache .hypothesis

@@ -10,6 +10,7 @@ of the move; the brake light while decelerating.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 from coop_sim.foresight import ForesightOutput
@@ -74,7 +75,7 @@ class AutomatedController:
         if foresight is not None and math.isclose(foresight.t_s, t):
             self._tick(snapshot, foresight)
         else:
-            self._record = {**self._record, "plan_status": "following", "solve_time_ms": 0.0, "qps_solved": 0}
+            self._record = {**self._record, "plan_status": "following", "solve_time_ms": 0.0, "plan_time_ms": 0.0, "qps_solved": 0}
         s, v, a = integrate(ego.s_m, self.v_mps, self.a_mps2, self.jerk_mps3, self.dt_s)
         self.v_mps, self.a_mps2 = v, a
         t_next = t + self.dt_s
@@ -95,7 +96,9 @@ class AutomatedController:
         state = EgoState(t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t))
         tracks = list(foresight.tracks.values())
         alternatives = t >= self._alternatives_due_t_s - 1e-9 or self.fallback
+        t0 = time.perf_counter()
         tick = self.planner.plan(state, self.lateral, foresight.prediction, tracks, alternatives=alternatives)
+        plan_ms = (time.perf_counter() - t0) * 1e3
         if alternatives:
             self._alternatives_due_t_s = t + self.config.alternatives_period_s
         lim = self.planner.templates[False].limits
@@ -132,6 +135,7 @@ class AutomatedController:
             "behaviour": behaviour,
             "plan_status": status,
             "solve_time_ms": tick.solve_time_ms,
+            "plan_time_ms": plan_ms,
             "qps_solved": tick.qps_solved,
             "plan_cost": cost,
             "plan_v_end_mps": float(tick.v_plan_mps[-1]),

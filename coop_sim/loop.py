@@ -250,7 +250,7 @@ def run_scenario(
 
 
 #: Columns that measure the machine, not the simulation (excluded from determinism comparisons).
-TIMING_COLUMNS = ("wall_time_s", "real_time_factor", "solve_time_ms")
+TIMING_COLUMNS = ("wall_time_s", "real_time_factor", "solve_time_ms", "plan_time_ms")
 
 
 def write_result(result: RunResult, out_dir: Path) -> dict[str, Path]:

@@ -15,7 +15,7 @@ EGO_COLUMNS = (
     "t_s", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
     "indicator_left", "indicator_right", "brake_light",
     "leader_id", "gap_m", "ttc_s", "thw_s", "drac_mps2",
-    "behaviour", "plan_status", "solve_time_ms", "qps_solved", "plan_cost",
+    "behaviour", "plan_status", "solve_time_ms", "plan_time_ms", "qps_solved", "plan_cost",
     "plan_v_end_mps", "plan_s_mid_m", "plan_d_mid_m", "plan_s_end_m", "plan_d_end_m",
 )  # fmt: skip
 VEHICLE_COLUMNS = (
@@ -69,7 +69,7 @@ class RunRecorder:
                 "ttc_s": lead.ttc_s if lead else math.inf,
                 "thw_s": lead.thw_s if lead else math.inf,
                 "drac_mps2": lead.drac_mps2 if lead else 0.0,
-                "behaviour": None, "plan_status": None, "solve_time_ms": None, "qps_solved": None, "plan_cost": None,
+                "behaviour": None, "plan_status": None, "solve_time_ms": None, "plan_time_ms": None, "qps_solved": None, "plan_cost": None,
                 "plan_v_end_mps": None, "plan_s_mid_m": None, "plan_d_mid_m": None, "plan_s_end_m": None, "plan_d_end_m": None,
             }  # fmt: skip
             row.update(controller_record)

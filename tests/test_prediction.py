@@ -219,12 +219,11 @@ def test_a_wrong_injection_cannot_hide_a_real_cut_in() -> None:
     fs.inject("sc", 1, 0.3)
     # the driver said left, but the vehicle is on lane 1 moving right: the system's evidence wins
     fs2 = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(), seed=0)
-    snap = lambda t, d: snapshot(t, ego_at(250.0 + 28.0 * t, 1, 28.0), vehicle("x", 320.0 + 25.0 * t, d, 25.0))  # noqa: E731
+    snap = lambda t, d: snapshot(t, ego_at(250.0 + 28.0 * t, 0, 28.0), vehicle("x", 320.0 + 25.0 * t, d, 25.0))  # noqa: E731
     for k in range(4):
-        fs2.tick(snap(0.1 * k, 7.0))
-    fs2.inject("x", 1, 0.3)
+        fs2.tick(snap(0.1 * k, 3.5))
     assert fs2.inject("x", 1, 0.3).detail.startswith("left")
-    released, d, k = [], 7.0, 4
+    released, d, k = [], 3.5, 4
     while not released and k < 30:
         d -= 0.12
         out, released = fs2.tick(snap(0.1 * k, d))
