@@ -61,8 +61,10 @@ class ReactiveController:
 def make_controller(mode: str) -> Controller:
     if mode == "reactive":
         return ReactiveController()
-    if mode == "automated":
+    if mode in ("automated", "cooperative"):
         from coop_sim.automated import AutomatedController
 
-        return AutomatedController()
+        ctrl = AutomatedController()
+        ctrl.name = mode  # the same system; cooperative adds the driver's input in the loop
+        return ctrl
     raise NotImplementedError(f"mode {mode!r} is not available yet: use --mode reactive or automated")

@@ -18,6 +18,7 @@ import numpy as np
 
 from coop_sim import __version__, metrics
 from coop_sim.controllers import Controller, make_controller
+from coop_sim.cooperative import HumanStage, ReplaySource, Source, session_for
 from coop_sim.foresight import Foresight, direction_from_side
 from coop_sim.frames import Corridor
 from coop_sim.lanechange import LaneChangeDetector
@@ -148,8 +149,15 @@ def run_scenario(
     controller: Controller | None = None,
     observers: tuple[Any, ...] = (),
     stop_on_collision: bool = True,
+    source: Source | None = None,
 ) -> RunResult:
-    """Run one scenario to its end in this process and return what was recorded."""
+    """Run one scenario to its end in this process and return what was recorded.
+
+    ``source``: the driver's gaze and button input (cooperative mode; default: the scenario's
+    session replayed in process).
+    """
+    if mode == "cooperative" and source is None:
+        source = ReplaySource(session_for(scenario))
     controller = controller or make_controller(mode)
     backend = SumoBackend()
     wall0 = time.perf_counter()
@@ -178,6 +186,7 @@ def run_scenario(
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
         pending_injections = sorted(scenario.injections, key=lambda i: i.at_s)
         output = None
+        human = HumanStage(corridor, source) if source is not None else None
         beliefs: dict[str, dict[str, Any]] = {}
         record: dict[str, Any] = {}
         while True:
@@ -209,13 +218,15 @@ def run_scenario(
                 if m.cut_in:
                     cut_ins.add(m.actor_id)
                     emit(Event(t_s=snapshot.t_s, kind="cut_in_start", vehicle_id=m.actor_id, detail=m.action))
+            if human is not None:
+                human.drain(snapshot)
             behaviour = record.get("behaviour")
             if behaviour not in ALTERNATIVES:  # a controller without behaviours: what the ego does now
                 behaviour = {1: "left", -1: "right"}.get(lanes.direction(EGO_ID), "keep")
             if snapshot.step % scenario.controller_every_steps == 0:
 
                 def driver_input(tracks: dict[str, Track], snap: WorldSnapshot = snapshot, behaviour: str = behaviour) -> list[Event]:
-                    due = []
+                    due = human.presses(snap, tracks, foresight, behaviour) if human is not None else []
                     while pending_injections and pending_injections[0].at_s <= snap.t_s + 1e-9:
                         due.append(_scripted_injection(pending_injections.pop(0), foresight, tracks, snap, corridor, behaviour))
                     return due

@@ -13,9 +13,9 @@ probability with smooth functions (logistic sigmoids ``sig(x) = 1 / (1 + exp(-x)
   (the acceleration lane) near its end: ``p = sig((MERGE_T_END_S - t_end) / MERGE_T_WIDTH)`` with
   ``t_end`` the time to the lane end at the current speed.
 * **lateral motion**: the vehicle already moves sideways towards the target lane:
-  ``p = sig((vd * dir - LATERAL_SPEED_MPS) / LATERAL_WIDTH)``, times
-  ``sig((offset * dir + SETTLING_OFFSET_M) / SETTLING_WIDTH_M)`` (``offset`` from its lane centre), so
-  a vehicle settling onto the centre of the lane it has just entered is not predicted to go on.
+  ``p = sig((vd * dir - LATERAL_SPEED_MPS) / LATERAL_WIDTH)``, except in the direction it has just
+  come from another lane (within ``SETTLING_S``, while still moving): it is settling onto the
+  centre of the lane it entered, not starting another change.
 
 The intention motifs (closing, merge-end) are multiplied by the **gap acceptance** on the target
 lane (front and rear time gaps, rear TTC), the lateral motif is not (a vehicle already moving has
@@ -62,10 +62,9 @@ MERGE_T_WIDTH = 1.0
 # at about 1.2 m/s.
 LATERAL_SPEED_MPS = 0.5
 LATERAL_WIDTH = 0.12
-#: ... unless the vehicle is more than this on the other side of its lane centre, i.e. it has just
-#: crossed into this lane and is settling onto the centre.
-SETTLING_OFFSET_M = 0.3
-SETTLING_WIDTH_M = 0.1
+#: ... unless it crossed into its lane from that side within this time and has not yet stopped
+#: moving sideways (it is settling onto the centre: a lateral move of 3 s is half done at the line).
+SETTLING_S = 2.5
 # --- gap acceptance. Critical gaps estimated for motorway lane changes are around 1 s for the
 # lead gap and somewhat more for the lag gap (Toledo, Koutsopoulos & Ben-Akiva 2003; Ahmed 1999);
 # the aggressive cut-ins this tool studies accept less, so the thresholds are permissive.
@@ -187,7 +186,9 @@ class Injections:
             reason = None
             if tr is None:
                 reason = "gone"
-            elif tr.lane == inj.origin_lane + inj.direction and abs(tr.d_m - corridor.lane_centre_d(tr.lane)) < 0.3:
+            elif tr.lane == inj.origin_lane + inj.direction:
+                # crossed the line: the change is done (held longer, the injection would predict a
+                # second change from the new lane)
                 reason = "done"
             elif tr.lat_speed_mps * inj.direction < -LATERAL_SPEED_MPS:
                 reason = "contradicted"
@@ -277,8 +278,27 @@ class Predictor:
         self.corridor = corridor
         self.config = config
         self.injections = Injections()
+        self._lane: dict[str, int] = {}
+        self._entered: dict[str, tuple[int, float]] = {}
+        """vehicle_id -> (direction it came from, time) of its last lane change."""
+
+    def _settling_direction(self, tr: Track, t_s: float) -> int:
+        """+1/-1 while the vehicle settles after entering its lane moving left/right, else 0."""
+        last = self._lane.get(tr.vehicle_id)
+        self._lane[tr.vehicle_id] = tr.lane
+        if last is not None and last != tr.lane:
+            self._entered[tr.vehicle_id] = (1 if tr.lane > last else -1, t_s)
+        entry = self._entered.get(tr.vehicle_id)
+        if entry is None:
+            return 0
+        direction, t_entry = entry
+        if t_s - t_entry > SETTLING_S or tr.lat_speed_mps * direction < 0.2:
+            del self._entered[tr.vehicle_id]
+            return 0
+        return direction
 
     def predict(self, t_s: float, ego: VehicleState, tracks: list[Track]) -> Prediction:
+        """The prediction of this tick (call once per tick, in time order: it remembers lane entries)."""
         cfg = self.config
         corridor = self.corridor
         confirmed = [t for t in tracks if t.confirmed]
@@ -293,11 +313,11 @@ class Predictor:
                 for alt in ALTERNATIVES:
                     per_alt[alt][tr.vehicle_id] = forced
                 continue
-            # moving sideways away from its lane centre (towards the line); moving back towards the
-            # centre is settling after a change that crossed the line, not a new one
-            offset = tr.d_m - corridor.lane_centre_d(tr.lane)
-            lat_left = sig((tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH) * sig((offset + SETTLING_OFFSET_M) / SETTLING_WIDTH_M)
-            lat_right = sig((-tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH) * sig((SETTLING_OFFSET_M - offset) / SETTLING_WIDTH_M)
+            # a vehicle that has just crossed into this lane keeps moving the same way while it settles
+            # onto the lane centre: that is the end of its change, not a new one
+            settling = self._settling_direction(tr, t_s)
+            lat_left = 0.0 if settling == 1 else sig((tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH)
+            lat_right = 0.0 if settling == -1 else sig((-tr.lat_speed_mps - LATERAL_SPEED_MPS) / LATERAL_WIDTH)
             leader, _ = _around(lanes, tr.lane, tr.s_m, tr.vehicle_id)
             left_lane, right_lane = tr.lane + 1, tr.lane - 1
             left = _around(lanes, left_lane, tr.s_m, tr.vehicle_id) if left_lane < corridor.main_lanes else None

@@ -8,6 +8,7 @@ error names the file, the field and the fix. The format is documented in ``scena
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -22,6 +23,7 @@ import numpy as np
 from coop_sim.nets import NETWORKS, NetworkInfo
 from coop_sim.perception import SensorConfig
 from coop_sim.prediction import PredictionConfig
+from coop_sim.virtual_driver import DriverSpec
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -145,6 +147,8 @@ class Scenario:
     sensor: SensorConfig
     prediction: PredictionConfig
     injections: tuple[InjectionSpec, ...]
+    driver: DriverSpec | None
+    """The virtual driver of cooperative runs (``[driver]``), if any."""
     variant_values: dict[str, Any]
     resolved: dict[str, Any]
     """The raw scenario after variants and overrides (what was run), JSON-serialisable."""
@@ -459,6 +463,11 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
     sensor = _config_table(top, "sensor", SensorConfig)
     prediction = _config_table(top, "prediction", PredictionConfig)
     injections = _injections(top, actors, origin)
+    driver = None
+    if top.has("driver"):
+        driver = _config_table(top, "driver", DriverSpec)
+        if driver.target not in {a.actor_id for a in actors}:
+            raise ScenarioError(f"{origin}: driver.target: no actor {driver.target!r}; use one of {', '.join(a.actor_id for a in actors)}")
     top.raw("variants", {})
     top.done()
     return Scenario(
@@ -479,6 +488,7 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
         sensor=sensor,
         prediction=prediction,
         injections=injections,
+        driver=driver,
         variant_values=variant_values,
         resolved=json.loads(json.dumps(raw)),
         file_sha256=sha,
@@ -489,14 +499,18 @@ def _config_table(top: _Table, key: str, cls: type) -> Any:
     """A table whose keys are the fields of a frozen config dataclass (defaults for missing keys)."""
     t = top.table(key, {})
     assert t is not None
-    fields = {f.name: f for f in __import__("dataclasses").fields(cls)}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
     values: dict[str, Any] = {}
     for name, f in fields.items():
         if not t.has(name):
             t.used.add(name)
+            if f.default is dataclasses.MISSING:
+                raise t.fail(name, "missing", f"add `{name} = ...` to the [{key}] table")
             continue
         default = f.default
-        if isinstance(default, bool):
+        if f.type in ("str", str):
+            values[name] = t.string(name)
+        elif isinstance(default, bool):
             values[name] = t.boolean(name)
         elif isinstance(default, int):
             values[name] = t.integer(name)

@@ -148,7 +148,7 @@ def test_injection_holds_until_the_change_is_done() -> None:
     for alt in ALTERNATIVES:
         p = out.prediction.vehicles[alt]["sc"]
         assert (p.p_left, p.p_right, p.injected) == (1.0, 0.0, True)
-    # it changes lanes over 3 s; the injection is released once it is on lane 1
+    # it changes lanes over 3 s; the injection is released once it crosses into lane 1 (half way)
     d = 0.0
     reasons = []
     while not reasons and t < 6.0:
@@ -157,7 +157,7 @@ def test_injection_holds_until_the_change_is_done() -> None:
         _, released = fs.tick(scene(t, d))
         reasons = [r.detail for r in released]
     assert reasons == ["left: done"]
-    assert t == pytest.approx(0.5 + 3.0, abs=0.35)
+    assert t == pytest.approx(0.5 + 1.5, abs=0.25)
 
 
 @pytest.mark.parametrize(("timeout_s", "reason", "after_s"), [(30.0, "left: overtaken", 8.8), (4.0, "left: timeout", 4.0)])

@@ -52,8 +52,9 @@ def test_scripted_injection_appears_in_the_results(run_to) -> None:
     assert inj[0]["detail"].startswith("left (system p = 0.0"), "not redundant: the system did not predict it"
     rel = [e for e in ev if e["kind"] == "injection_released"]
     assert len(rel) == 1 and rel[0]["detail"] == "left: done"
-    cut_end = next(e["t_s"] for e in ev if e["kind"] == "cut_in_end")
-    assert rel[0]["t_s"] == pytest.approx(cut_end, abs=0.3)
+    # released when the sports car crosses into the ego's lane, half way through its 3 s move
+    cut = next(e["t_s"] for e in ev if e["kind"] == "cut_in_start")
+    assert rel[0]["t_s"] == pytest.approx(cut + 0.1 + 1.5, abs=0.3)
     veh = read(out, "vehicles")
     during = [
         (p, i)

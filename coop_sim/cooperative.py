@@ -1,0 +1,147 @@
+"""The human side in the loop: gaze and button input -> selection -> injected prediction.
+
+A *source* delivers the session's messages up to the current simulation time: in process
+(:class:`ReplaySource`, the default for batch runs) or through the Zenoh replay bridge
+(:mod:`coop_sim.zenoh_bus`). :class:`HumanStage` drains it on the loop thread, keeps the gaze
+history and the ego's poses, and on each button press selects a vehicle (Eq. 1-2) among the
+perceived ones and injects its lane change towards the side it is on. Nothing else is overridden:
+the planner still plans.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from coop_sim.display import Display
+from coop_sim.foresight import DIRECTION_NAMES, Foresight, direction_from_side
+from coop_sim.frames import Corridor
+from coop_sim.gaze import DEFAULT_LOOK_HEIGHT_M, LOOK_HEIGHT_M, Candidate, HumanInput, SelectionConfig, Session, read_session, select
+from coop_sim.perception import Track
+from coop_sim.types import EGO_ID, Event, WorldSnapshot
+
+GAZE_DIR = Path(__file__).resolve().parent.parent / "gaze"
+
+
+class Source(Protocol):
+    def poll(self, t_s: float) -> list[tuple[str, Any]]:
+        """Messages (topic, payload) that arrived up to simulation time ``t_s``."""
+        ...
+
+    def online(self) -> bool: ...
+
+
+class ReplaySource:
+    """A recorded session replayed in process, in lockstep with the simulation clock."""
+
+    def __init__(self, session: Session) -> None:
+        self._messages = list(session.messages)
+        self._times = [m.get("device_time_us", 0) * 1e-6 for _, m in self._messages]
+        self._next = 0
+
+    def poll(self, t_s: float) -> list[tuple[str, Any]]:
+        end = bisect.bisect_right(self._times, t_s + 1e-9)
+        out, self._next = self._messages[self._next : end], max(self._next, end)
+        return out
+
+    def online(self) -> bool:
+        return True
+
+
+def session_path(scenario_name: str) -> Path:
+    return GAZE_DIR / f"{scenario_name}.gaze.jsonl"
+
+
+def session_for(scenario: Any) -> Session:
+    """The scenario's recorded session (nominal run), or one the virtual driver makes for a variant
+    from an ``automated`` reference run of that variant."""
+    path = session_path(scenario.name)
+    if scenario.variant == 0 and path.exists():
+        return read_session(path)
+    return generate_session(scenario)
+
+
+def generate_session(scenario: Any) -> Session:
+    from coop_sim.loop import run_scenario
+    from coop_sim.virtual_driver import make_session
+
+    if scenario.driver is None:
+        raise ValueError(f"{scenario.source}: cooperative mode needs a [driver] table (the virtual driver's target) or a recorded session")
+    ref = run_scenario(scenario, "automated")
+    rec = ref.recorder
+    return make_session(scenario.name, scenario.driver, rec.ego, rec.vehicles, rec.events, Display())
+
+
+class HumanStage:
+    def __init__(self, corridor: Corridor, source: Source, display: Display | None = None, config: SelectionConfig | None = None) -> None:
+        self.corridor = corridor
+        self.source = source
+        self.display = display or Display()
+        self.config = config or SelectionConfig()
+        self.input = HumanInput(self.display)
+        self._pose_t: list[float] = []
+        self._poses: list[tuple[float, float, float]] = []
+        self.feedback: list[dict[str, Any]] = []
+
+    def drain(self, snapshot: WorldSnapshot) -> None:
+        """Take in what arrived up to now (every step, on the loop thread)."""
+        ego = snapshot.ego
+        if ego is not None:
+            self._pose_t.append(snapshot.t_s)
+            self._poses.append((ego.x_m, ego.y_m, ego.yaw_rad))
+        for topic, payload in self.source.poll(snapshot.t_s):
+            (self.input.add_gaze if topic == "gaze" else self.input.add_button)(payload)
+
+    def _pose_at(self, t_s: float) -> tuple[float, float, float]:
+        i = max(0, min(len(self._poses) - 1, bisect.bisect_right(self._pose_t, t_s + 1e-9) - 1))
+        return self._poses[i]
+
+    def presses(self, snapshot: WorldSnapshot, tracks: dict[str, Track], foresight: Foresight, behaviour: str) -> list[Event]:
+        """Handle the button presses that arrived: select, inject, give feedback."""
+        events: list[Event] = []
+        ego = snapshot.ego
+        assert ego is not None
+        while self.input.presses:
+            press = self.input.presses.popleft()
+            t = snapshot.t_s
+            events.append(Event(t_s=t, kind="button", vehicle_id=EGO_ID, detail=f"seq {press.seq} at device {press.t_s:.2f} s"))
+            samples = self.input.window(press.t_s, self.config.window_s)
+            rays = [self.display.ray_world(s.panel, s.x_px, s.y_px, *self._pose_at(s.t_s)) for s in samples]
+            cands = [
+                Candidate(vehicle_id=tr.vehicle_id, x_m=xy[0], y_m=xy[1], z_m=LOOK_HEIGHT_M.get(tr.vtype, DEFAULT_LOOK_HEIGHT_M), lane=tr.lane)
+                for tr in tracks.values()
+                if tr.confirmed
+                for xy in [self.corridor.to_world(tr.s_m, tr.d_m)]
+            ]
+            sel = select(rays, cands, self.config)
+            if sel.vehicle_id is None:
+                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=sel.reason))
+                self.feedback.append({"t_s": t, "selected": None, "reason": sel.reason})
+                continue
+            lane = tracks[sel.vehicle_id].lane
+            direction = direction_from_side(lane, self.corridor.lane_of_d(ego.d_m))
+            angle = math.degrees(math.asin(min(sel.e_best, 1.0)))
+            detail = f"e = {sel.e_best:.4f} ({angle:.2f} deg), runner-up {sel.e_second:.4f}, {sel.n_samples} samples"
+            if direction is None:
+                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=sel.vehicle_id, detail=f"in the ego's lane: no lane change to inject; {detail}"))
+                self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "reason": "same lane"})
+                continue
+            events.append(Event(t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{DIRECTION_NAMES[direction]}; {detail}"))
+            if sel.vehicle_id in foresight.predictor.injections.active:
+                # a second press on the same vehicle cancels its injection
+                cancelled = foresight.cancel(sel.vehicle_id, t)
+                if cancelled is not None:
+                    events.append(cancelled)
+                self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "reason": "cancelled"})
+                continue
+            events.append(foresight.inject(sel.vehicle_id, direction, t, behaviour))
+            self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "direction": DIRECTION_NAMES[direction], "reason": "selected"})
+        return events
+
+
+def rays_array(rays: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    return np.array([np.concatenate([o, d]) for o, d in rays])
