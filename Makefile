@@ -30,8 +30,8 @@ nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netcon
 	$(PY) -m coop_sim.nets
 
 lint: $(STAMP) ## ruff (lint and format check) and mypy
-	$(VENV)/bin/ruff check coop_sim tests benchmarks
-	$(VENV)/bin/ruff format --check coop_sim tests benchmarks
+	$(VENV)/bin/ruff check coop_sim tests benchmarks gaze
+	$(VENV)/bin/ruff format --check coop_sim tests benchmarks gaze
 	$(VENV)/bin/mypy coop_sim
 
 bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, prediction time per tick

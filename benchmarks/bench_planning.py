@@ -52,7 +52,9 @@ def measure(label: str, sc: scenario.Scenario, repeats: int) -> None:
         in_range.append(len(result.recorder.vehicles["t_s"]) / max(len(ego["t_s"]), 1))
     sim = sc.duration_s
     b, f = min(bares), min(fulls)
-    print(f"{label}: {n_total} vehicles in the simulation, {statistics.median(in_range):.0f} within the ego's {sc.world_range_m:.0f} m range")
+    print(
+        f"{label}: {n_total} vehicles in the simulation, {statistics.median(in_range):.0f} within the ego's {sc.world_range_m:.0f} m range"
+    )
     print(f"  planning per tick (all candidates x compositions): median {statistics.median(plan_ms):.2f} ms, p95 {np.percentile(plan_ms, 95):.2f} ms, "
           f"{statistics.mean(qps):.2f} QPs per tick")  # fmt: skip
     print(f"  bare SUMO stepping : best {b:.2f} s of {repeats} -> {sim / b:.0f}x real time")

@@ -64,13 +64,17 @@ class AutomatedController:
         if self.lateral is not None and t >= self.lateral.end_t_s:
             self.lane = self.lateral.to_lane
             if self._moving:
-                self._events.append(Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"lane {self.lateral.origin_lane} -> {self.lane}"))
+                self._events.append(
+                    Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"lane {self.lateral.origin_lane} -> {self.lane}")
+                )
             self.lateral = None
             self._moving = False
         if self.lateral is not None and self.lateral.kind == "change" and not self._moving and t >= self.lateral.move_start_t_s - 1e-9:
             # the ego's lane change starts when its planned lateral move does (not when it is first visible)
             side = "left" if self.lateral.direction > 0 else "right"
-            self._events.append(Event(t_s=t, kind="lane_change_start", vehicle_id=EGO_ID, detail=f"{side} from lane {self.lateral.origin_lane}"))
+            self._events.append(
+                Event(t_s=t, kind="lane_change_start", vehicle_id=EGO_ID, detail=f"{side} from lane {self.lateral.origin_lane}")
+            )
             self._moving = True
         if foresight is not None and math.isclose(foresight.t_s, t):
             self._tick(snapshot, foresight)
@@ -93,7 +97,9 @@ class AutomatedController:
         ego = snapshot.ego
         assert ego is not None
         t = snapshot.t_s
-        state = EgoState(t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t))
+        state = EgoState(
+            t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t)
+        )
         tracks = list(foresight.tracks.values())
         alternatives = t >= self._alternatives_due_t_s - 1e-9 or self.fallback
         t0 = time.perf_counter()
@@ -106,7 +112,9 @@ class AutomatedController:
             a_target = fallback_accel(state, tracks, self.corridor, self.desired_speed_mps)
             self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, (a_target - self.a_mps2) / self.dt_s))
             if not self.fallback:
-                self._events.append(Event(t_s=t, kind="planner_fallback", vehicle_id=EGO_ID, detail=f"all {len(tick.all)} candidates failed"))
+                self._events.append(
+                    Event(t_s=t, kind="planner_fallback", vehicle_id=EGO_ID, detail=f"all {len(tick.all)} candidates failed")
+                )
             self.fallback = True
             status, behaviour, cost = "fallback", "keep" if self.lateral is None else self.lateral.behaviour, math.nan
         else:
@@ -115,13 +123,22 @@ class AutomatedController:
             if cand.new_lane_change:
                 side = "left" if cand.lateral.direction > 0 else "right"
                 self._events.append(
-                    Event(t_s=t, kind="indicator_on", vehicle_id=EGO_ID, detail=f"{side}: lateral move at t = {cand.lateral.move_start_t_s:.1f} s")
+                    Event(
+                        t_s=t,
+                        kind="indicator_on",
+                        vehicle_id=EGO_ID,
+                        detail=f"{side}: lateral move at t = {cand.lateral.move_start_t_s:.1f} s",
+                    )
                 )
                 self.lateral = cand.lateral
             elif cand.name == "abort":
-                self._events.append(Event(t_s=t, kind="lane_change_abort", vehicle_id=EGO_ID, detail=f"back to lane {cand.lateral.origin_lane}"))
+                self._events.append(
+                    Event(t_s=t, kind="lane_change_abort", vehicle_id=EGO_ID, detail=f"back to lane {cand.lateral.origin_lane}")
+                )
                 if self._moving:
-                    self._events.append(Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"aborted, back on lane {cand.lateral.origin_lane}"))
+                    self._events.append(
+                        Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"aborted, back on lane {cand.lateral.origin_lane}")
+                    )
                 self._moving = False
                 self.lateral = cand.lateral
             self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, tick.jerk_first_mps3))

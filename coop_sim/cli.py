@@ -18,17 +18,34 @@ from coop_sim.sumo_backend import BackendError
 PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
 
 
-def _run_one(path: str, mode: str, out: Path, seed: int | None, overrides: list[str]) -> dict[str, object]:
+def _run_one(
+    path: str, mode: str, out: Path, seed: int | None, overrides: list[str], transport: str = "inprocess", port: int = 7447
+) -> dict[str, object]:
     from coop_sim.loop import run_scenario, write_result
 
     sc = scenario_mod.load(path, seed=seed, overrides=overrides)
-    result = run_scenario(sc, mode)
+    if mode == "cooperative" and transport == "zenoh":
+        import tempfile
+
+        from coop_sim.cooperative import ZenohSource, session_for
+        from coop_sim.gaze import write_session
+
+        with tempfile.TemporaryDirectory() as tmp:
+            file = Path(tmp) / f"{sc.name}.gaze.jsonl"
+            write_session(file, session_for(sc))
+            source = ZenohSource(file, f"{sc.name}-{sc.seed}", port)
+            try:
+                result = run_scenario(sc, mode, source=source)
+            finally:
+                source.close()
+    else:
+        result = run_scenario(sc, mode)
     write_result(result, out)
     return result.summary
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    summary = _run_one(args.scenario, args.mode, Path(args.out), args.seed, args.set or [])
+    summary = _run_one(args.scenario, args.mode, Path(args.out), args.seed, args.set or [], args.transport, args.zenoh_port)
     print(
         f"{args.scenario} [{args.mode}]: {summary['sim_time_s']:.1f} s simulated, peak decel "
         f"{summary['peak_decel_mps2']:.2f} m/s^2, collisions {summary['collisions']}, "
@@ -59,6 +76,19 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_make_gaze(args: argparse.Namespace) -> int:
+    from coop_sim.cooperative import generate_session, session_path
+    from coop_sim.gaze import write_session
+
+    for name in args.scenarios.split(","):
+        sc = scenario_mod.load(name)
+        session = generate_session(sc)
+        path = Path(args.out) / f"{sc.name}.gaze.jsonl" if args.out else session_path(sc.name)
+        write_session(path, session)
+        print(f"{path}: {len(session.messages)} messages; {session.description}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -68,6 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--seed", type=int, default=None, help="0: nominal scenario; k >= 1: variant k (default: the file's seed)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value, e.g. ego.speed_mps=25")
+    r.add_argument(
+        "--transport",
+        choices=("inprocess", "zenoh"),
+        default="inprocess",
+        help="cooperative mode: replay the gaze session in this process, or through the bridge process over Zenoh (lockstep)",
+    )
+    r.add_argument("--zenoh-port", type=int, default=7447, help="loopback port of the co-simulation service's Zenoh peer")
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("batch", help="run scenarios x modes x seeds")
     b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
@@ -75,6 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
     b.add_argument("--out", required=True)
     b.set_defaults(func=cmd_batch)
+    g = sub.add_parser("make-gaze", help="record the virtual driver's gaze sessions (gaze/<scenario>.gaze.jsonl)")
+    g.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
+    g.add_argument("--out", default=None, help="directory (default: gaze/)")
+    g.set_defaults(func=cmd_make_gaze)
     return p
 
 
@@ -82,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ScenarioError, BackendError, NotImplementedError) as exc:
+    except (ScenarioError, BackendError, NotImplementedError, RuntimeError) as exc:
         print(f"coop-sim: error: {exc}", file=sys.stderr)
         return 2
 

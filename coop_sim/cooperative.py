@@ -15,8 +15,6 @@ import math
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
-
 from coop_sim.display import Display
 from coop_sim.foresight import DIRECTION_NAMES, Foresight, direction_from_side
 from coop_sim.frames import Corridor
@@ -50,6 +48,60 @@ class ReplaySource:
 
     def online(self) -> bool:
         return True
+
+
+class ZenohSource:
+    """The session replayed by the separate bridge process (``gaze/replay_bridge.py``) over Zenoh,
+    in lockstep: each step the service publishes its clock and waits until the bridge has
+    published everything up to it. If the bridge disappears the run goes on without input
+    (``automated`` behaviour) and picks it up again when it returns."""
+
+    def __init__(self, session_file: Path, session_name: str, port: int, *, start_bridge: bool = True, sync_timeout_s: float = 2.0) -> None:
+        import subprocess
+        import sys
+
+        from coop_sim.zenoh_bus import ServiceBus
+
+        self.bus = ServiceBus(session_name, port)
+        self.sync_timeout_s = sync_timeout_s
+        self.events: list[tuple[bool, str]] = []
+        self.proc = None
+        try:
+            if start_bridge:
+                bridge = Path(__file__).resolve().parent.parent / "gaze" / "replay_bridge.py"
+                cmd = [sys.executable, str(bridge), str(session_file), "--session", session_name, "--port", str(port), "--lockstep"]
+                self.proc = subprocess.Popen(cmd)
+            if not self.bus.wait_for_bridge(20.0):
+                raise RuntimeError(f"no eye-tracker bridge appeared on Zenoh session {session_name!r} (port {port}) within 20 s")
+            self.bus.changes.clear()  # the bridge being there at the start is not an event
+        except Exception:
+            self.close()
+            raise
+
+    def _note_changes(self) -> None:
+        self.bus.bridge_changes()
+        self.events += [(online, k) for k, online in self.bus.changes]
+        self.bus.changes.clear()
+
+    def poll(self, t_s: float) -> list[tuple[str, Any]]:
+        self._note_changes()
+        if self.bus.bridges:
+            self.bus.publish_clock(t_s, round(t_s * 10))
+            self.bus.wait_synced(t_s, self.sync_timeout_s)
+            self._note_changes()
+        return self.bus.drain()
+
+    def online(self) -> bool:
+        return bool(self.bus.bridges)
+
+    def close(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except Exception:
+                self.proc.kill()
+        self.bus.close()
 
 
 def session_path(scenario_name: str) -> Path:
@@ -86,6 +138,8 @@ class HumanStage:
         self._pose_t: list[float] = []
         self._poses: list[tuple[float, float, float]] = []
         self.feedback: list[dict[str, Any]] = []
+        self.pending_events: list[Event] = []
+        """Bridge presence changes, emitted by the loop after ``drain``."""
 
     def drain(self, snapshot: WorldSnapshot) -> None:
         """Take in what arrived up to now (every step, on the loop thread)."""
@@ -95,6 +149,11 @@ class HumanStage:
             self._poses.append((ego.x_m, ego.y_m, ego.yaw_rad))
         for topic, payload in self.source.poll(snapshot.t_s):
             (self.input.add_gaze if topic == "gaze" else self.input.add_button)(payload)
+        for online, name in getattr(self.source, "events", []):
+            kind = "bridge_online" if online else "bridge_offline"
+            self.pending_events.append(Event(t_s=snapshot.t_s, kind=kind, vehicle_id=EGO_ID, detail=name))
+        if hasattr(self.source, "events"):
+            self.source.events.clear()
 
     def _pose_at(self, t_s: float) -> tuple[float, float, float]:
         i = max(0, min(len(self._poses) - 1, bisect.bisect_right(self._pose_t, t_s + 1e-9) - 1))
@@ -112,7 +171,9 @@ class HumanStage:
             samples = self.input.window(press.t_s, self.config.window_s)
             rays = [self.display.ray_world(s.panel, s.x_px, s.y_px, *self._pose_at(s.t_s)) for s in samples]
             cands = [
-                Candidate(vehicle_id=tr.vehicle_id, x_m=xy[0], y_m=xy[1], z_m=LOOK_HEIGHT_M.get(tr.vtype, DEFAULT_LOOK_HEIGHT_M), lane=tr.lane)
+                Candidate(
+                    vehicle_id=tr.vehicle_id, x_m=xy[0], y_m=xy[1], z_m=LOOK_HEIGHT_M.get(tr.vtype, DEFAULT_LOOK_HEIGHT_M), lane=tr.lane
+                )
                 for tr in tracks.values()
                 if tr.confirmed
                 for xy in [self.corridor.to_world(tr.s_m, tr.d_m)]
@@ -127,7 +188,14 @@ class HumanStage:
             angle = math.degrees(math.asin(min(sel.e_best, 1.0)))
             detail = f"e = {sel.e_best:.4f} ({angle:.2f} deg), runner-up {sel.e_second:.4f}, {sel.n_samples} samples"
             if direction is None:
-                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=sel.vehicle_id, detail=f"in the ego's lane: no lane change to inject; {detail}"))
+                events.append(
+                    Event(
+                        t_s=t,
+                        kind="selection_rejected",
+                        vehicle_id=sel.vehicle_id,
+                        detail=f"in the ego's lane: no lane change to inject; {detail}",
+                    )
+                )
                 self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "reason": "same lane"})
                 continue
             events.append(Event(t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{DIRECTION_NAMES[direction]}; {detail}"))
@@ -141,7 +209,3 @@ class HumanStage:
             events.append(foresight.inject(sel.vehicle_id, direction, t, behaviour))
             self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "direction": DIRECTION_NAMES[direction], "reason": "selected"})
         return events
-
-
-def rays_array(rays: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-    return np.array([np.concatenate([o, d]) for o, d in rays])

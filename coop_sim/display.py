@@ -46,7 +46,9 @@ class Panel:
         return np.cross(np.asarray(self.down), np.asarray(self.right))
 
 
-def default_panels(eye: tuple[float, float, float] = (0.0, 0.35, 1.2), diagonal_in: float = 50.0, distance_m: float = 1.1) -> tuple[Panel, ...]:
+def default_panels(
+    eye: tuple[float, float, float] = (0.0, 0.35, 1.2), diagonal_in: float = 50.0, distance_m: float = 1.1
+) -> tuple[Panel, ...]:
     """Three 16:9 panels, the centre one ahead of the eye at ``distance_m``, the side ones turned
     about the eye's vertical axis so their inner edges touch (about 160 degrees in all)."""
     diag = diagonal_in * INCH_M
@@ -91,7 +93,9 @@ class Display:
         d = self.panel(panel).point(x_px, y_px) - eye
         return eye, d / np.linalg.norm(d)
 
-    def ray_world(self, panel: str, x_px: float, y_px: float, ego_x_m: float, ego_y_m: float, ego_yaw_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    def ray_world(
+        self, panel: str, x_px: float, y_px: float, ego_x_m: float, ego_y_m: float, ego_yaw_rad: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Origin and unit direction of the gaze ray in the world frame (z up, ground at 0)."""
         o, d = self.ray_ego(panel, x_px, y_px)
         return to_world(o, ego_x_m, ego_y_m, ego_yaw_rad), rotate(d, ego_yaw_rad)

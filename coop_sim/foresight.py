@@ -78,7 +78,12 @@ class Foresight:
             return Event(t_s=t_s, kind="injection_rejected", vehicle_id=vehicle_id, detail="not tracked")
         target = track.lane + direction
         if not (0 <= target < self.corridor.main_lanes):
-            return Event(t_s=t_s, kind="injection_rejected", vehicle_id=vehicle_id, detail=f"no lane to the {DIRECTION_NAMES[direction]} of lane {track.lane}")
+            return Event(
+                t_s=t_s,
+                kind="injection_rejected",
+                vehicle_id=vehicle_id,
+                detail=f"no lane to the {DIRECTION_NAMES[direction]} of lane {track.lane}",
+            )
         own = self.last.prediction.vehicles[ego_behaviour].get(vehicle_id) if self.last else None
         p_own = 0.0 if own is None or own.injected else (own.p_left if direction == 1 else own.p_right)
         redundant = p_own >= self.config.display_threshold

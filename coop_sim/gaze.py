@@ -251,11 +251,15 @@ def select(
     second = float(scores[order[1]]) if len(order) > 1 else math.inf
     if metric == "e_v":
         if best > math.sin(math.radians(config.accept_deg)):
-            return Selection(vehicle_id=None, reason="nothing near the gaze", e_best=best, e_second=second, n_samples=len(rays), scores=named)
+            return Selection(
+                vehicle_id=None, reason="nothing near the gaze", e_best=best, e_second=second, n_samples=len(rays), scores=named
+            )
         clear = best < config.margin_ratio * second or math.degrees(math.asin(min(second, 1.0)) - math.asin(best)) >= config.margin_abs_deg
         if not clear:
             return Selection(vehicle_id=None, reason="ambiguous", e_best=best, e_second=second, n_samples=len(rays), scores=named)
-    return Selection(vehicle_id=candidates[order[0]].vehicle_id, reason="selected", e_best=best, e_second=second, n_samples=len(rays), scores=named)
+    return Selection(
+        vehicle_id=candidates[order[0]].vehicle_id, reason="selected", e_best=best, e_second=second, n_samples=len(rays), scores=named
+    )
 
 
 # --------------------------------------------------------------------------- recorded sessions

@@ -220,6 +220,9 @@ def run_scenario(
                     emit(Event(t_s=snapshot.t_s, kind="cut_in_start", vehicle_id=m.actor_id, detail=m.action))
             if human is not None:
                 human.drain(snapshot)
+                for ev in human.pending_events:
+                    emit(ev)
+                human.pending_events.clear()
             behaviour = record.get("behaviour")
             if behaviour not in ALTERNATIVES:  # a controller without behaviours: what the ego does now
                 behaviour = {1: "left", -1: "right"}.get(lanes.direction(EGO_ID), "keep")

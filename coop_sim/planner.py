@@ -184,7 +184,9 @@ class TickPlan:
 def candidates(ego: EgoState, current: LateralPlan | None, corridor: Corridor, cfg: PlannerConfig) -> list[Candidate]:
     """What the ego may do now, given the lateral plan it is committed to."""
     t = ego.t_s
-    keep_here = LateralPlan(kind="keep", origin_lane=ego.lane, to_lane=ego.lane, from_d_m=ego.d_m, move_start_t_s=t, duration_s=1.0, decided_t_s=t)
+    keep_here = LateralPlan(
+        kind="keep", origin_lane=ego.lane, to_lane=ego.lane, from_d_m=ego.d_m, move_start_t_s=t, duration_s=1.0, decided_t_s=t
+    )
     if current is None or current.kind != "change" or t >= current.end_t_s:
         out = [Candidate(name="keep", lateral=keep_here, new_lane_change=False)]
         for d, name in ((1, "change_left"), (-1, "change_right")):
@@ -284,13 +286,13 @@ class Planner:
         self.corridor = corridor
         self.config = config
         self.desired_speed_mps = desired_speed_mps
-        self.templates = {
-            f: QPTemplate(config.horizon_knots, config.knot_dt_s, with_follower=f) for f in (False, True)
-        }
+        self.templates = {f: QPTemplate(config.horizon_knots, config.knot_dt_s, with_follower=f) for f in (False, True)}
         for tpl in self.templates.values():  # build the fixed matrices once, before the first tick
             _ = tpl.P, tpl.A
 
-    def plan(self, ego: EgoState, current: LateralPlan | None, prediction: Prediction, tracks: list[Track], alternatives: bool = True) -> TickPlan:
+    def plan(
+        self, ego: EgoState, current: LateralPlan | None, prediction: Prediction, tracks: list[Track], alternatives: bool = True
+    ) -> TickPlan:
         """Plan this tick; ``alternatives=False`` replans only the committed behaviour."""
         cfg = self.config
         times = self.templates[False].times()

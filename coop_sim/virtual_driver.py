@@ -43,13 +43,21 @@ def _perturb(direction: np.ndarray, sigma_rad: float, rng: np.random.Generator, 
 
 def make_session(scenario_name: str, spec: DriverSpec, ego: dict, vehicles: dict, events: dict, display: Display) -> Session:
     """A session from a reference run's ``ego``/``vehicles``/``events`` columns (recording.RunRecorder)."""
-    cut = [t for t, k, v in zip(events["t_s"], events["kind"], events["vehicle_id"], strict=True) if k == "cut_in_start" and v == spec.target]
+    cut = [
+        t for t, k, v in zip(events["t_s"], events["kind"], events["vehicle_id"], strict=True) if k == "cut_in_start" and v == spec.target
+    ]
     if not cut:
         raise ValueError(f"the reference run of {scenario_name} has no cut_in_start of {spec.target!r}")
     t_press = max(cut[0] - spec.press_before_cut_in_s, 0.5)
     t_fix = max(t_press - spec.fixate_before_press_s, 0.1)
     ego_t = np.asarray(ego["t_s"])
-    tgt = {t: (x, y, vt) for t, vid, x, y, vt in zip(vehicles["t_s"], vehicles["vehicle_id"], vehicles["x_m"], vehicles["y_m"], vehicles["vtype"], strict=True) if vid == spec.target}
+    tgt = {
+        t: (x, y, vt)
+        for t, vid, x, y, vt in zip(
+            vehicles["t_s"], vehicles["vehicle_id"], vehicles["x_m"], vehicles["y_m"], vehicles["vtype"], strict=True
+        )
+        if vid == spec.target
+    }
     tgt_t = np.array(sorted(tgt))
     rng = np.random.default_rng([spec.seed, 0x6A2E])
     sigma = math.radians(spec.noise_deg)

@@ -111,7 +111,8 @@ def test_human_input_cannot_make_the_car_unsafe(name, actor, direction, at_s) ->
     if name not in BASELINE:
         BASELINE[name] = run_scenario(sc, "automated").summary
     inj = run_scenario(
-        scenario.load(name, overrides=[f'injections=[{{vehicle = "{vehicle}", at_s = {at_s:.2f}, direction = "{direction}"}}]']), "automated"
+        scenario.load(name, overrides=[f'injections=[{{vehicle = "{vehicle}", at_s = {at_s:.2f}, direction = "{direction}"}}]']),
+        "automated",
     ).summary
     assert inj["collisions"] == 0
     # NaN: never behind anyone (e.g. the ego moved to a free lane)

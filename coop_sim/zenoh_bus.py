@@ -1,0 +1,179 @@
+"""The Zenoh adapter: the only module of coop-sim that imports zenoh.
+
+Key expressions (DESIGN contract): ``coop/v1/<session>/gaze``, ``.../button``, ``.../clock``,
+``.../scene``, ``.../feedback``, plus ``.../sync`` (the bridge's "published everything up to t" in
+lockstep) and the bridge's liveliness token ``coop/v1/<session>/bridge/<name>``.
+
+Sessions are peers on explicit loopback endpoints with multicast scouting off
+(``services/*.json5``). Gaze arrives through a latest-wins ring channel, buttons and sync through
+FIFOs; all are drained on the loop thread with ``try_recv``. Every entity belongs to a session that
+is closed in ``close()`` (a session left open hangs the process at exit).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+SERVICES_DIR = Path(__file__).resolve().parent.parent / "services"
+CLOCK_SCHEMA = "coop.clock/1"
+SYNC_SCHEMA = "coop.sync/1"
+
+
+def key(session: str, topic: str) -> str:
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", session):
+        raise ValueError(f"session name {session!r}: use letters, digits, - and _")
+    return f"coop/v1/{session}/{topic}"
+
+
+def config(role: str, port: int) -> zenoh.Config:
+    """The config of ``services/<role>.json5`` with the loopback port replaced."""
+    text = (SERVICES_DIR / f"{role}.json5").read_text()
+    return zenoh.Config.from_json5(text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{port}"))
+
+
+@dataclass
+class BusStats:
+    gaze: int = 0
+    buttons: int = 0
+    bad: int = 0
+    waits_timed_out: int = 0
+
+
+class ServiceBus:
+    """The co-simulation side: publishes the clock, receives gaze, buttons and sync; sees the bridge."""
+
+    def __init__(self, session_name: str, port: int) -> None:
+        self.name = session_name
+        self.session = zenoh.open(config("cosim", port))
+        try:
+            self.clock_pub = self.session.declare_publisher(key(session_name, "clock"))
+            self.feedback_pub = self.session.declare_publisher(key(session_name, "feedback"))
+            self.scene_pub = self.session.declare_publisher(key(session_name, "scene"))
+            self.gaze_sub = self.session.declare_subscriber(key(session_name, "gaze"), zenoh.handlers.RingChannel(512))
+            self.button_sub = self.session.declare_subscriber(key(session_name, "button"), zenoh.handlers.FifoChannel(1024))
+            self.sync_sub = self.session.declare_subscriber(key(session_name, "sync"), zenoh.handlers.FifoChannel(1024))
+            self.alive_sub = self.session.liveliness().declare_subscriber(
+                key(session_name, "bridge/**"), history=True, handler=zenoh.handlers.FifoChannel(64)
+            )
+        except Exception:
+            self.session.close()
+            raise
+        self.bridges: set[str] = set()
+        self.changes: list[tuple[str, bool]] = []
+        """Bridge presence changes not yet taken by the caller (appended by ``bridge_changes``)."""
+        self.stats = BusStats()
+        self.synced_us = -1
+
+    def close(self) -> None:
+        self.session.close()
+
+    def bridge_changes(self) -> list[tuple[str, bool]]:
+        """Take in liveliness changes; returns (and keeps in ``changes``) the new ones."""
+        out = []
+        while (s := self.alive_sub.try_recv()) is not None:
+            k = str(s.key_expr)
+            online = s.kind == zenoh.SampleKind.PUT
+            (self.bridges.add if online else self.bridges.discard)(k)
+            out.append((k, online))
+        self.changes += out
+        return out
+
+    def wait_for_bridge(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.bridge_changes()
+            if self.bridges and self.clock_pub.matching_status.matching:  # type: ignore[attr-defined]
+                return True
+            time.sleep(0.01)
+        return False
+
+    def publish_clock(self, t_s: float, step: int) -> None:
+        self.clock_pub.put(json.dumps({"schema": CLOCK_SCHEMA, "t_us": round(t_s * 1e6), "step": step}))
+
+    def wait_synced(self, t_s: float, timeout_s: float) -> bool:
+        """Wait until the bridge says it published everything up to ``t_s`` (lockstep)."""
+        target = round(t_s * 1e6)
+        deadline = time.monotonic() + timeout_s
+        while self.synced_us < target:
+            s = self.sync_sub.try_recv()
+            if s is None:
+                if time.monotonic() > deadline:
+                    self.stats.waits_timed_out += 1
+                    return False
+                self.bridge_changes()
+                if not self.bridges:
+                    return False
+                time.sleep(0.0002)
+                continue
+            try:
+                m = json.loads(s.payload.to_bytes())
+                if m.get("schema") == SYNC_SCHEMA and isinstance(m.get("up_to_us"), int):
+                    self.synced_us = max(self.synced_us, m["up_to_us"])
+                else:
+                    self.stats.bad += 1
+            except ValueError:
+                self.stats.bad += 1
+        return True
+
+    def drain(self) -> list[tuple[str, bytes]]:
+        """Buttons first in arrival order, gaze samples after (latest-wins channel)."""
+        out: list[tuple[str, bytes]] = []
+        while (s := self.gaze_sub.try_recv()) is not None:
+            out.append(("gaze", s.payload.to_bytes()))
+            self.stats.gaze += 1
+        while (s := self.button_sub.try_recv()) is not None:
+            out.append(("button", s.payload.to_bytes()))
+            self.stats.buttons += 1
+        return out
+
+    def publish_feedback(self, feedback: dict[str, Any]) -> None:
+        self.feedback_pub.put(json.dumps({"schema": "coop.feedback/1", **feedback}))
+
+
+class BridgeBus:
+    """The eye-tracker bridge side: publishes gaze, buttons and sync; follows the clock."""
+
+    def __init__(self, session_name: str, port: int, bridge_name: str = "replay") -> None:
+        self.session = zenoh.open(config("bridge", port))
+        try:
+            self.gaze_pub = self.session.declare_publisher(key(session_name, "gaze"))
+            self.button_pub = self.session.declare_publisher(key(session_name, "button"))
+            self.sync_pub = self.session.declare_publisher(key(session_name, "sync"))
+            self.clock_sub = self.session.declare_subscriber(key(session_name, "clock"), zenoh.handlers.FifoChannel(4096))
+            self.token = self.session.liveliness().declare_token(key(session_name, f"bridge/{bridge_name}"))
+        except Exception:
+            self.session.close()
+            raise
+
+    def close(self) -> None:
+        self.session.close()
+
+    def publish(self, topic: str, message: dict[str, Any]) -> None:
+        (self.gaze_pub if topic == "gaze" else self.button_pub).put(json.dumps(message))
+
+    def publish_raw(self, topic: str, payload: bytes) -> None:
+        (self.gaze_pub if topic == "gaze" else self.button_pub).put(payload)
+
+    def sync(self, up_to_us: int) -> None:
+        self.sync_pub.put(json.dumps({"schema": SYNC_SCHEMA, "up_to_us": up_to_us}))
+
+    def next_clock(self, timeout_s: float) -> int | None:
+        """The next clock time (us) from the service, or None after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            s = self.clock_sub.try_recv()
+            if s is not None:
+                try:
+                    m = json.loads(s.payload.to_bytes())
+                    return int(m["t_us"])
+                except (ValueError, KeyError, TypeError):
+                    continue
+            time.sleep(0.0002)
+        return None

@@ -1,0 +1,70 @@
+"""The replay eye-tracker bridge: publishes a recorded gaze session on Zenoh.
+
+    python gaze/replay_bridge.py SESSION.gaze.jsonl --session NAME --port P [--lockstep | --live]
+
+``--lockstep`` (deterministic batch): on each clock message of the co-simulation service it
+publishes every message with device time up to that clock, then a sync. ``--live``: paced by the
+wall clock from its start. It announces itself with a liveliness token and exits at the end of the
+session (live) or when the service's clock stops (lockstep). Ctrl-C / SIGTERM close the session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from coop_sim.gaze import read_session
+from coop_sim.zenoh_bus import BridgeBus
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("file", type=Path)
+    ap.add_argument("--session", required=True, help="Zenoh session name (key expressions coop/v1/<session>/...)")
+    ap.add_argument("--port", type=int, default=7447)
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", default=True)
+    mode.add_argument("--live", action="store_true")
+    ap.add_argument("--idle-timeout", type=float, default=10.0, help="lockstep: exit after this long without a clock")
+    args = ap.parse_args(argv)
+    session = read_session(args.file)
+    stop = {"now": False}
+
+    def on_signal(*_: object) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    bus = BridgeBus(args.session, args.port)
+    try:
+        msgs = list(session.messages)
+        i = 0
+        if args.live:
+            t0 = time.monotonic()
+            while i < len(msgs) and not stop["now"]:
+                now_us = (time.monotonic() - t0) * 1e6
+                while i < len(msgs) and msgs[i][1]["device_time_us"] <= now_us:
+                    bus.publish(*msgs[i])
+                    i += 1
+                time.sleep(0.002)
+        else:
+            while not stop["now"]:
+                t_us = bus.next_clock(args.idle_timeout)
+                if t_us is None:
+                    break
+                while i < len(msgs) and msgs[i][1]["device_time_us"] <= t_us:
+                    bus.publish(*msgs[i])
+                    i += 1
+                bus.sync(t_us)
+    finally:
+        bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,156 @@
+"""Cooperative mode end to end: gaze -> selection -> injection -> plan change; real Zenoh on loopback."""
+
+import json
+import socket
+import time
+
+import pytest
+
+from coop_sim import scenario
+from coop_sim.cooperative import ReplaySource, ZenohSource, session_path
+from coop_sim.display import Display
+from coop_sim.gaze import HumanInput, read_session
+from coop_sim.loop import TIMING_COLUMNS, run_scenario, write_result
+from coop_sim.zenoh_bus import BridgeBus, ServiceBus
+from tests.conftest import events_of, first_event
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def s2_runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("s2")
+    sc = scenario.load("s2_sports_car")
+    coop = run_scenario(sc, "cooperative")
+    auto = run_scenario(sc, "automated")
+    write_result(coop, out / "coop")
+    return coop, auto, out / "coop"
+
+
+def test_s2_the_human_points_out_the_sports_car_and_the_ego_moves_away_early(s2_runs) -> None:
+    coop, auto, out = s2_runs
+    ev = events_of(out)
+    sel = first_event(ev, "selection", "sports_car")
+    inj = first_event(ev, "injection", "sports_car")
+    assert sel["detail"].startswith("left") and "redundant" not in inj["detail"]
+    lc = first_event(ev, "lane_change_start", "ego")
+    cut = first_event(ev, "cut_in_start", "sports_car")
+    assert lc["t_s"] < cut["t_s"], "the ego is already moving left when the sports car starts"
+    assert coop.summary["peak_decel_mps2"] < auto.summary["peak_decel_mps2"]
+    assert coop.summary["collisions"] == 0 and coop.summary["interventions"] == 1
+
+
+def test_s1_the_injection_is_redundant() -> None:
+    result = run_scenario(scenario.load("s1_truck_overtake"), "cooperative")
+    ev = result.recorder.events
+    details = [d for k, d in zip(ev["kind"], ev["detail"], strict=True) if k == "injection"]
+    assert len(details) == 1 and "redundant" in details[0]
+    assert result.summary["interventions_redundant"] == 1
+
+
+def test_recorded_sessions_are_committed_and_valid() -> None:
+    for name in ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge"):
+        session = read_session(session_path(name))
+        h = HumanInput(Display(), history_s=1e9)
+        for topic, m in session.messages:
+            (h.add_gaze if topic == "gaze" else h.add_button)(m)
+        assert h.stats.malformed == 0 and h.stats.buttons == 1 and h.stats.gaze > 50
+
+
+def strip_timing(run_dir) -> dict:
+    import pyarrow.parquet as pq
+
+    out = {}
+    for name in ("summary", "ego", "vehicles", "events"):
+        cols = pq.read_table(run_dir / f"{name}.parquet").to_pydict()
+        out[name] = {k: [str(x) for x in v] for k, v in cols.items() if k not in TIMING_COLUMNS}
+    return out
+
+
+@pytest.mark.timeout(300)
+def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) -> None:
+    _, _, inproc = s2_runs
+    sc = scenario.load("s2_sports_car")
+    source = ZenohSource(session_path(sc.name), "test-lockstep", free_port())
+    try:
+        result = run_scenario(sc, "cooperative", source=source)
+    finally:
+        source.close()
+    write_result(result, tmp_path / "zenoh")
+    assert strip_timing(tmp_path / "zenoh") == strip_timing(inproc)
+
+
+class KillBridgeAt:
+    def __init__(self, source: ZenohSource, t_s: float) -> None:
+        self.source, self.t_s = source, t_s
+
+    def on_event(self, event) -> None:
+        pass
+
+    def on_step(self, snapshot, record, beliefs) -> None:
+        if snapshot.t_s >= self.t_s and self.source.proc is not None and self.source.proc.poll() is None:
+            self.source.proc.kill()
+            self.source.proc.wait()
+
+
+@pytest.mark.timeout(300)
+def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> None:
+    sc = scenario.load("s2_sports_car")
+    source = ZenohSource(session_path(sc.name), "test-kill", free_port())
+    try:
+        result = run_scenario(sc, "cooperative", source=source, observers=(KillBridgeAt(source, 0.8),))
+    finally:
+        source.close()
+    ev = result.recorder.events
+    kinds = ev["kind"]
+    assert "bridge_offline" in kinds
+    assert result.summary["sim_time_s"] == pytest.approx(30.0)
+    assert "injection" not in kinds, "the press at 1.3 s never arrived: the system drove on its own"
+    auto = run_scenario(sc, "automated").summary
+    assert result.summary["peak_decel_mps2"] == pytest.approx(auto["peak_decel_mps2"])
+
+
+@pytest.mark.timeout(60)
+def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
+    port = free_port()
+    service = ServiceBus("test-bad", port)
+    try:
+        bridge = BridgeBus("test-bad", port)
+        try:
+            assert service.wait_for_bridge(20.0)
+            deadline = time.monotonic() + 10
+            while not bridge.gaze_pub.matching_status.matching and time.monotonic() < deadline:
+                time.sleep(0.01)
+            good = {"schema": "coop.gaze/1", "seq": 1, "device_time_us": 1000, "panel": "centre", "x_px": 1.0, "y_px": 1.0, "valid": True}
+            for payload in (
+                b"garbage",
+                b'{"schema": "coop.gaze/1", "seq": "x"}',
+                json.dumps({**good, "x_px": 1e9}).encode(),
+                json.dumps(good).encode(),
+            ):
+                bridge.publish_raw("gaze", payload)
+            bridge.publish_raw("button", b"[1, 2, 3]")
+            h = HumanInput(Display())
+            got = []
+            deadline = time.monotonic() + 10
+            while len(got) < 5 and time.monotonic() < deadline:
+                got += service.drain()
+                time.sleep(0.01)
+            for topic, payload in got:
+                (h.add_gaze if topic == "gaze" else h.add_button)(payload)
+            assert (h.stats.malformed, h.stats.gaze) == (4, 1)
+        finally:
+            bridge.close()
+    finally:
+        service.close()
+
+
+def test_replay_source_delivers_by_device_time() -> None:
+    src = ReplaySource(read_session(session_path("s2_sports_car")))
+    first = src.poll(0.5)
+    assert first and all(m["device_time_us"] <= 500_000 for _, m in first)
+    assert all(m["device_time_us"] > 500_000 for _, m in src.poll(1.0))
