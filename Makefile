@@ -20,8 +20,8 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP) ## create .venv and install coop-sim with its pinned dependencies (idempotent)
 
-run: $(STAMP) ## the main job: the paper's three scenarios (reactive, automated), results in results/run/
-	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated --seeds 3 --out $(RUN_OUT)
+run: $(STAMP) ## the main job: the paper's three scenarios in all modes (3 seeds each), results in results/run/
+	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 3 --jobs 2 --out $(RUN_OUT)
 
 test: $(STAMP) ## all tests, real SUMO included
 	$(PY) -m pytest -q

@@ -54,26 +54,64 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _batch_job(job: tuple[str, str, int, str]) -> tuple[str, str, int, str, dict[str, object] | None, str]:
+    """One run of a batch, in a worker process (one libsumo per process)."""
+    from coop_sim.loop import write_failed
+
+    name, mode, seed, out = job
+    try:
+        return name, mode, seed, "ok", _run_one(name, mode, Path(out), seed, []), ""
+    except Exception as exc:  # a failed run is recorded and the batch goes on
+        error = f"{type(exc).__name__}: {exc}"
+        write_failed(Path(out), name, mode, seed, error)
+        return name, mode, seed, "failed", None, error
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from coop_sim import parquet_io
+
     scenarios = [s for s in args.scenarios.split(",") if s]
     modes = [m for m in args.modes.split(",") if m]
     for m in modes:
         if m not in MODES:
             raise ScenarioError(f"--modes: unknown mode {m!r}; use any of {', '.join(MODES)}")
-    seeds = list(range(args.seeds))
+    for s in scenarios:
+        scenario_mod.load(s)  # fail early on a bad scenario, before any worker starts
     out = Path(args.out)
-    jobs = [(s, m, seed) for s in scenarios for m in modes for seed in seeds]
+    jobs, skipped = [], 0
+    for s in scenarios:
+        for m in modes:
+            for seed in range(args.seeds):
+                run_dir = out / f"scenario={s}" / f"mode={m}" / f"seed={seed}"
+                done = run_dir / "summary.parquet"
+                if done.exists() and not args.force and parquet_io.first_value(done, "status") == "ok":
+                    skipped += 1  # resumable: a completed run is not redone (a failed one is retried)
+                    continue
+                jobs.append((s, m, seed, str(run_dir)))
+    print(f"batch: {len(jobs)} runs to do, {skipped} already done, {args.jobs} worker process(es) -> {out}/", flush=True)
     t0 = time.perf_counter()
-    for i, (s, m, seed) in enumerate(jobs, 1):
-        run_dir = out / f"scenario={s}" / f"mode={m}" / f"seed={seed}"
-        summary = _run_one(s, m, run_dir, seed, [])
-        print(
-            f"[{i}/{len(jobs)}] {s} {m} seed {seed}: peak decel {summary['peak_decel_mps2']:.2f} m/s^2, "
-            f"collisions {summary['collisions']} ({time.perf_counter() - t0:.0f} s elapsed)",
-            flush=True,
-        )
-    print(f"results: {out}/ (one directory per scenario/mode/seed, each with summary/ego/vehicles/events.parquet)")
-    return 0
+    failed = 0
+    pool = ProcessPoolExecutor(max_workers=args.jobs)
+    try:
+        futures = [pool.submit(_batch_job, job) for job in jobs]
+        for i, fut in enumerate(as_completed(futures), 1):
+            name, mode, seed, status, summary, error = fut.result()
+            elapsed = time.perf_counter() - t0
+            eta = elapsed / i * (len(jobs) - i)
+            what = f"peak decel {summary['peak_decel_mps2']:.2f} m/s^2" if summary else f"FAILED: {error}"
+            failed += status == "failed"
+            print(f"[{i}/{len(jobs)}] {name} {mode} seed {seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)", flush=True)
+    except KeyboardInterrupt:
+        print("batch: interrupted; finished runs are kept, run the same command again to resume", file=sys.stderr)
+        pool.shutdown(wait=False, cancel_futures=True)
+        return 130
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    rows = parquet_io.combine(sorted(out.glob("scenario=*/mode=*/seed=*/summary.parquet")), out / "summary.parquet")
+    print(f"results: {out}/ (hive-partitioned scenario=/mode=/seed=), {rows} runs in {out}/summary.parquet, {failed} failed")
+    return 1 if failed else 0
 
 
 def cmd_make_gaze(args: argparse.Namespace) -> int:
@@ -111,6 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--modes", default="reactive")
     b.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
     b.add_argument("--out", required=True)
+    b.add_argument("--jobs", type=int, default=2, help="worker processes (one libsumo each)")
+    b.add_argument("--force", action="store_true", help="redo runs that are already done")
     b.set_defaults(func=cmd_batch)
     g = sub.add_parser("make-gaze", help="record the virtual driver's gaze sessions (gaze/<scenario>.gaze.jsonl)")
     g.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))

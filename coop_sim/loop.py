@@ -300,3 +300,12 @@ def write_result(result: RunResult, out_dir: Path) -> dict[str, Path]:
         "events": parquet_io.table(rec.events, kinds, meta),
     }
     return parquet_io.write_tables(out_dir, tables)
+
+
+def write_failed(out_dir: Path, scenario_name: str, mode: str, seed: int, error: str) -> None:
+    """A run that failed: its summary row with status "failed" and the error, nothing else."""
+    from coop_sim import parquet_io
+
+    row = {"scenario": scenario_name, "variant": seed, "mode": mode, "seed": seed, "status": "failed", "error": error}
+    kinds = {"scenario": "str", "mode": "str", "status": "str", "error": "str", "variant": "int", "seed": "int"}
+    parquet_io.write_tables(out_dir, {"summary": parquet_io.table({k: [v] for k, v in row.items()}, kinds, {"coop_sim.mode": mode})})

@@ -72,3 +72,18 @@ def read_table(path: Path) -> pa.Table:
 
 def pyarrow_version() -> str:
     return str(pa.__version__)
+
+
+def combine(paths: Sequence[Path], out_file: Path) -> int:
+    """Concatenate tables (e.g. every run's summary.parquet) into ``out_file`` (atomically); rows."""
+    tables = [pq.ParquetFile(p).read() for p in paths]  # not read_table: it would infer hive partitions
+    if not tables:
+        return 0
+    tab = pa.concat_tables(tables, promote_options="permissive")
+    write_tables(out_file.parent, {out_file.name.removesuffix(".parquet"): tab})
+    return tab.num_rows
+
+
+def first_value(path: Path, column: str) -> Any:
+    """The first value of a column of a (small) Parquet file, e.g. a run summary's status."""
+    return pq.ParquetFile(path).read(columns=[column]).column(0)[0].as_py()

@@ -1,0 +1,47 @@
+"""coop-sim batch: parallel workers, resumable, failed runs recorded, a combined summary."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow.dataset as ds
+import pyarrow.parquet as pq
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def batch(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "coop_sim.cli", "batch", "--out", str(out), "--jobs", "2", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=600)
+
+
+def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
+    out = tmp_path / "b"
+    # bg_traffic has no [driver]: its cooperative run fails, is recorded, and the batch goes on
+    done = batch(out, "--scenarios", "s2_sports_car,bg_traffic", "--modes", "automated,cooperative", "--seeds", "1")
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "4 runs to do, 0 already done" in done.stdout
+    assert "1 failed" in done.stdout
+    summary = pq.read_table(out / "summary.parquet").to_pylist()
+    status = {(r["scenario"], r["mode"]): r["status"] for r in summary}
+    assert status == {
+        ("s2_sports_car", "automated"): "ok",
+        ("s2_sports_car", "cooperative"): "ok",
+        ("bg_traffic", "automated"): "ok",
+        ("bg_traffic", "cooperative"): "failed",
+    }
+    failed = next(r for r in summary if r["status"] == "failed")
+    assert "[driver]" in failed["error"]
+    assert not list(out.rglob("*.tmp")), "no temporary file left behind"
+    # the hive-partitioned runs open as one dataset
+    ego = ds.dataset(
+        sorted(str(p) for p in out.glob("scenario=*/mode=*/seed=*/ego.parquet")),
+        format="parquet",
+        partitioning=ds.HivePartitioning.discover(),
+        partition_base_dir=str(out),
+    )
+    assert set(ego.to_table(columns=["mode"]).column("mode").to_pylist()) == {"automated", "cooperative"}
+    # resume with one more seed: the 3 completed runs are skipped, the failed one is retried
+    again = batch(out, "--scenarios", "s2_sports_car,bg_traffic", "--modes", "automated,cooperative", "--seeds", "2")
+    assert "5 runs to do, 3 already done" in again.stdout, again.stdout
+    assert pq.read_table(out / "summary.parquet").num_rows == 8
