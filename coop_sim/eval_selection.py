@@ -30,7 +30,7 @@ LANE_W = 3.5
 PLAIN = SelectionConfig(accept_deg=90.0, margin_ratio=1.0, margin_abs_deg=0.0)
 
 
-def trial(rng: np.random.Generator, r: float, noise_deg: float, cfg: SelectionConfig) -> tuple[str, str]:
+def trial(rng: np.random.Generator, r: float, noise_deg: float, cfg: SelectionConfig) -> tuple[str, str, str]:
     eye = np.asarray(Display().eye)
     target_lane = int(rng.choice([-1, 1]))
     target = Candidate(vehicle_id="target", x_m=r, y_m=target_lane * LANE_W, z_m=0.75, lane=target_lane)
