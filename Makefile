@@ -38,6 +38,7 @@ bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, prediction t
 	$(PY) benchmarks/bench_loop.py
 	$(PY) benchmarks/bench_prediction.py
 	$(PY) benchmarks/bench_planning.py --dense
+	$(PY) benchmarks/bench_cooperative.py
 
 eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
 	$(PY) -m coop_sim.eval_prediction --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md

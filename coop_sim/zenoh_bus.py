@@ -53,7 +53,9 @@ class ServiceBus:
         self.name = session_name
         self.session = zenoh.open(config("cosim", port))
         try:
-            self.clock_pub = self.session.declare_publisher(key(session_name, "clock"))
+            self.clock_pub = self.session.declare_publisher(
+                key(session_name, "clock"), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            )
             self.feedback_pub = self.session.declare_publisher(key(session_name, "feedback"))
             self.scene_pub = self.session.declare_publisher(key(session_name, "scene"))
             self.gaze_sub = self.session.declare_subscriber(key(session_name, "gaze"), zenoh.handlers.RingChannel(512))
@@ -143,9 +145,15 @@ class BridgeBus:
     def __init__(self, session_name: str, port: int, bridge_name: str = "replay") -> None:
         self.session = zenoh.open(config("bridge", port))
         try:
-            self.gaze_pub = self.session.declare_publisher(key(session_name, "gaze"))
-            self.button_pub = self.session.declare_publisher(key(session_name, "button"))
-            self.sync_pub = self.session.declare_publisher(key(session_name, "sync"))
+            # express: sent at once, not batched (a press must not wait for a batch to fill);
+            # buttons and syncs block rather than drop under congestion, gaze may drop (latest wins)
+            self.gaze_pub = self.session.declare_publisher(key(session_name, "gaze"), express=True)
+            self.button_pub = self.session.declare_publisher(
+                key(session_name, "button"), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            self.sync_pub = self.session.declare_publisher(
+                key(session_name, "sync"), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            )
             self.clock_sub = self.session.declare_subscriber(key(session_name, "clock"), zenoh.handlers.FifoChannel(4096))
             self.token = self.session.liveliness().declare_token(key(session_name, f"bridge/{bridge_name}"))
         except Exception:
