@@ -88,11 +88,11 @@ def latency() -> list[float]:
             tick = 0.1
             next_tick = time.monotonic()
             while (
-                len(out) < PRESSES
-                and pub.poll() is None
-                or len(out) < PRESSES
+                (len(out) < PRESSES
+                and pub.poll() is None)
+                or (len(out) < PRESSES
                 and bus.button_sub is not None
-                and time.monotonic() < next_tick + 2
+                and time.monotonic() < next_tick + 2)
             ):
                 snap = backend.step()
                 human.drain(snap)
