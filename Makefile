@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 RUN_OUT ?= results/run
 
 .DEFAULT_GOAL := help
-.PHONY: help install run test nets lint bench eval-prediction eval-modes clean
+.PHONY: help install run batch test nets lint bench eval-prediction eval-modes clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -22,6 +22,12 @@ install: $(STAMP) ## create .venv and install coop-sim with its pinned dependenc
 
 run: $(STAMP) ## the main job: the paper's three scenarios in all modes (3 seeds each), results in results/run/
 	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 3 --jobs 2 --out $(RUN_OUT)
+	$(VENV)/bin/coop-sim report $(RUN_OUT)
+
+batch: $(STAMP) ## the full families (21 seeds each, all modes), the intervention-timing sweep and the report, in results/batch/
+	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 21 --jobs 2 --out results/batch
+	$(VENV)/bin/coop-sim sweep --scenarios s2_sports_car,s3_ramp_merge --seeds 3 --out results/batch
+	$(VENV)/bin/coop-sim report results/batch
 
 test: $(STAMP) ## all tests, real SUMO included
 	$(PY) -m pytest -q
@@ -39,6 +45,7 @@ bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, prediction t
 	$(PY) benchmarks/bench_prediction.py
 	$(PY) benchmarks/bench_planning.py --dense
 	$(PY) benchmarks/bench_cooperative.py
+	$(PY) benchmarks/bench_batch.py
 
 eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
 	$(PY) -m coop_sim.eval_prediction --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md

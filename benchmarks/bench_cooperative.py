@@ -87,12 +87,8 @@ def latency() -> list[float]:
             human = HumanStage(corridor, source)
             tick = 0.1
             next_tick = time.monotonic()
-            while (
-                (len(out) < PRESSES
-                and pub.poll() is None)
-                or (len(out) < PRESSES
-                and bus.button_sub is not None
-                and time.monotonic() < next_tick + 2)
+            while (len(out) < PRESSES and pub.poll() is None) or (
+                len(out) < PRESSES and bus.button_sub is not None and time.monotonic() < next_tick + 2
             ):
                 snap = backend.step()
                 human.drain(snap)

@@ -127,6 +127,42 @@ def cmd_make_gaze(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from coop_sim.report import write_report
+
+    dataset = Path(args.dataset)
+    if not (dataset / "summary.parquet").exists():
+        raise ScenarioError(f"{dataset}: no summary.parquet; run `coop-sim batch --out {dataset}` first")
+    print(f"report: {write_report(dataset)}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Cooperative runs with the press moved earlier and later: the benefit against the press time."""
+    from coop_sim import parquet_io
+    from coop_sim.cooperative import ReplaySource, generate_session
+    from coop_sim.loop import run_scenario
+
+    rows = []
+    for name in args.scenarios.split(","):
+        for seed in range(args.seeds):
+            auto = run_scenario(scenario_mod.load(name, seed=seed), "automated")
+            for lead in [float(x) for x in args.leads.split(",")]:
+                sc = scenario_mod.load(name, seed=seed, overrides=[f"driver.press_before_cut_in_s={lead}"])
+                coop = run_scenario(sc, "cooperative", source=ReplaySource(generate_session(sc)))
+                benefit = auto.summary["peak_decel_mps2"] - coop.summary["peak_decel_mps2"]
+                rows.append({"scenario": name, "seed": seed, "press_minus_cut_in_s": -lead, "peak_decel_automated_mps2": auto.summary["peak_decel_mps2"],
+                             "peak_decel_cooperative_mps2": coop.summary["peak_decel_mps2"], "benefit_mps2": benefit})  # fmt: skip
+                print(
+                    f"{name} seed {seed}: press {lead:g} s before the cut-in -> peak decel {coop.summary['peak_decel_mps2']:.2f} m/s^2 (saves {benefit:.2f})",
+                    flush=True,
+                )
+    out = Path(args.out) / "sweep.parquet"
+    parquet_io.write_rows(out, rows, {"scenario": "str", "seed": "int"}, {"coop_sim.sweep": "press time vs benefit"})
+    print(f"sweep: {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -152,6 +188,15 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--jobs", type=int, default=2, help="worker processes (one libsumo each)")
     b.add_argument("--force", action="store_true", help="redo runs that are already done")
     b.set_defaults(func=cmd_batch)
+    rp = sub.add_parser("report", help="HTML report of a batch dataset (DATASET/report/index.html)")
+    rp.add_argument("dataset")
+    rp.set_defaults(func=cmd_report)
+    sw = sub.add_parser("sweep", help="intervention timing: cooperative runs with the press earlier and later")
+    sw.add_argument("--scenarios", default="s2_sports_car,s3_ramp_merge")
+    sw.add_argument("--leads", default="0,1,2,3,4,5,6", help="press this many seconds before the cut-in")
+    sw.add_argument("--seeds", type=int, default=1)
+    sw.add_argument("--out", required=True)
+    sw.set_defaults(func=cmd_sweep)
     g = sub.add_parser("make-gaze", help="record the virtual driver's gaze sessions (gaze/<scenario>.gaze.jsonl)")
     g.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
     g.add_argument("--out", default=None, help="directory (default: gaze/)")

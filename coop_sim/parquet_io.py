@@ -87,3 +87,14 @@ def combine(paths: Sequence[Path], out_file: Path) -> int:
 def first_value(path: Path, column: str) -> Any:
     """The first value of a column of a (small) Parquet file, e.g. a run summary's status."""
     return pq.ParquetFile(path).read(columns=[column]).column(0)[0].as_py()
+
+
+def read_columns(path: Path, columns: Sequence[str] | None = None) -> dict[str, list[Any]]:
+    """A file's columns as lists (a single file: no hive-partition inference)."""
+    return pq.ParquetFile(path).read(columns=list(columns) if columns else None).to_pydict()
+
+
+def write_rows(out_file: Path, rows: Sequence[Mapping[str, Any]], kinds: Mapping[str, str], metadata: Mapping[str, Any]) -> None:
+    """Rows of dicts with the same keys as one Parquet file (atomically)."""
+    cols = {k: [r[k] for r in rows] for k in rows[0]} if rows else {}
+    write_tables(out_file.parent, {out_file.name.removesuffix(".parquet"): table(cols, kinds, metadata)})

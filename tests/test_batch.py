@@ -45,3 +45,19 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
     again = batch(out, "--scenarios", "s2_sports_car,bg_traffic", "--modes", "automated,cooperative", "--seeds", "2")
     assert "5 runs to do, 3 already done" in again.stdout, again.stdout
     assert pq.read_table(out / "summary.parquet").num_rows == 8
+    # the report: the paper's table and the plots, from the dataset
+    rep = subprocess.run([sys.executable, "-m", "coop_sim.cli", "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert rep.returncode == 0, rep.stderr
+    page = (out / "report" / "index.html").read_text()
+    assert "The paper's table" in page and "s2_sports_car" in page
+    assert "Failed runs" in page and "needs a [driver] table" in page, "failed runs are listed with their error"
+    assert "peak decel cooperative" in page and "LC before cut-in cooperative" in page
+    for png in ("peak_decel.png", "s2_sports_car.png", "bg_traffic.png"):
+        assert (out / "report" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_of_a_missing_dataset_is_a_clear_error(tmp_path) -> None:
+    rep = subprocess.run(
+        [sys.executable, "-m", "coop_sim.cli", "report", str(tmp_path / "nothing")], capture_output=True, text=True, cwd=REPO, timeout=60
+    )
+    assert rep.returncode == 2 and "no summary.parquet" in rep.stderr

@@ -122,9 +122,13 @@ def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
         bridge = BridgeBus("test-bad", port)
         try:
             assert service.wait_for_bridge(20.0)
-            deadline = time.monotonic() + 10
-            while not bridge.gaze_pub.matching_status.matching and time.monotonic() < deadline:
+            deadline = time.monotonic() + 20
+            while (
+                not (bridge.gaze_pub.matching_status.matching and bridge.button_pub.matching_status.matching)
+                and time.monotonic() < deadline
+            ):
                 time.sleep(0.01)
+            time.sleep(0.2)  # the subscriber's side of the route, too
             good = {"schema": "coop.gaze/1", "seq": 1, "device_time_us": 1000, "panel": "centre", "x_px": 1.0, "y_px": 1.0, "valid": True}
             for payload in (
                 b"garbage",
@@ -136,7 +140,7 @@ def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
             bridge.publish_raw("button", b"[1, 2, 3]")
             h = HumanInput(Display())
             got = []
-            deadline = time.monotonic() + 10
+            deadline = time.monotonic() + 20
             while len(got) < 5 and time.monotonic() < deadline:
                 got += service.drain()
                 time.sleep(0.01)
