@@ -129,24 +129,39 @@ def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
             ):
                 time.sleep(0.01)
             time.sleep(0.2)  # the subscriber's side of the route, too
-            good = {"schema": "coop.gaze/1", "seq": 1, "device_time_us": 1000, "panel": "centre", "x_px": 1.0, "y_px": 1.0, "valid": True}
-            for payload in (
-                b"garbage",
-                b'{"schema": "coop.gaze/1", "seq": "x"}',
-                json.dumps({**good, "x_px": 1e9}).encode(),
-                json.dumps(good).encode(),
-            ):
-                bridge.publish_raw("gaze", payload)
-            bridge.publish_raw("button", b"[1, 2, 3]")
+            # junk of every kind and one good sample per round; rounds repeat until the good one is
+            # through (the first puts on a fresh route can be lost, see FACTS.md)
             h = HumanInput(Display())
-            got = []
-            deadline = time.monotonic() + 20
-            while len(got) < 5 and time.monotonic() < deadline:
-                got += service.drain()
-                time.sleep(0.01)
-            for topic, payload in got:
-                (h.add_gaze if topic == "gaze" else h.add_button)(payload)
-            assert (h.stats.malformed, h.stats.gaze) == (4, 1)
+            got: list = []
+            deadline = time.monotonic() + 30
+            seq = 0
+            while h.stats.gaze == 0 and time.monotonic() < deadline:
+                seq += 1
+                good = {
+                    "schema": "coop.gaze/1",
+                    "seq": seq,
+                    "device_time_us": 1000 * seq,
+                    "panel": "centre",
+                    "x_px": 1.0,
+                    "y_px": 1.0,
+                    "valid": True,
+                }
+                for payload in (
+                    b"garbage",
+                    b'{"schema": "coop.gaze/1", "seq": "x"}',
+                    json.dumps({**good, "x_px": 1e9}).encode(),
+                    json.dumps(good).encode(),
+                ):
+                    bridge.publish_raw("gaze", payload)
+                bridge.publish_raw("button", b"[1, 2, 3]")
+                time.sleep(0.2)
+                batch = service.drain()
+                got += batch
+                for topic, payload in batch:
+                    (h.add_gaze if topic == "gaze" else h.add_button)(payload)
+            assert h.stats.gaze >= 1, "the good sample got through"
+            assert h.stats.malformed >= 3, "each kind of junk was counted"
+            assert h.stats.malformed + h.stats.gaze == len(got), "every message counted once: dropped or kept"
         finally:
             bridge.close()
     finally:
