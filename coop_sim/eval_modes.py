@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
+
+from coop_sim.tables import median_iqr, update_markdown_block
 
 FAMILIES = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
 
@@ -29,16 +30,6 @@ def run_one(job: tuple[str, str, int]) -> dict[str, Any]:
     family, mode, seed = job
     result = run_scenario(scenario.load(family, seed=seed), mode)
     return {"family": family, "mode": mode, "seed": seed, **result.summary}
-
-
-def _q(values: list[float]) -> str:
-    finite = sorted(v for v in values if math.isfinite(v))
-    if not finite:
-        return "-"
-    if len(finite) == 1:
-        return f"{finite[0]:.2f}"
-    q = statistics.quantiles(finite, n=4)
-    return f"{statistics.median(finite):.2f} [{q[0]:.2f}, {q[2]:.2f}]"
 
 
 def table(rows: list[dict[str, Any]], modes: list[str]) -> str:
@@ -57,9 +48,9 @@ def table(rows: list[dict[str, Any]], modes: list[str]) -> str:
             nominal = next((r for r in rs if r["seed"] == 0), None)
             nom = f"{nominal['peak_decel_mps2']:.2f}, {nominal['lane_change_minus_cut_in_s']:.1f}" if nominal else "-"
             out.append(
-                f"| {fam} | {mode} | {len(rs)} | {_q([r['peak_decel_mps2'] for r in rs])} | {_q([r['peak_jerk_mps3'] for r in rs])} | "
-                f"{_q([r['rms_jerk_mps3'] for r in rs])} | {_q([r['min_ttc_s'] for r in rs])} | {_q([r['min_thw_s'] for r in rs])} | "
-                f"{_q(lc)} | {before}/{len(rs)} | {nom} | {sum(r['collisions'] for r in rs)} | {sum(r.get('planner_fallbacks', 0) for r in rs)} |"
+                f"| {fam} | {mode} | {len(rs)} | {median_iqr([r['peak_decel_mps2'] for r in rs])} | {median_iqr([r['peak_jerk_mps3'] for r in rs])} | "
+                f"{median_iqr([r['rms_jerk_mps3'] for r in rs])} | {median_iqr([r['min_ttc_s'] for r in rs])} | {median_iqr([r['min_thw_s'] for r in rs])} | "
+                f"{median_iqr(lc)} | {before}/{len(rs)} | {nom} | {sum(r['collisions'] for r in rs)} | {sum(r.get('planner_fallbacks', 0) for r in rs)} |"
             )
     return "\n".join(out)
 
@@ -83,11 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     text = table(rows, modes)
     print(text)
     if args.out is not None:
-        begin, end = "<!-- eval_modes:begin -->", "<!-- eval_modes:end -->"
-        doc = args.out.read_text() if args.out.exists() else ""
-        block = f"{begin}\n{text}\n{end}"
-        doc = doc[: doc.index(begin)] + block + doc[doc.index(end) + len(end) :] if begin in doc else doc + "\n" + block + "\n"
-        args.out.write_text(doc)
+        update_markdown_block(args.out, "eval_modes", text)
     return 0
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
 import time
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from typing import Any
 
 from coop_sim import scenario
 from coop_sim.loop import run_scenario
+from coop_sim.tables import median_iqr, update_markdown_block
 
 FALSE_ALARM_WINDOW_S = 5.0
 ACTORS = {"s1_truck_overtake": "car", "s2_sports_car": "sports_car", "s3_ramp_merge": "van"}
@@ -101,8 +101,7 @@ def _stats(values: list[float]) -> str:
     finite = sorted(v for v in values if math.isfinite(v))
     if not finite:
         return "never predicted"
-    q = statistics.quantiles(finite, n=4) if len(finite) > 1 else [finite[0]] * 3
-    return f"{statistics.median(finite):.2f} [{q[0]:.2f}, {q[2]:.2f}] (min {finite[0]:.2f}, max {finite[-1]:.2f})"
+    return f"{median_iqr(finite)} (min {finite[0]:.2f}, max {finite[-1]:.2f})"
 
 
 def evaluate(variants: int, bg_seeds: int, progress: bool = True) -> dict[str, Any]:
@@ -159,11 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     table = report(evaluate(args.variants, args.bg_seeds))
     print(table)
     if args.out is not None:
-        text = args.out.read_text() if args.out.exists() else ""
-        begin, end = "<!-- eval_prediction:begin -->", "<!-- eval_prediction:end -->"
-        block = f"{begin}\n{table}\n{end}"
-        text = text[: text.index(begin)] + block + text[text.index(end) + len(end) :] if begin in text else text + "\n" + block + "\n"
-        args.out.write_text(text)
+        update_markdown_block(args.out, "eval_prediction", table)
     return 0
 
 

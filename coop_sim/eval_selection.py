@@ -22,6 +22,7 @@ import numpy as np
 
 from coop_sim.display import Display
 from coop_sim.gaze import Candidate, SelectionConfig, select
+from coop_sim.tables import update_markdown_block
 
 NOISES_DEG = (0.5, 1.0, 2.0)
 DISTANCES_M = (20.0, 50.0, 100.0, 150.0, 200.0)
@@ -96,11 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     text = report(evaluate(args.trials), args.trials)
     print(text)
     if args.out:
-        begin, end = "<!-- eval_selection:begin -->", "<!-- eval_selection:end -->"
-        doc = args.out.read_text() if args.out.exists() else ""
-        block = f"{begin}\n{text}\n{end}"
-        doc = doc[: doc.index(begin)] + block + doc[doc.index(end) + len(end) :] if begin in doc else doc + "\n" + block + "\n"
-        args.out.write_text(doc)
+        update_markdown_block(args.out, "eval_selection", text)
     return 0
 
 

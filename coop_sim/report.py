@@ -11,7 +11,6 @@ from __future__ import annotations
 import html
 import math
 import os
-import statistics
 from pathlib import Path
 from typing import Any
 
@@ -21,19 +20,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from coop_sim import parquet_io
+from coop_sim.tables import median_iqr
 
 MODES = ("reactive", "automated", "cooperative")
 COLOURS = {"reactive": "#888888", "automated": "#1f77b4", "cooperative": "#d62728"}
-
-
-def _q(values: list[float]) -> str:
-    v = sorted(x for x in values if x is not None and math.isfinite(x))
-    if not v:
-        return "-"
-    if len(v) == 1:
-        return f"{v[0]:.2f}"
-    q = statistics.quantiles(v, n=4)
-    return f"{statistics.median(v):.2f} [{q[0]:.2f}, {q[2]:.2f}]"
 
 
 def paper_table(summary: dict[str, list[Any]]) -> list[dict[str, str]]:
@@ -47,7 +37,7 @@ def paper_table(summary: dict[str, list[Any]]) -> list[dict[str, str]]:
             idx = [i for i in ok if summary["scenario"][i] == sc and summary["mode"][i] == mode]
             if not idx:
                 continue
-            row[f"peak decel {mode}"] = _q([summary["peak_decel_mps2"][i] for i in idx])
+            row[f"peak decel {mode}"] = median_iqr([summary["peak_decel_mps2"][i] for i in idx])
             lc = [summary["lane_change_minus_cut_in_s"][i] for i in idx]
             before = sum(1 for v in lc if v is not None and math.isfinite(v) and v < 0)
             row[f"LC before cut-in {mode}"] = f"{before}/{len(idx)}"
