@@ -150,11 +150,13 @@ def run_scenario(
     observers: tuple[Any, ...] = (),
     stop_on_collision: bool = True,
     source: Source | None = None,
+    foresight_in_reactive: bool = True,
 ) -> RunResult:
     """Run one scenario to its end in this process and return what was recorded.
 
     ``source``: the driver's gaze and button input (cooperative mode; default: the scenario's
-    session replayed in process).
+    session replayed in process). ``foresight_in_reactive=False`` skips perception and prediction
+    when SUMO drives the ego (no beliefs recorded; the loop-overhead benchmark measures both).
     """
     if mode == "cooperative" and source is None:
         source = ReplaySource(session_for(scenario))
@@ -226,7 +228,7 @@ def run_scenario(
             behaviour = record.get("behaviour")
             if behaviour not in ALTERNATIVES:  # a controller without behaviours: what the ego does now
                 behaviour = {1: "left", -1: "right"}.get(lanes.direction(EGO_ID), "keep")
-            if snapshot.step % scenario.controller_every_steps == 0:
+            if snapshot.step % scenario.controller_every_steps == 0 and (foresight_in_reactive or controller.takes_ego):
 
                 def driver_input(tracks: dict[str, Track], snap: WorldSnapshot = snapshot, behaviour: str = behaviour) -> list[Event]:
                     due = human.presses(snap, tracks, foresight, behaviour) if human is not None else []

@@ -42,6 +42,7 @@ def test_s2_the_human_points_out_the_sports_car_and_the_ego_moves_away_early(s2_
     assert lc["t_s"] < cut["t_s"], "the ego is already moving left when the sports car starts"
     assert coop.summary["peak_decel_mps2"] < auto.summary["peak_decel_mps2"]
     assert coop.summary["collisions"] == 0 and coop.summary["interventions"] == 1
+    assert coop.summary["injection_lead_s"] > 3.0, "pressed about 4 s before the sports car pulled out"
 
 
 def test_s1_the_injection_is_redundant() -> None:

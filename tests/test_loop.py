@@ -234,3 +234,9 @@ def test_cli_run_writes_the_four_files_and_bad_input_is_a_clear_error(tmp_path) 
     assert bad.returncode == 2
     assert "ego.lane: network highway3 has no lane 7; use a lane in 0..2" in bad.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_reactive_run_without_foresight_records_no_beliefs() -> None:
+    sc = scenario.load("s1_truck_overtake", overrides=["duration_s=3.0"])
+    veh = run_scenario(sc, foresight_in_reactive=False).recorder.vehicles
+    assert veh["t_s"] and all(p is None for p in veh["p_change_left"])
