@@ -98,7 +98,6 @@ class SumoBackend:
         self._step = 0
         self._dt = 0.1
         self._range_m = 300.0
-        self._ego_controlled = False
         self._move_pending = False
 
     # ------------------------------------------------------------------ lifecycle
@@ -127,7 +126,6 @@ class SumoBackend:
         self._range_m = world_range_m
         self._step = 0
         self._subscribed = False
-        self._ego_controlled = False
         self._seen_collisions = set()
         self._routes = {}
         self.corridor = self._read_corridor(net)
@@ -287,7 +285,6 @@ class SumoBackend:
         """From now on the ego moves only by ``actuate_ego`` (SUMO's own models are switched off)."""
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
         libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
-        self._ego_controlled = True
 
     def actuate_ego(self, cmd: EgoCommand) -> None:
         """Place the ego at the commanded centre pose (``moveToXY`` keepRoute=2) with speed and lights.
