@@ -61,3 +61,29 @@ def test_report_of_a_missing_dataset_is_a_clear_error(tmp_path) -> None:
         [sys.executable, "-m", "coop_sim.cli", "report", str(tmp_path / "nothing")], capture_output=True, text=True, cwd=REPO, timeout=60
     )
     assert rep.returncode == 2 and "no summary.parquet" in rep.stderr
+
+
+def test_ctrl_c_stops_cleanly_and_the_batch_resumes(tmp_path) -> None:
+    import os
+    import signal
+
+    out = tmp_path / "c"
+    args = ["--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "6"]
+    cmd = [sys.executable, "-m", "coop_sim.cli", "batch", "--out", str(out), "--jobs", "2", *args]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, start_new_session=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if line.startswith("[1/"):
+            break
+    os.killpg(proc.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
+    proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    assert not list(out.rglob("*.tmp"))
+    runs = list(out.glob("scenario=*/mode=*/seed=*"))
+    assert runs
+    for run in runs:  # a run directory is complete or empty, never half written
+        names = sorted(p.name for p in run.iterdir())
+        assert names in ([], ["ego.parquet", "events.parquet", "summary.parquet", "vehicles.parquet"]), names
+    again = batch(out, *args)
+    assert again.returncode == 0 and "already done" in again.stdout
+    assert pq.read_table(out / "summary.parquet").num_rows == 6
