@@ -56,7 +56,9 @@ class ZenohSource:
     published everything up to it. If the bridge disappears the run goes on without input
     (``automated`` behaviour) and picks it up again when it returns."""
 
-    def __init__(self, session_file: Path, session_name: str, port: int, *, start_bridge: bool = True, sync_timeout_s: float = 10.0) -> None:
+    def __init__(
+        self, session_file: Path, session_name: str, port: int, *, start_bridge: bool = True, sync_timeout_s: float = 10.0
+    ) -> None:
         import subprocess
         import sys
 

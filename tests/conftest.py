@@ -5,12 +5,12 @@ import pyarrow.parquet as pq
 import pytest
 from hypothesis import settings
 
+from coop_sim import scenario
+from coop_sim.loop import RunResult, run_scenario, write_result
+
 # the same examples on every machine: a property that fails, fails everywhere, not by chance on CI
 settings.register_profile("repeatable", derandomize=True)
 settings.load_profile("repeatable")
-
-from coop_sim import scenario
-from coop_sim.loop import RunResult, run_scenario, write_result
 
 
 def read(run_dir: Path, name: str) -> dict:
