@@ -96,6 +96,10 @@ class ZenohSource:
     def online(self) -> bool:
         return bool(self.bus.bridges)
 
+    def publish_feedback(self, feedback: dict[str, Any]) -> None:
+        """The press feedback for the HMI (``coop/v1/<session>/feedback``)."""
+        self.bus.publish_feedback(feedback)
+
     def close(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
             self.proc.terminate()
@@ -140,6 +144,7 @@ class HumanStage:
         self._pose_t: list[float] = []
         self._poses: list[tuple[float, float, float]] = []
         self.feedback: list[dict[str, Any]] = []
+        """What each press got (selected vehicle and direction, or why nothing), in order."""
         self.pending_events: list[Event] = []
         """Bridge presence changes, emitted by the loop after ``drain``."""
 
@@ -156,6 +161,12 @@ class HumanStage:
             self.pending_events.append(Event(t_s=snapshot.t_s, kind=kind, vehicle_id=EGO_ID, detail=name))
         if hasattr(self.source, "events"):
             self.source.events.clear()
+
+    def _feedback(self, item: dict[str, Any]) -> None:
+        self.feedback.append(item)
+        publish = getattr(self.source, "publish_feedback", None)
+        if publish is not None:
+            publish(item)
 
     def _pose_at(self, t_s: float) -> tuple[float, float, float]:
         i = max(0, min(len(self._poses) - 1, bisect.bisect_right(self._pose_t, t_s + 1e-9) - 1))
@@ -183,7 +194,7 @@ class HumanStage:
             sel = select(rays, cands, self.config)
             if sel.vehicle_id is None:
                 events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=sel.reason))
-                self.feedback.append({"t_s": t, "selected": None, "reason": sel.reason})
+                self._feedback({"t_s": t, "selected": None, "reason": sel.reason})
                 continue
             lane = tracks[sel.vehicle_id].lane
             direction = direction_from_side(lane, self.corridor.lane_of_d(ego.d_m))
@@ -198,7 +209,7 @@ class HumanStage:
                         detail=f"in the ego's lane: no lane change to inject; {detail}",
                     )
                 )
-                self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "reason": "same lane"})
+                self._feedback({"t_s": t, "selected": sel.vehicle_id, "reason": "same lane"})
                 continue
             events.append(Event(t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{DIRECTION_NAMES[direction]}; {detail}"))
             if sel.vehicle_id in foresight.predictor.injections.active:
@@ -206,8 +217,8 @@ class HumanStage:
                 cancelled = foresight.cancel(sel.vehicle_id, t)
                 if cancelled is not None:
                     events.append(cancelled)
-                self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "reason": "cancelled"})
+                self._feedback({"t_s": t, "selected": sel.vehicle_id, "reason": "cancelled"})
                 continue
             events.append(foresight.inject(sel.vehicle_id, direction, t, behaviour))
-            self.feedback.append({"t_s": t, "selected": sel.vehicle_id, "direction": DIRECTION_NAMES[direction], "reason": "selected"})
+            self._feedback({"t_s": t, "selected": sel.vehicle_id, "direction": DIRECTION_NAMES[direction], "reason": "selected"})
         return events

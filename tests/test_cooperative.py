@@ -74,13 +74,27 @@ def strip_timing(run_dir) -> dict:
 
 @pytest.mark.timeout(300)
 def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) -> None:
+    import zenoh
+
+    from coop_sim.zenoh_bus import config, key
+
     _, _, inproc = s2_runs
     sc = scenario.load("s2_sports_car")
-    source = ZenohSource(session_path(sc.name), "test-lockstep", free_port())
+    port = free_port()
+    source = ZenohSource(session_path(sc.name), "test-lockstep", port)
+    hmi = zenoh.open(config("bridge", port))  # an HMI-like listener of the feedback topic
     try:
+        feedback = hmi.declare_subscriber(key("test-lockstep", "feedback"), zenoh.handlers.FifoChannel(64))
+        time.sleep(1.0)  # the subscriber's route to the service
         result = run_scenario(sc, "cooperative", source=source)
+        time.sleep(0.5)
+        got = []
+        while (s := feedback.try_recv()) is not None:
+            got.append(json.loads(s.payload.to_bytes()))
     finally:
+        hmi.close()
         source.close()
+    assert [(g["selected"], g["direction"], g["reason"]) for g in got] == [("sports_car", "left", "selected")], got
     write_result(result, tmp_path / "zenoh")
     assert strip_timing(tmp_path / "zenoh") == strip_timing(inproc)
 
