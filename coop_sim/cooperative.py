@@ -88,7 +88,7 @@ class ZenohSource:
     def poll(self, t_s: float) -> list[tuple[str, Any]]:
         self._note_changes()
         if self.bus.bridges:
-            self.bus.publish_clock(t_s, round(t_s * 10))
+            self.bus.publish_clock(t_s)
             self.bus.wait_synced(t_s, self.sync_timeout_s)
             self._note_changes()
         return self.bus.drain()

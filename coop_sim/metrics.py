@@ -15,15 +15,12 @@ import numpy as np
 BRAKE_THRESHOLD_MPS2 = 1.0
 
 
-def _first_time(events: dict[str, list[Any]], kind: str, vehicle_id: str) -> float:
+def _first_time(events: dict[str, list[Any]], kind: str, vehicle_id: str | None = None) -> float:
+    """Time of the first event of ``kind`` (of ``vehicle_id``, if given); NaN if there is none."""
     for t, k, v in zip(events["t_s"], events["kind"], events["vehicle_id"], strict=True):
-        if k == kind and v == vehicle_id:
+        if k == kind and (vehicle_id is None or v == vehicle_id):
             return float(t)
     return math.nan
-
-
-def _first_kind(events: dict[str, list[Any]], kind: str) -> float:
-    return next((float(t) for t, k in zip(events["t_s"], events["kind"], strict=True) if k == kind), math.nan)
 
 
 def _count(events: dict[str, list[Any]], kind: str, vehicle_id: str | None = None) -> int:
@@ -68,7 +65,7 @@ def summarise(ego: dict[str, list[Any]], events: dict[str, list[Any]], step_leng
         "planner_fallbacks": _count(events, "planner_fallback"),
         "interventions": _count(events, "injection"),
         # how long before the (first) cut-in the driver's (first) injection came; NaN without either
-        "injection_lead_s": cut_ins[0] - _first_kind(events, "injection") if cut_ins else math.nan,
+        "injection_lead_s": cut_ins[0] - _first_time(events, "injection") if cut_ins else math.nan,
         "interventions_redundant": sum(
             1 for k, d in zip(events["kind"], events["detail"], strict=True) if k == "injection" and "redundant" in d
         ),

@@ -350,12 +350,13 @@ class Planner:
             return committed
         return best
 
+    # the state variables (s, v, a) have the same indices in both templates; only slacks differ
     def _first_jerk(self, res: SolveResult, ego: EgoState) -> float:
-        tpl = self.templates[len(res.x) == self.templates[True].n_vars]
+        tpl = self.templates[False]
         return (float(res.x[tpl.a(1)]) - ego.a_mps2) / tpl.dt_s
 
     def _profile(self, res: SolveResult) -> tuple[np.ndarray, np.ndarray]:
-        tpl = self.templates[len(res.x) == self.templates[True].n_vars]
+        tpl = self.templates[False]
         N = tpl.n_knots
         return res.x[tpl.s(0) : tpl.s(N) + 1].copy(), res.x[tpl.v(0) : tpl.v(N) + 1].copy()
 

@@ -96,8 +96,8 @@ class ServiceBus:
             time.sleep(0.01)
         return False
 
-    def publish_clock(self, t_s: float, step: int) -> None:
-        self.clock_pub.put(json.dumps({"schema": CLOCK_SCHEMA, "t_us": round(t_s * 1e6), "step": step}))
+    def publish_clock(self, t_s: float) -> None:
+        self.clock_pub.put(json.dumps({"schema": CLOCK_SCHEMA, "t_us": round(t_s * 1e6)}))
 
     def wait_synced(self, t_s: float, timeout_s: float) -> bool:
         """Wait until the bridge says it published everything up to ``t_s`` (lockstep)."""

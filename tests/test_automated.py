@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from coop_sim import scenario
 from coop_sim.frames import Corridor
 from coop_sim.loop import run_scenario
-from coop_sim.planner import EgoState, LateralPlan, PlannerConfig, candidates, smoothstep
+from coop_sim.planner import EgoState, PlannerConfig, candidates, smoothstep
 from tests.conftest import events_of, first_event, read
 
 HIGHWAY = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={})
@@ -31,7 +31,6 @@ def test_lateral_profile_and_candidates() -> None:
     assert [c.name for c in candidates(after, change, HIGHWAY, cfg)] == ["continue"], "no abort after the line"
     left_lane = EgoState(t_s=1.0, s_m=500.0, d_m=7.0, v_mps=28.0, a_mps2=0.0, length_m=4.8, lane=2)
     assert [c.name for c in candidates(left_lane, None, HIGHWAY, cfg)] == ["keep", "change_right"]
-    assert isinstance(change, LateralPlan)
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,9 @@ lengths = st.floats(min_value=0.5, max_value=30.0)
 )
 def test_sumo_heading_fixed_points(angle_deg: float, yaw_rad: float) -> None:
     # SUMO: 0 deg = north (+y), clockwise; 90 deg = east (+x)
-    assert math.isclose(abs(frames.sumo_angle_to_yaw(angle_deg)), abs(yaw_rad), abs_tol=1e-12)
+    yaw = frames.sumo_angle_to_yaw(angle_deg)
+    assert math.isclose(math.cos(yaw), math.cos(yaw_rad), abs_tol=1e-12)
+    assert math.isclose(math.sin(yaw), math.sin(yaw_rad), abs_tol=1e-12)
     assert math.isclose(frames.yaw_to_sumo_angle(yaw_rad) % 360.0, angle_deg % 360.0, abs_tol=1e-9)
 
 
