@@ -6,8 +6,13 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 RUN_OUT ?= results/run
 
+HMI_DEPS := services/hmi/node_modules/.package-lock.json
+CHROMIUM := /usr/bin/chromium
+# system packages (Debian): as root directly, else through sudo
+APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
+
 .DEFAULT_GOAL := help
-.PHONY: help install run batch test nets lint bench eval-prediction eval-modes clean
+.PHONY: help install browser run batch demo test nets lint bench screenshots eval-prediction eval-modes clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -18,7 +23,18 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-install: $(STAMP) ## create .venv and install coop-sim with its pinned dependencies (idempotent)
+# the HMI page's one dependency, three.js, from the npm registry (pinned in package-lock.json)
+$(HMI_DEPS): services/hmi/package.json services/hmi/package-lock.json
+	@command -v npm >/dev/null || { $(APT) update -qq && $(APT) install -y -qq --no-install-recommends nodejs npm; }
+	cd services/hmi && npm ci --no-audit --no-fund --loglevel=error
+
+$(CHROMIUM):
+	$(APT) update -qq
+	$(APT) install -y -qq --no-install-recommends chromium
+
+install: $(STAMP) $(HMI_DEPS) ## create .venv and install coop-sim with its pinned dependencies and the HMI's three.js (idempotent)
+
+browser: $(CHROMIUM) ## Debian's chromium for the HMI tests, benchmark and screenshots (apt-get; Playwright drives it)
 
 run: $(STAMP) ## the main job: the paper's three scenarios in all modes (3 seeds each), results in results/run/
 	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 3 --jobs 2 --out $(RUN_OUT)
@@ -29,7 +45,10 @@ batch: $(STAMP) ## the full families (21 seeds each, all modes), the interventio
 	$(VENV)/bin/coop-sim sweep --scenarios s2_sports_car,s3_ramp_merge --seeds 3 --out results/batch
 	$(VENV)/bin/coop-sim report results/batch
 
-test: $(STAMP) ## all tests, real SUMO included
+demo: $(STAMP) $(HMI_DEPS) ## live demo: co-simulation (s2, wall clock), replay bridge and HMI; prints the URL, Ctrl-C stops all three
+	$(PY) services/demo.py
+
+test: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## all tests, real SUMO and a real headless Chromium included
 	$(PY) -m pytest -q
 
 nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netconvert
@@ -40,12 +59,16 @@ lint: $(STAMP) ## ruff (lint and format check) and mypy
 	$(VENV)/bin/ruff format --check coop_sim tests benchmarks gaze
 	$(VENV)/bin/mypy coop_sim
 
-bench: $(STAMP) ## benchmarks: loop overhead vs bare SUMO stepping, prediction time per tick
+bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling, HMI frame rate and latency
 	$(PY) benchmarks/bench_loop.py
 	$(PY) benchmarks/bench_prediction.py
 	$(PY) benchmarks/bench_planning.py --dense
 	$(PY) benchmarks/bench_cooperative.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_hmi.py
+
+screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
+	$(PY) -m coop_sim.hmi_screenshots --out docs/hmi
 
 eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
 	$(PY) -m coop_sim.eval_prediction --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md

@@ -160,4 +160,7 @@ class AutomatedController:
             "plan_d_mid_m": lat.d_at(t + times[mid], self.corridor) if lat else self.corridor.lane_centre_d(self.lane),
             "plan_s_end_m": float(s_plan[-1]),
             "plan_d_end_m": lat.d_at(t + times[-1], self.corridor) if lat else self.corridor.lane_centre_d(self.lane),
+            # the plan's knots (the HMI's trajectory arrow)
+            "plan_s_m": [float(x) for x in s_plan],
+            "plan_d_m": [lat.d_at(t + tk, self.corridor) for tk in times] if lat else [self.corridor.lane_centre_d(self.lane)] * len(times),
         }

@@ -163,6 +163,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    import signal
+
+    from coop_sim.service import serve
+
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops as cleanly as Ctrl-C
+    return serve(
+        args.scenario, args.mode, session=args.session, zenoh_port=args.zenoh_port, speed=args.speed, scene_hz=args.scene_hz,
+        repeat=args.repeat, seed=args.seed, overrides=args.set or [], out=Path(args.out) if args.out else None, wait_s=args.wait,
+    )  # fmt: skip
+
+
+def cmd_hmi(args: argparse.Namespace) -> int:
+    from coop_sim.hmi import run
+
+    return run(
+        host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -201,6 +221,26 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
     g.add_argument("--out", default=None, help="directory (default: gaze/)")
     g.set_defaults(func=cmd_make_gaze)
+    sv = sub.add_parser("serve", help="the live co-simulation service: one scenario at wall-clock pace, scenes for the HMI over Zenoh")
+    sv.add_argument("scenario", nargs="?", default="s2_sports_car")
+    sv.add_argument("--mode", choices=MODES, default="cooperative")
+    sv.add_argument("--session", default="demo", help="Zenoh session name (key expressions coop/v1/<session>/...)")
+    sv.add_argument("--zenoh-port", type=int, default=7447, help="loopback port the service's Zenoh peer listens on")
+    sv.add_argument("--speed", type=float, default=1.0, help="simulation speed as a multiple of real time")
+    sv.add_argument("--scene-hz", type=float, default=10.0, help="scene messages per second of simulation time")
+    sv.add_argument("--repeat", action="store_true", help="start the scenario over when it ends (a demo)")
+    sv.add_argument("--seed", type=int, default=None)
+    sv.add_argument("--set", action="append", metavar="KEY=VALUE")
+    sv.add_argument("--out", default=None, help="write each run's result files to OUT/run=N/")
+    sv.add_argument("--wait", type=float, default=10.0, help="seconds to wait at the start for the bridge and an HMI (0: start at once)")
+    sv.set_defaults(func=cmd_serve)
+    h = sub.add_parser("hmi", help="the driver HMI in the browser: live over Zenoh, or --replay RUN_DIR")
+    h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")
+    h.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
+    h.add_argument("--replay", default=None, metavar="RUN_DIR", help="replay a finished run (its Parquet files) instead of live")
+    h.add_argument("--session", default="demo", help="live: Zenoh session name")
+    h.add_argument("--zenoh-port", type=int, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")
+    h.set_defaults(func=cmd_hmi)
     return p
 
 
@@ -208,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ScenarioError, BackendError, NotImplementedError, RuntimeError) as exc:
+    except (ScenarioError, BackendError, NotImplementedError, RuntimeError, ValueError, OSError) as exc:
         print(f"coop-sim: error: {exc}", file=sys.stderr)
         return 2
 

@@ -11,6 +11,7 @@ the planner still plans.
 from __future__ import annotations
 
 import bisect
+import json
 import math
 from pathlib import Path
 from typing import Any, Protocol
@@ -51,13 +52,27 @@ class ReplaySource:
 
 
 class ZenohSource:
-    """The session replayed by the separate bridge process (``gaze/replay_bridge.py``) over Zenoh,
-    in lockstep: each step the service publishes its clock and waits until the bridge has
-    published everything up to it. If the bridge disappears the run goes on without input
-    (``automated`` behaviour) and picks it up again when it returns."""
+    """The driver's input from an eye-tracker bridge process over Zenoh.
+
+    Every step the service publishes its clock; the bridge publishes what its device recorded up to
+    that time. ``lockstep`` (batch runs, deterministic): the service then waits until the bridge
+    says it has published everything up to now. Otherwise (the live service) it takes what has
+    arrived and never waits. If the bridge disappears the run goes on without input (``automated``
+    behaviour) and picks it up again when it returns.
+
+    ``session_file``: start ``gaze/replay_bridge.py`` on it (None: a bridge started elsewhere);
+    ``wait_for_bridge_s``: how long to wait for the bridge at the start (0: not at all).
+    """
 
     def __init__(
-        self, session_file: Path, session_name: str, port: int, *, start_bridge: bool = True, sync_timeout_s: float = 10.0
+        self,
+        session_file: Path | None,
+        session_name: str,
+        port: int,
+        *,
+        lockstep: bool = True,
+        sync_timeout_s: float = 10.0,
+        wait_for_bridge_s: float = 20.0,
     ) -> None:
         import subprocess
         import sys
@@ -65,17 +80,22 @@ class ZenohSource:
         from coop_sim.zenoh_bus import ServiceBus
 
         self.bus = ServiceBus(session_name, port)
+        self.lockstep = lockstep
         self.sync_timeout_s = sync_timeout_s
         self.events: list[tuple[bool, str]] = []
         self.proc = None
         try:
-            if start_bridge:
+            if session_file is not None:
                 bridge = Path(__file__).resolve().parent.parent / "gaze" / "replay_bridge.py"
-                cmd = [sys.executable, str(bridge), str(session_file), "--session", session_name, "--port", str(port), "--lockstep"]
+                flag = "--lockstep" if lockstep else "--live"
+                cmd = [sys.executable, str(bridge), str(session_file), "--session", session_name, "--port", str(port), flag]
                 self.proc = subprocess.Popen(cmd)
-            if not self.bus.wait_for_bridge(20.0):
-                raise RuntimeError(f"no eye-tracker bridge appeared on Zenoh session {session_name!r} (port {port}) within 20 s")
-            self.bus.changes.clear()  # the bridge being there at the start is not an event
+            if wait_for_bridge_s > 0:
+                if not self.bus.wait_for_bridge(wait_for_bridge_s):
+                    raise RuntimeError(
+                        f"no eye-tracker bridge appeared on Zenoh session {session_name!r} (port {port}) within {wait_for_bridge_s:g} s"
+                    )
+                self.bus.changes.clear()  # the bridge being there at the start is not an event
         except Exception:
             self.close()
             raise
@@ -89,8 +109,9 @@ class ZenohSource:
         self._note_changes()
         if self.bus.bridges:
             self.bus.publish_clock(t_s)
-            self.bus.wait_synced(t_s, self.sync_timeout_s)
-            self._note_changes()
+            if self.lockstep:
+                self.bus.wait_synced(t_s, self.sync_timeout_s)
+                self._note_changes()
         return self.bus.drain()
 
     def online(self) -> bool:
@@ -162,8 +183,11 @@ class HumanStage:
         if hasattr(self.source, "events"):
             self.source.events.clear()
 
-    def _feedback(self, item: dict[str, Any]) -> None:
+    def _feedback(self, events: list[Event], item: dict[str, Any]) -> None:
+        """What the press got: kept, published for the HMI, and recorded as a ``feedback`` event
+        (its detail is the message's JSON, so a replay shows exactly what the live HMI showed)."""
         self.feedback.append(item)
+        events.append(Event(t_s=item["t_s"], kind="feedback", vehicle_id=item.get("selected") or EGO_ID, detail=json.dumps(item)))
         publish = getattr(self.source, "publish_feedback", None)
         if publish is not None:
             publish(item)
@@ -194,7 +218,7 @@ class HumanStage:
             sel = select(rays, cands, self.config)
             if sel.vehicle_id is None:
                 events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=sel.reason))
-                self._feedback({"t_s": t, "selected": None, "reason": sel.reason})
+                self._feedback(events, {"t_s": t, "selected": None, "reason": sel.reason})
                 continue
             lane = tracks[sel.vehicle_id].lane
             direction = direction_from_side(lane, self.corridor.lane_of_d(ego.d_m))
@@ -209,7 +233,7 @@ class HumanStage:
                         detail=f"in the ego's lane: no lane change to inject; {detail}",
                     )
                 )
-                self._feedback({"t_s": t, "selected": sel.vehicle_id, "reason": "same lane"})
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": "same lane"})
                 continue
             events.append(Event(t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{DIRECTION_NAMES[direction]}; {detail}"))
             if sel.vehicle_id in foresight.predictor.injections.active:
@@ -217,8 +241,14 @@ class HumanStage:
                 cancelled = foresight.cancel(sel.vehicle_id, t)
                 if cancelled is not None:
                     events.append(cancelled)
-                self._feedback({"t_s": t, "selected": sel.vehicle_id, "reason": "cancelled"})
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": "cancelled"})
                 continue
-            events.append(foresight.inject(sel.vehicle_id, direction, t, behaviour))
-            self._feedback({"t_s": t, "selected": sel.vehicle_id, "direction": DIRECTION_NAMES[direction], "reason": "selected"})
+            injected = foresight.inject(sel.vehicle_id, direction, t, behaviour)
+            events.append(injected)
+            if injected.kind == "injection":
+                self._feedback(
+                    events, {"t_s": t, "selected": sel.vehicle_id, "direction": DIRECTION_NAMES[direction], "reason": "selected"}
+                )
+            else:  # e.g. no lane on that side
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": "rejected", "detail": injected.detail})
         return events

@@ -11,7 +11,8 @@ Road coordinates: the corridors of ``sumo_nets/`` are straight along +x, so ``s 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 
 def sumo_angle_to_yaw(angle_deg: float) -> float:
@@ -60,6 +61,10 @@ class Corridor:
     has_ramp: bool
     lane_end_s_m: dict[int, float]
     """Where each corridor lane ends (main lanes: the corridor end; -1: the acceleration lane end)."""
+    lane_start_s_m: dict[int, float] = field(default_factory=dict)
+    """Where each corridor lane starts (main lanes: 0; -1: the start of the acceleration lane)."""
+    ramp_sd_m: tuple[tuple[float, float], ...] = ()
+    """Centre line of the entrance ramp before its acceleration lane, in road coordinates (s, d)."""
 
     @property
     def min_lane(self) -> int:
@@ -84,3 +89,25 @@ class Corridor:
 
     def lane_exists(self, lane: int) -> bool:
         return self.min_lane <= lane < self.main_lanes
+
+
+def corridor_to_dict(c: Corridor) -> dict[str, object]:
+    """A corridor as plain JSON data (result-file metadata, HMI scene messages)."""
+    return {
+        "x0_m": c.x0_m, "y0_m": c.y0_m, "lane_width_m": c.lane_width_m, "main_lanes": c.main_lanes,
+        "length_m": c.length_m, "has_ramp": c.has_ramp,
+        "lane_end_s_m": {str(k): v for k, v in c.lane_end_s_m.items()},
+        "lane_start_s_m": {str(k): v for k, v in c.lane_start_s_m.items()},
+        "ramp_sd_m": [list(p) for p in c.ramp_sd_m],
+    }  # fmt: skip
+
+
+def corridor_from_dict(d: dict[str, Any]) -> Corridor:
+    """The inverse of :func:`corridor_to_dict`."""
+    return Corridor(
+        x0_m=float(d["x0_m"]), y0_m=float(d["y0_m"]), lane_width_m=float(d["lane_width_m"]), main_lanes=int(d["main_lanes"]),
+        length_m=float(d["length_m"]), has_ramp=bool(d["has_ramp"]),
+        lane_end_s_m={int(k): float(v) for k, v in d["lane_end_s_m"].items()},
+        lane_start_s_m={int(k): float(v) for k, v in d.get("lane_start_s_m", {}).items()},
+        ramp_sd_m=tuple((float(p[0]), float(p[1])) for p in d.get("ramp_sd_m", [])),
+    )  # fmt: skip

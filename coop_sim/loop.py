@@ -20,7 +20,7 @@ from coop_sim import __version__, metrics
 from coop_sim.controllers import Controller, make_controller
 from coop_sim.cooperative import HumanStage, ReplaySource, Source, session_for
 from coop_sim.foresight import Foresight, direction_from_side
-from coop_sim.frames import Corridor
+from coop_sim.frames import Corridor, corridor_to_dict
 from coop_sim.lanechange import LaneChangeDetector
 from coop_sim.manoeuvres import ScriptRunner
 from coop_sim.perception import Track
@@ -178,7 +178,13 @@ def run_scenario(
         background = spawn(scenario, corridor, backend)
         snapshot = backend.step()
         check_inserted(scenario, backend)
+        geometry = {"coop_sim.corridor": corridor_to_dict(corridor)}
+        if snapshot.ego is not None:
+            geometry["coop_sim.ego_size_m"] = {"length_m": snapshot.ego.length_m, "width_m": snapshot.ego.width_m}
         controller.setup(scenario, corridor)
+        for w in observers:
+            if hasattr(w, "on_start"):
+                w.on_start(scenario, mode, corridor)
         if controller.takes_ego:
             backend.take_ego()
         own_events = getattr(controller, "reports_lane_changes", False)
@@ -261,8 +267,9 @@ def run_scenario(
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = summary["sim_time_s"] / wall if wall > 0 else math.nan
     return RunResult(
-        scenario=scenario, mode=mode, recorder=recorder, summary=summary, versions=versions, end_reason=end_reason, wall_time_s=wall
-    )
+        scenario=scenario, mode=mode, recorder=recorder, summary=summary, versions=versions, end_reason=end_reason, wall_time_s=wall,
+        extra_metadata=geometry,
+    )  # fmt: skip
 
 
 #: Columns that measure the machine, not the simulation (excluded from determinism comparisons).

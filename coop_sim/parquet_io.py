@@ -21,7 +21,7 @@ UNIT_SUFFIXES = (
     ("_mps3", "m/s^3"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_rad", "rad"),
     ("_ms", "ms"), ("_m", "m"), ("_s", "s"), ("_vph", "1/h"),
 )  # fmt: skip
-_TYPES = {"str": pa.string(), "int": pa.int64(), "bool": pa.bool_()}
+_TYPES = {"str": pa.string(), "int": pa.int64(), "bool": pa.bool_(), "list": pa.list_(pa.float64())}
 
 
 def unit_of(column: str) -> str | None:
@@ -36,7 +36,7 @@ def table(columns: Mapping[str, Sequence[Any]], kinds: Mapping[str, str], metada
     arrays = []
     for name, values in columns.items():
         typ = _TYPES.get(kinds.get(name, ""), pa.float64())
-        unit = unit_of(name) if typ == pa.float64() else None
+        unit = unit_of(name) if typ in (pa.float64(), _TYPES["list"]) else None
         fields.append(pa.field(name, typ, metadata={"unit": unit} if unit else None))
         arrays.append(pa.array(list(values), type=typ, from_pandas=False))
     meta = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
@@ -92,6 +92,19 @@ def first_value(path: Path, column: str) -> Any:
 def read_columns(path: Path, columns: Sequence[str] | None = None) -> dict[str, list[Any]]:
     """A file's columns as lists (a single file: no hive-partition inference)."""
     return pq.ParquetFile(path).read(columns=list(columns) if columns else None).to_pydict()
+
+
+def read_metadata(path: Path) -> dict[str, Any]:
+    """A file's key-value metadata, JSON values decoded (see :func:`table`)."""
+    raw = pq.ParquetFile(path).schema_arrow.metadata or {}
+    out: dict[str, Any] = {}
+    for k, v in raw.items():
+        key, text = k.decode(), v.decode()
+        try:
+            out[key] = json.loads(text)
+        except ValueError:
+            out[key] = text
+    return out
 
 
 def write_rows(out_file: Path, rows: Sequence[Mapping[str, Any]], kinds: Mapping[str, str], metadata: Mapping[str, Any]) -> None:

@@ -16,11 +16,11 @@ EGO_COLUMNS = (
     "indicator_left", "indicator_right", "brake_light",
     "leader_id", "gap_m", "ttc_s", "thw_s", "drac_mps2",
     "behaviour", "plan_status", "solve_time_ms", "plan_time_ms", "qps_solved", "plan_cost",
-    "plan_v_end_mps", "plan_s_mid_m", "plan_d_mid_m", "plan_s_end_m", "plan_d_end_m",
+    "plan_v_end_mps", "plan_s_mid_m", "plan_d_mid_m", "plan_s_end_m", "plan_d_end_m", "plan_s_m", "plan_d_m",
 )  # fmt: skip
 VEHICLE_COLUMNS = (
     "t_s", "vehicle_id", "vtype", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
-    "length_m", "indicator_left", "indicator_right", "brake_light",
+    "length_m", "width_m", "indicator_left", "indicator_right", "brake_light",
     "p_change_left", "p_change_right", "injected",
     "est_s_m", "est_d_m", "est_speed_mps", "est_accel_mps2", "est_lat_speed_mps", "track_confirmed",
 )  # fmt: skip
@@ -33,6 +33,7 @@ COLUMN_KINDS: dict[str, str] = {
     "vehicle_id": "str", "vtype": "str", "leader_id": "str", "behaviour": "str", "plan_status": "str",
     "kind": "str", "detail": "str", "lane": "int", "qps_solved": "int",
     "indicator_left": "bool", "indicator_right": "bool", "brake_light": "bool", "injected": "bool", "track_confirmed": "bool",
+    "plan_s_m": "list", "plan_d_m": "list",
 }  # fmt: skip
 
 
@@ -71,6 +72,7 @@ class RunRecorder:
                 "drac_mps2": lead.drac_mps2 if lead else 0.0,
                 "behaviour": None, "plan_status": None, "solve_time_ms": None, "plan_time_ms": None, "qps_solved": None, "plan_cost": None,
                 "plan_v_end_mps": None, "plan_s_mid_m": None, "plan_d_mid_m": None, "plan_s_end_m": None, "plan_d_end_m": None,
+                "plan_s_m": None, "plan_d_m": None,
             }  # fmt: skip
             row.update(controller_record)
             for c in EGO_COLUMNS:
@@ -99,6 +101,7 @@ class RunRecorder:
             "speed_mps": [v.speed_mps for v in states],
             "accel_mps2": [v.accel_mps2 for v in states],
             "length_m": [v.length_m for v in states],
+            "width_m": [v.width_m for v in states],
             "indicator_left": [v.signals.indicator_left for v in states],
             "indicator_right": [v.signals.indicator_right for v in states],
             "brake_light": [v.signals.brake_light for v in states],

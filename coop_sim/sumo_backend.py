@@ -89,7 +89,7 @@ class SumoBackend:
     def __init__(self) -> None:
         self.corridor: Corridor | None = None
         self._running = False
-        self._dims: dict[str, tuple[float, float]] = {}
+        self._dims: dict[str, tuple[float, float, str]] = {}
         self._lane_map: dict[str, int] = {}
         self._edges: list[_EdgeInfo] = []
         self._routes: dict[str, str] = {}
@@ -162,7 +162,8 @@ class SumoBackend:
         self._lane_map = {}
         self._ramp_lanes: set[str] = set()
         self._edges = []
-        accel_end = None
+        accel_end = accel_start = None
+        ramp_sd: list[tuple[float, float]] = []
         corridor_end = x0
         proto = Corridor(
             x0_m=x0, y0_m=y0, lane_width_m=width, main_lanes=net.main_lanes, length_m=0.0, has_ramp=net.has_ramp, lane_end_s_m={}
@@ -173,6 +174,8 @@ class SumoBackend:
             if edge.startswith("ramp_"):
                 self._lane_map[lane_id] = -1
                 self._ramp_lanes.add(lane_id)
+                if not lane_id.startswith(":"):
+                    ramp_sd += [(x - x0, y - y0) for x, y in shape]
             else:
                 self._lane_map[lane_id] = proto.lane_of_d(shape[-1][1] - y0)
         for edge in main_edges:
@@ -185,15 +188,19 @@ class SumoBackend:
                 xs += [shape[0][0], shape[-1][0]]
                 if self._lane_map[lane_id] == -1:
                     accel_end = shape[-1][0] - x0
+                    if accel_start is None:
+                        accel_start = shape[0][0] - x0
             self._edges.append(_EdgeInfo(edge, min(xs), max(xs), lanes))
             corridor_end = max(corridor_end, max(xs))
         length = corridor_end - x0
         ends = {lane: length for lane in range(net.main_lanes)}
-        if accel_end is not None:
-            ends[-1] = accel_end
+        starts = dict.fromkeys(range(net.main_lanes), 0.0)
+        if accel_end is not None and accel_start is not None:
+            ends[-1], starts[-1] = accel_end, accel_start
         return Corridor(
-            x0_m=x0, y0_m=y0, lane_width_m=width, main_lanes=net.main_lanes, length_m=length, has_ramp=net.has_ramp, lane_end_s_m=ends
-        )
+            x0_m=x0, y0_m=y0, lane_width_m=width, main_lanes=net.main_lanes, length_m=length, has_ramp=net.has_ramp,
+            lane_end_s_m=ends, lane_start_s_m=starts, ramp_sd_m=tuple(sorted(ramp_sd)),
+        )  # fmt: skip
 
     def _route_from(self, edge_id: str) -> str:
         if edge_id not in self._routes:
@@ -224,7 +231,7 @@ class SumoBackend:
 
         The vehicle exists after the next ``step()`` (SUMO inserts during the step).
         """
-        length, _ = self._dimensions(vtype)
+        length = self._dimensions(vtype)[0]
         edge, idx, pos = self._place(lane, s_m + 0.5 * length)
         libsumo.vehicle.add(
             vehicle_id,
@@ -267,9 +274,12 @@ class SumoBackend:
     def pending_vehicles(self) -> tuple[str, ...]:
         return tuple(libsumo.simulation.getPendingVehicles())
 
-    def _dimensions(self, vtype: str) -> tuple[float, float]:
+    def _dimensions(self, vtype: str) -> tuple[float, float, str]:
+        """(length, width, our type name) of a SUMO type id. SUMO gives a vehicle whose parameters
+        were changed (e.g. ``setMaxSpeed``) its own copy of its type, named ``type@vehicle``: the
+        name is cut at the ``@`` so the rest of coop-sim sees ``truck``, not ``truck@truck``."""
         if vtype not in self._dims:
-            self._dims[vtype] = (libsumo.vehicletype.getLength(vtype), libsumo.vehicletype.getWidth(vtype))
+            self._dims[vtype] = (libsumo.vehicletype.getLength(vtype), libsumo.vehicletype.getWidth(vtype), vtype.partition("@")[0])
         return self._dims[vtype]
 
     def change_lane(self, vehicle_id: str, direction: int) -> None:
@@ -297,7 +307,7 @@ class SumoBackend:
         speed = _finite("speed_mps", cmd.speed_mps)
         if speed < 0:
             raise ValueError(f"ego command speed_mps = {speed}: negative")
-        length, _ = self._dimensions("ego")
+        length = self._dimensions("ego")[0]
         xf, yf = frames.centre_to_front(x, y, yaw, length)
         libsumo.vehicle.moveToXY(EGO_ID, "", -1, xf, yf, frames.yaw_to_sumo_angle(yaw), 2)
         self._move_pending = True
@@ -337,9 +347,8 @@ class SumoBackend:
         # hot path (every vehicle, every step): static data cached, no repeated lookups
         corridor = self.corridor
         assert corridor is not None
-        vtype = r[_TYPE]
-        dims = self._dims.get(vtype) or self._dimensions(vtype)
-        length = dims[0]
+        dims = self._dims.get(r[_TYPE]) or self._dimensions(r[_TYPE])
+        length, vtype = dims[0], dims[2]
         xf, yf = r[_POS]
         x, y, yaw = frames.sumo_to_centre_pose(xf, yf, r[_ANGLE], length)
         s, d = x - corridor.x0_m, y - corridor.y0_m

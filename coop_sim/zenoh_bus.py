@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -64,6 +65,7 @@ class ServiceBus:
             self.alive_sub = self.session.liveliness().declare_subscriber(
                 key(session_name, "bridge/**"), history=True, handler=zenoh.handlers.FifoChannel(64)
             )
+            self.token = self.session.liveliness().declare_token(key(session_name, "service/cosim"))
         except Exception:
             self.session.close()
             raise
@@ -137,6 +139,39 @@ class ServiceBus:
 
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
         self.feedback_pub.put(json.dumps({"schema": "coop.feedback/1", **feedback}))
+
+    def publish_scene(self, payload: bytes) -> None:
+        self.scene_pub.put(payload)
+
+
+class HmiBus:
+    """The HMI web service's side: scene and feedback messages and who is online, delivered to
+    callbacks on Zenoh's threads (the caller hands them to its event loop)."""
+
+    def __init__(
+        self,
+        session_name: str,
+        port: int,
+        on_scene: Callable[[bytes], None],
+        on_feedback: Callable[[bytes], None],
+        on_presence: Callable[[str, bool], None],
+    ) -> None:
+        self.session = zenoh.open(config("hmi", port))
+        try:
+            self.scene_sub = self.session.declare_subscriber(key(session_name, "scene"), lambda s: on_scene(s.payload.to_bytes()))
+            self.feedback_sub = self.session.declare_subscriber(key(session_name, "feedback"), lambda s: on_feedback(s.payload.to_bytes()))
+            prefix = key(session_name, "")
+
+            def presence(s: zenoh.Sample) -> None:
+                on_presence(str(s.key_expr).removeprefix(prefix), s.kind == zenoh.SampleKind.PUT)
+
+            self.alive_sub = self.session.liveliness().declare_subscriber(key(session_name, "*/**"), presence, history=True)
+        except Exception:
+            self.session.close()
+            raise
+
+    def close(self) -> None:
+        self.session.close()
 
 
 class BridgeBus:

@@ -2,10 +2,13 @@
 
     python gaze/replay_bridge.py SESSION.gaze.jsonl --session NAME --port P [--lockstep | --live]
 
-``--lockstep`` (deterministic batch): on each clock message of the co-simulation service it
-publishes every message with device time up to that clock, then a sync. ``--live``: paced by the
-wall clock from its start. It announces itself with a liveliness token and exits at the end of the
-session (live) or when the service's clock stops (lockstep). Ctrl-C / SIGTERM close the session.
+The session's device times are simulation times: on each clock message of the co-simulation
+service the bridge publishes every message with device time up to that clock.
+``--lockstep`` (deterministic batch): then it answers with a sync, and the service waits for it;
+it exits when the service's clock stops for ``--idle-timeout``. ``--live`` (the wall-clock
+co-simulation service, ``make demo``): no sync, the service never waits; it waits for the service
+as long as it takes and starts the session over when the service's clock goes back (a new run).
+It announces itself with a liveliness token. Ctrl-C / SIGTERM close the session.
 """
 
 from __future__ import annotations
@@ -13,7 +16,6 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -44,22 +46,20 @@ def main(argv: list[str] | None = None) -> int:
     try:
         msgs = list(session.messages)
         i = 0
-        if args.live:
-            t0 = time.monotonic()
-            while i < len(msgs) and not stop["now"]:
-                now_us = (time.monotonic() - t0) * 1e6
-                while i < len(msgs) and msgs[i][1]["device_time_us"] <= now_us:
-                    bus.publish(*msgs[i])
-                    i += 1
-                time.sleep(0.002)
-        else:
-            while not stop["now"]:
-                t_us = bus.next_clock(args.idle_timeout)
-                if t_us is None:
-                    break
-                while i < len(msgs) and msgs[i][1]["device_time_us"] <= t_us:
-                    bus.publish(*msgs[i])
-                    i += 1
+        last_us = -1
+        while not stop["now"]:
+            t_us = bus.next_clock(1.0 if args.live else args.idle_timeout)
+            if t_us is None:
+                if args.live:
+                    continue  # the live service may start later or restart
+                break
+            if t_us < last_us:
+                i = 0  # the service started a new run
+            last_us = t_us
+            while i < len(msgs) and msgs[i][1]["device_time_us"] <= t_us:
+                bus.publish(*msgs[i])
+                i += 1
+            if not args.live:
                 bus.sync(t_us)
     finally:
         bus.close()

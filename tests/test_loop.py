@@ -71,6 +71,9 @@ def test_result_files_follow_the_contract(run_to) -> None:
     assert len(p_left) > 0.9 * veh.num_rows, "the prediction runs in every mode (null only before a track exists)"
     assert all(0.0 <= p <= 1.0 for p in p_left)
     assert {"van", "blocker"} <= set(veh.column("vehicle_id").to_pylist())
+    # SUMO names a vehicle's own copy of its type "van@van" (after setMaxSpeed); we see "van"
+    assert set(veh.column("vtype").to_pylist()) <= {"car", "sports_car", "truck", "van"}
+    assert "van" in veh.column("vtype").to_pylist()
     meta = ego.schema.metadata
     assert b'"network": "ramp3"' in meta[b"coop_sim.scenario"]
     assert b'"sumo"' in meta[b"coop_sim.versions"] and b"1.28" in meta[b"coop_sim.versions"]

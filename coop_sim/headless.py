@@ -1,0 +1,55 @@
+"""Headless Chromium for the HMI's tests, benchmark and screenshots: Debian's ``chromium`` driven by
+Playwright (never a browser Playwright downloads itself).
+
+The flags: no sandbox (CI runs as root), no GPU (WebGL through SwiftShader, which must be allowed
+explicitly), no background networking (this machine's closed network refuses it, and the page must
+need no external host), and sound allowed without a click (the confirmation sound is tested).
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = (
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--autoplay-policy=no-user-gesture-required",
+)
+
+
+def chromium_path() -> str:
+    path = CHROMIUM if Path(CHROMIUM).exists() else shutil.which("chromium")
+    if not path:
+        raise RuntimeError(f"{CHROMIUM} not found: install Debian's chromium (`make browser`, which runs apt-get install chromium)")
+    return path
+
+
+def launch(playwright: Any) -> Any:
+    """A fresh headless Chromium (its own temporary profile)."""
+    return playwright.chromium.launch(executable_path=chromium_path(), args=list(FLAGS), headless=True)
+
+
+def wait_http(url: str, timeout_s: float = 20.0) -> None:
+    """Wait until ``url`` answers (any HTTP status)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            urllib.request.urlopen(url, timeout=1.0).close()
+            return
+        except urllib.error.HTTPError:
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{url} did not answer within {timeout_s:g} s") from None
+            time.sleep(0.1)

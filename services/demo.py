@@ -1,0 +1,83 @@
+"""The live demo (``make demo``): three processes on loopback, stopped together.
+
+1. the HMI web service (``coop-sim hmi``), the page at http://127.0.0.1:8080/;
+2. the co-simulation service (``coop-sim serve s2_sports_car --repeat``) at wall-clock pace,
+   publishing scenes and press feedback;
+3. the replay eye-tracker bridge (``gaze/replay_bridge.py --live``) playing the recorded s2 session.
+
+Open the URL: the sports car waiting behind the truck turns red when the driver (the recording)
+presses while looking at it, a red arrow shows its predicted lane change, and the ego changes lanes
+early. The scenario starts over when it ends. Ctrl-C (or SIGTERM) stops all three; if one of them
+exits on its own, the others are stopped too.
+
+    python services/demo.py [--scenario s2_sports_car] [--http-port 8080] [--zenoh-port 7447] [--session demo]
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="s2_sports_car")
+    ap.add_argument("--http-port", type=int, default=8080)
+    ap.add_argument("--zenoh-port", type=int, default=7447)
+    ap.add_argument("--session", default="demo")
+    args = ap.parse_args(argv)
+    gaze = REPO / "gaze" / f"{args.scenario}.gaze.jsonl"
+    if not gaze.exists():
+        print(f"demo: no recorded gaze session {gaze}; record one with `coop-sim make-gaze --scenarios {args.scenario}`", file=sys.stderr)
+        return 2
+    zenoh = ["--session", args.session, "--zenoh-port", str(args.zenoh_port)]
+    commands = {
+        "hmi": [str(BIN / "coop-sim"), "hmi", "--port", str(args.http_port), *zenoh],
+        "co-simulation": [str(BIN / "coop-sim"), "serve", args.scenario, "--mode", "cooperative", "--repeat", *zenoh],
+        "bridge": [sys.executable, str(REPO / "gaze" / "replay_bridge.py"), str(gaze), "--session", args.session, "--port", str(args.zenoh_port), "--live"],
+    }  # fmt: skip
+    stop = {"now": False}
+
+    def on_signal(*_: object) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    try:
+        for name, cmd in commands.items():
+            # own process groups: a Ctrl-C in the terminal reaches this launcher only, which stops them in order
+            procs[name] = subprocess.Popen(cmd, cwd=REPO, start_new_session=True)
+        print(f"\ndemo: open http://127.0.0.1:{args.http_port}/ in a browser (Ctrl-C stops all three)\n", flush=True)
+        while not stop["now"]:
+            for name, p in procs.items():
+                if p.poll() is not None:
+                    print(f"demo: {name} exited with {p.returncode}; stopping the others", file=sys.stderr, flush=True)
+                    stop["now"] = True
+            time.sleep(0.2)
+    finally:
+        for name, p in reversed(list(procs.items())):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10
+        for name, p in procs.items():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                print(f"demo: {name} did not stop within 10 s; killed", file=sys.stderr)
+                p.kill()
+                p.wait()
+        print("demo: stopped", flush=True)
+    failed = [n for n, p in procs.items() if p.returncode not in (0, -signal.SIGINT, 130)]
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

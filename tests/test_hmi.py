@@ -1,0 +1,318 @@
+"""The driver HMI: scene messages, the HMI service, and the page in a real headless Chromium.
+
+The page is checked twice: on its state (``window.hmi.state``: what it drew) and on screenshots
+(pixels inside the screen box of the vehicle or lamp, from ``window.hmi.project``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from coop_sim import headless, scenario
+from coop_sim.loop import run_scenario, write_result
+from coop_sim.replay import RunDirError, load_replay
+from coop_sim.scene import SCENE_SCHEMA, ScenePublisher, validate_scene
+from tests.conftest import Process, events_of, free_port, read
+
+REPO = Path(__file__).resolve().parent.parent
+GAZE_S2 = REPO / "gaze" / "s2_sports_car.gaze.jsonl"
+VIEWPORT = {"width": 1280, "height": 720}
+
+
+# ------------------------------------------------------------------ helpers
+def is_red(p: tuple[int, ...]) -> bool:
+    return p[0] > 150 and p[1] < 80 and p[2] < 80
+
+
+def is_amber(p: tuple[int, ...]) -> bool:
+    return p[0] > 200 and 110 < p[1] < 200 and p[2] < 70
+
+
+def share(png: bytes, box: dict, test) -> float:
+    """Share of the pixels inside ``box`` (CSS px; the viewport has device scale 1) that pass ``test``."""
+    img = Image.open(io.BytesIO(png)).convert("RGB")
+    x0, y0 = max(0, int(box["x"])), max(0, int(box["y"]))
+    x1, y1 = min(img.width, int(box["x"] + box["width"]) + 1), min(img.height, int(box["y"] + box["height"]) + 1)
+    pixels = [img.getpixel((x, y)) for x in range(x0, x1) for y in range(y0, y1)]
+    assert pixels, f"empty box {box}"
+    return sum(map(test, pixels)) / len(pixels)
+
+
+def start_hmi(*args: str, log: Path) -> tuple[Process, str]:
+    port = free_port()
+    proc = Process("coop-sim", "hmi", "--port", str(port), *args, log=log)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        headless.wait_http(url + "api/config")
+    except RuntimeError:
+        proc.stop()
+        raise AssertionError(proc.output()) from None
+    return proc, url
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = headless.launch(p)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser):
+    ctx = browser.new_context(viewport=VIEWPORT, device_scale_factor=1)
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    yield pg
+    ctx.close()
+    assert not errors, f"errors on the page: {errors}"
+
+
+@pytest.fixture(scope="module")
+def s2_coop(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("hmi") / "s2-coop"
+    write_result(run_scenario(scenario.load("s2_sports_car"), "cooperative"), out)
+    return out
+
+
+# ------------------------------------------------------------------ scenes without a browser
+def test_replay_scenes_are_valid_and_carry_the_layers(s2_coop) -> None:
+    data = load_replay(s2_coop)
+    ego = read(s2_coop, "ego")
+    assert len(data["frames"]) == len(ego["t_s"])
+    for f in data["frames"]:
+        assert validate_scene(f) is None
+        json.dumps(f, allow_nan=False)  # strict JSON: no NaN or inf reaches the page
+    press = data["feedback"][0]
+    assert press["reason"] == "selected" and press["selected"] == "sports_car" and press["direction"] == "left"
+    after = next(f for f in data["frames"] if f["t_s"] > press["t_s"] + 0.2)
+    car = next(v for v in after["vehicles"] if v["id"] == "sports_car")
+    assert car["selected"] and car["predicted"] == "left"
+    assert after["plan"] is not None and len(after["plan"]["sd_m"]) > 10
+    assert {lane["lane"] for lane in after["road"]["lanes"]} == {0, 1, 2}
+
+
+def test_scene_publisher_rate_and_content() -> None:
+    sent: list[bytes] = []
+    pub = ScenePublisher(sent.append, lambda: True, period_s=0.2)
+    sc = scenario.load("s1_truck_overtake")
+    run_scenario(sc, "automated", observers=(pub,))
+    msgs = [json.loads(m) for m in sent]
+    assert abs(len(msgs) - sc.duration_s / 0.2) <= 2
+    assert all(validate_scene(m) is None and m["schema"] == SCENE_SCHEMA and m["bridge_online"] is True for m in msgs)
+    assert [m["seq"] for m in msgs] == list(range(1, len(msgs) + 1))
+    assert any(m["vehicles"] for m in msgs) and all(m["plan"] for m in msgs[1:])
+
+
+def test_bad_run_directories_are_named_with_the_fix(tmp_path, s2_coop) -> None:
+    with pytest.raises(RunDirError, match="no such directory"):
+        load_replay(tmp_path / "nope")
+    batch = tmp_path / "batch"
+    run = batch / "scenario=s2_sports_car" / "mode=cooperative" / "seed=0"
+    run.mkdir(parents=True)
+    (run / "summary.parquet").write_bytes((s2_coop / "summary.parquet").read_bytes())
+    with pytest.raises(RunDirError, match=r"batch dataset of 1 runs.*seed=0"):
+        load_replay(batch)
+    with pytest.raises(RunDirError, match=r"ego\.parquet, vehicles\.parquet, events\.parquet missing"):
+        load_replay(run)
+    (run / "ego.parquet").write_text("not parquet")
+    (run / "vehicles.parquet").write_text("not parquet")
+    (run / "events.parquet").write_text("not parquet")
+    with pytest.raises(RunDirError, match="cannot be read"):
+        load_replay(run)
+
+
+# ------------------------------------------------------------------ the page
+def seek(page, t_s: float) -> None:
+    page.evaluate("t => window.hmi.seek(t)", t_s)
+    page.wait_for_function("t => window.hmi.state.t_s !== null && Math.abs(window.hmi.state.t_s - t) < 0.051", arg=t_s)
+    page.wait_for_timeout(150)  # a frame or two on screen
+
+
+def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(tmp_path, s2_coop, page) -> None:
+    events = events_of(s2_coop)
+    press_t = next(e["t_s"] for e in events if e["kind"] == "feedback")
+    lc_t = next(e["t_s"] for e in events if e["kind"] == "lane_change_start" and e["vehicle_id"] == "ego")
+    ego = read(s2_coop, "ego")
+    indicator_t = next(t for t, on in zip(ego["t_s"], ego["indicator_left"], strict=True) if on)
+    assert indicator_t < lc_t
+    hmi, url = start_hmi("--replay", str(s2_coop), log=tmp_path / "hmi.log")
+    with hmi:
+        page.goto(url)
+        page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.scenesDrawn > 0")
+        assert page.evaluate("hmi.state.mode") == "replay"
+
+        # before the press: the sports car is drawn in its own colour, no arrow
+        seek(page, press_t - 0.5)
+        car = page.evaluate("hmi.state.vehicles.sports_car")
+        assert car["selected"] is False and car["predicted"] is None
+        box = page.evaluate("hmi.project('sports_car')")
+        assert share(page.screenshot(), box, is_red) < 0.02
+        assert page.evaluate("hmi.project('sports_car', 'arrow')") is None
+
+        # after it: red, with a red arrow on its left, and the confirmation shown
+        seek(page, press_t + 1.0)
+        car = page.evaluate("hmi.state.vehicles.sports_car")
+        assert car["selected"] is True and car["predicted"] == "left"
+        png = page.screenshot()
+        (tmp_path / "after_press.png").write_bytes(png)
+        # (the box of a 3-D box holds road and cabin too: a tenth red is a red body; before, none was)
+        assert share(png, page.evaluate("hmi.project('sports_car')"), is_red) > 0.1
+        arrow = page.evaluate("hmi.project('sports_car', 'arrow')")
+        assert arrow["x"] + arrow["width"] / 2 < page.evaluate("(b => b.x + b.width / 2)(hmi.project('sports_car'))"), "arrow on the left"
+        assert share(png, arrow, is_red) > 0.2
+        banner = page.locator("#banner")
+        assert banner.is_visible() and "sports car" in banner.inner_text() and "left" in banner.inner_text()
+
+        # before the ego's lane change: its left indicator blinks (a lit phase is looked for)
+        t = indicator_t
+        while not page.evaluate("hmi.state.indicatorLit.left"):
+            assert t < lc_t, "no lit indicator phase before the lane change"
+            seek(page, t)
+            t += 0.1
+        assert page.evaluate("hmi.state.t_s") < lc_t
+        assert page.evaluate("hmi.state.ego.indicator_left") is True
+        png = page.screenshot()
+        assert share(png, page.evaluate("hmi.project('ego', 'indicator_left')"), is_amber) > 0.3
+        assert share(png, page.evaluate("hmi.project('ego', 'indicator_right')"), is_amber) < 0.05
+
+        # the timeline plays: time advances on its own and the press's sound is heard on the way
+        seek(page, press_t - 0.3)
+        page.evaluate("hmi.play()")
+        page.wait_for_function(f"hmi.state.t_s > {press_t + 0.2}", timeout=10_000)
+        page.evaluate("hmi.pause()")
+        assert page.evaluate("hmi.state.soundsPlayed") == 1
+
+
+def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
+    hmi, url = start_hmi("--replay", str(tmp_path / "missing-run"), log=tmp_path / "hmi.log")
+    with hmi:
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(url)
+        assert err.value.code == 404
+        page.goto(url)
+        text = page.locator("#error-message").inner_text()
+        assert "missing-run: no such directory" in text and "pass the directory of one finished run" in text
+        assert "cannot be replayed" in page.title() or "cannot be replayed" in page.locator("h1").inner_text()
+    assert "no such directory" in hmi.output()
+
+
+def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
+    from coop_sim.zenoh_bus import ServiceBus
+
+    zport = free_port()
+    bus = ServiceBus("test-hmi-bad", zport)
+    try:
+        hmi, url = start_hmi("--session", "test-hmi-bad", "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
+        with hmi:
+            deadline = time.monotonic() + 10
+            while not bus.scene_pub.matching_status.matching:
+                assert time.monotonic() < deadline, "the HMI never subscribed"
+                time.sleep(0.05)
+            data = load_replay_frame()
+            for payload in (b"{not json", json.dumps({"schema": "coop.scene/0"}).encode(), json.dumps(data).encode()):
+                bus.publish_scene(payload)
+            bus.feedback_pub.put(b'{"schema": "coop.feedback/1"}')
+            deadline = time.monotonic() + 10
+            while True:
+                status = json.load(urllib.request.urlopen(url + "api/status"))
+                if status["scenes"] >= 1 and status["bad_scenes"] >= 2 and status["bad_feedback"] >= 1:
+                    break
+                assert time.monotonic() < deadline, status
+                time.sleep(0.05)
+            assert status["scenes"] == 1 and status["bad_scenes"] == 2 and status["bad_feedback"] == 1
+            assert status["cosim_online"] is True
+            assert hmi.proc.poll() is None
+    finally:
+        bus.close()
+
+
+_FRAME: dict = {}
+
+
+def load_replay_frame() -> dict:
+    """One valid scene (from a short automated run)."""
+    if not _FRAME:
+        sent: list[bytes] = []
+        run_scenario(
+            scenario.load("s1_truck_overtake", overrides=["duration_s=1"]),
+            "automated",
+            observers=(ScenePublisher(sent.append, lambda: None),),
+        )
+        _FRAME.update(json.loads(sent[-1]))
+    return dict(_FRAME)
+
+
+def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -> None:
+    """The co-simulation service (wall clock), the replay bridge (live) and the HMI as separate
+    processes; the page sees the driver's selection of the sports car and plays the sound."""
+    session, zport = "test-hmi-live", free_port()
+    hmi, url = start_hmi("--session", session, "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
+    with hmi:
+        page.goto(url)
+        page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.wsConnected")
+        with (
+            Process(str(REPO / "gaze" / "replay_bridge.py"), str(GAZE_S2), "--session", session, "--port", str(zport), "--live", log=tmp_path / "bridge.log") as bridge,
+            Process("coop-sim", "serve", "s2_sports_car", "--session", session, "--zenoh-port", str(zport), "--set", "duration_s=12", log=tmp_path / "cosim.log") as cosim,
+        ):  # fmt: skip
+            try:
+                page.wait_for_function("hmi.state.lastFeedback !== null", timeout=30_000)
+            except Exception:
+                raise AssertionError(
+                    f"no feedback on the page\ncosim:\n{cosim.output()}\nbridge:\n{bridge.output()}\nhmi:\n{hmi.output()}"
+                ) from None
+            fb = page.evaluate("hmi.state.lastFeedback")
+            assert fb["kind"] == "accepted" and fb["selected"] == "sports_car", fb
+            assert page.evaluate("hmi.state.soundsPlayed") == 1 and page.evaluate("hmi.state.audioState") == "running"
+            page.wait_for_function("hmi.state.vehicles.sports_car && hmi.state.vehicles.sports_car.selected", timeout=5_000)
+            state = page.evaluate("({bridge: hmi.state.bridgeOnline, mode: hmi.state.drivingMode, drawn: hmi.state.scenesDrawn})")
+            assert state["bridge"] is True and state["mode"] == "cooperative" and state["drawn"] > 5
+            assert "sports car" in page.locator("#banner").inner_text()
+            assert cosim.proc.wait(timeout=30) == 0, cosim.output()
+        assert "run 0: 12.0 s" in cosim.output() and "interventions 1" in cosim.output()
+
+
+def test_make_demo_starts_three_processes_and_ctrl_c_stops_them(tmp_path) -> None:
+    import signal
+    import subprocess
+
+    http, zport = free_port(), free_port()
+    demo = Process(
+        str(REPO / "services" / "demo.py"),
+        "--http-port",
+        str(http),
+        "--zenoh-port",
+        str(zport),
+        "--session",
+        "test-demo",
+        log=tmp_path / "demo.log",
+    )
+    try:
+        headless.wait_http(f"http://127.0.0.1:{http}/api/status")
+        deadline = time.monotonic() + 30
+        while True:
+            status = json.load(urllib.request.urlopen(f"http://127.0.0.1:{http}/api/status"))
+            if status["scenes"] > 5 and status["bridge_online"]:
+                break
+            assert time.monotonic() < deadline, (status, demo.output())
+            time.sleep(0.2)
+        assert f"open http://127.0.0.1:{http}/" in demo.output()
+        demo.proc.send_signal(signal.SIGINT)
+        assert demo.proc.wait(timeout=20) == 0, demo.output()
+    finally:
+        demo.stop()
+    out = demo.output()
+    assert "co-simulation service: stopped" in out and "demo: stopped" in out and "killed" not in out
+    left = subprocess.run(["pgrep", "-f", "test-demo"], capture_output=True, text=True)
+    assert left.stdout.strip() == "", f"processes left: {left.stdout}"
