@@ -20,7 +20,7 @@ const HEIGHT_M = { car: 1.45, sports_car: 1.25, truck: 3.8, van: 2.4, ego: 1.45,
 const DASH_M = 6, GAP_M = 12, MARK_W_M = 0.15;
 const BLINK_PERIOD_S = 0.6; // indicator lamp: lit for the first half of each period of simulation time
 const BANNER_S = 2.5;
-const CAMERA = { height_m: 4.6, behind_m: 15.0, look_ahead_m: 40.0, fov_deg: 42 };
+const CAMERA = { height_m: 5.5, behind_m: 20.0, look_ahead_m: 45.0, fov_deg: 30 };
 const REASONS = {
   "no valid gaze": "no valid gaze samples around the press (did the eye tracker lose your eyes?)",
   "nothing near the gaze": "no vehicle near where you looked",
@@ -174,13 +174,18 @@ function drawRamp(r, egoS) {
     rampKey = key;
     const pts = r.ramp_sd_m || [];
     if (pts.length > 1) {
-      const pos = [];
+      // a ribbon along the centre line, offset at each point along the mean of its segments' normals
       const half = r.lane_width_m / 2;
-      for (let i = 0; i < pts.length - 1; i++) {
-        const [s0, d0] = pts[i], [s1, d1] = pts[i + 1];
-        const ls = Math.hypot(s1 - s0, d1 - d0), ns = -(d1 - d0) / ls * half, nd = (s1 - s0) / ls * half; // left normal (s, d)
-        const q = [[s0 - ns, d0 - nd], [s0 + ns, d0 + nd], [s1 + ns, d1 + nd], [s1 - ns, d1 - nd]].map(([s, d]) => [-d, -0.01, -s]);
-        pos.push(...q[0], ...q[2], ...q[1], ...q[0], ...q[3], ...q[2]);
+      const edge = pts.map(([s, d], i) => {
+        const [s0, d0] = pts[Math.max(0, i - 1)], [s1, d1] = pts[Math.min(pts.length - 1, i + 1)];
+        const l = Math.hypot(s1 - s0, d1 - d0);
+        const ns = (-(d1 - d0) / l) * half, nd = ((s1 - s0) / l) * half; // left normal (s, d)
+        return [[-(d - nd), -0.01, -(s - ns)], [-(d + nd), -0.01, -(s + ns)]]; // right, left edge in three.js
+      });
+      const pos = [];
+      for (let i = 0; i < edge.length - 1; i++) {
+        const [r0, l0] = edge[i], [r1, l1] = edge[i + 1];
+        pos.push(...r0, ...l1, ...l0, ...r0, ...r1, ...l1);
       }
       const g = new THREE.BufferGeometry();
       g.setAttribute("position", new THREE.Float32BufferAttribute(pos, 3));
