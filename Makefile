@@ -55,8 +55,8 @@ nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netcon
 	$(PY) -m coop_sim.nets
 
 lint: $(STAMP) ## ruff (lint and format check) and mypy
-	$(VENV)/bin/ruff check coop_sim tests benchmarks gaze
-	$(VENV)/bin/ruff format --check coop_sim tests benchmarks gaze
+	$(VENV)/bin/ruff check coop_sim tests benchmarks gaze services
+	$(VENV)/bin/ruff format --check coop_sim tests benchmarks gaze services
 	$(VENV)/bin/mypy coop_sim
 
 bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling, HMI frame rate and latency

@@ -2,6 +2,9 @@
 
 coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
 coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
+coop-sim report DATASET | sweep ... | make-gaze
+coop-sim serve [SCENARIO] --session S --zenoh-port P [--repeat]   (live co-simulation service)
+coop-sim hmi --port H [--replay RUN_DIR]                           (the driver HMI web service)
 """
 
 from __future__ import annotations

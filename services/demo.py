@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
                     stop["now"] = True
             time.sleep(0.2)
     finally:
-        for name, p in reversed(list(procs.items())):
+        for p in reversed(list(procs.values())):
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
         deadline = time.monotonic() + 10
