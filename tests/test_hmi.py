@@ -195,6 +195,32 @@ def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(
         assert page.evaluate("hmi.state.soundsPlayed") == 1
 
 
+def test_a_press_that_selected_nothing_says_so_and_why(tmp_path, page) -> None:
+    import dataclasses
+
+    from coop_sim.cooperative import ReplaySource
+    from coop_sim.gaze import read_session
+
+    session = read_session(GAZE_S2)
+    # the same session, but the driver looks at the sky (top of the centre panel) when pressing
+    sky = tuple((t, {**m, "y_px": 5.0} if t == "gaze" else m) for t, m in session.messages)
+    run = tmp_path / "sky"
+    write_result(
+        run_scenario(scenario.load("s2_sports_car"), "cooperative", source=ReplaySource(dataclasses.replace(session, messages=sky))), run
+    )
+    fb = [e for e in events_of(run) if e["kind"] == "feedback"]
+    assert len(fb) == 1 and json.loads(fb[0]["detail"])["selected"] is None
+    hmi, url = start_hmi("--replay", str(run), log=tmp_path / "hmi.log")
+    with hmi:
+        page.goto(url)
+        page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.scenesDrawn > 0")
+        seek(page, fb[0]["t_s"] + 0.5)
+        banner = page.locator("#banner")
+        assert banner.is_visible() and banner.get_attribute("class") == "rejected"
+        assert banner.inner_text() == "Press selected nothing: no vehicle near where you looked"
+        assert not any(v["selected"] for v in page.evaluate("Object.values(hmi.state.vehicles)"))
+
+
 def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
     hmi, url = start_hmi("--replay", str(tmp_path / "missing-run"), log=tmp_path / "hmi.log")
     with hmi:
