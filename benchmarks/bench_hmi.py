@@ -97,7 +97,7 @@ def measure(browser, url: str, seconds: float) -> dict:
     page.goto(url)
     page.wait_for_function("window.hmi && window.hmi.state.scenesDrawn > 0", timeout=20_000)
     page.wait_for_timeout(4000)  # warm-up: shaders compiled, resolution settled
-    page.evaluate("hmi.state.latencies_ms.length = 0")
+    page.evaluate("hmi.state.latencies_ms.length = 0; hmi.state.serviceLatencies_ms.length = 0")
     start = page.evaluate("[hmi.state.framesRendered, hmi.state.scenesDrawn, performance.now()]")
     fps_samples = []
     for _ in range(int(seconds)):
@@ -105,6 +105,7 @@ def measure(browser, url: str, seconds: float) -> dict:
         fps_samples.append(page.evaluate("hmi.state.fps"))
     end = page.evaluate("[hmi.state.framesRendered, hmi.state.scenesDrawn, performance.now()]")
     lat = page.evaluate("hmi.state.latencies_ms.slice()")
+    service = page.evaluate("hmi.state.serviceLatencies_ms.slice()")
     scale = page.evaluate("hmi.state.renderScale")
     vehicles = page.evaluate("Object.keys(hmi.state.vehicles).length")
     page.close()
@@ -114,6 +115,7 @@ def measure(browser, url: str, seconds: float) -> dict:
         "scenes_per_s": (end[1] - start[1]) / dt,
         "fps_min_1s": min(fps_samples),
         "latencies": lat,
+        "service": service,
         "scale": scale,
         "vehicles": vehicles,
     }
@@ -155,7 +157,8 @@ def main() -> int:
             f"  {name}: {m['vehicles']} vehicles drawn, render scale {m['scale']:.2f}; "
             f"{m['fps']:.1f} frames/s (worst second {m['fps_min_1s']:.1f}) = {m['fps'] / 30:.2f} x the 30 fps target; "
             f"{m['scenes_per_s']:.1f} scenes drawn/s; publish -> drawn latency median {statistics.median(lat):.1f} ms, "
-            f"p95 {p95:.1f} ms, max {lat[-1]:.1f} ms (n = {len(lat)}) = p95 {p95 / 100:.2f} x the 100 ms target"
+            f"p95 {p95:.1f} ms, max {lat[-1]:.1f} ms (n = {len(lat)}) = p95 {p95 / 100:.2f} x the 100 ms target "
+            f"(of which publish -> HMI service: median {statistics.median(m['service']):.1f} ms)"
         )
     return 0
 

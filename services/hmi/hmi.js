@@ -31,7 +31,7 @@ const REASONS = {
 const state = {
   mode: null, scenario: null, drivingMode: null, t_s: null, seq: null,
   scenesReceived: 0, scenesDrawn: 0, framesRendered: 0, fps: 0,
-  latencies_ms: [], feedback: [], lastFeedback: null, banner: null,
+  latencies_ms: [], serviceLatencies_ms: [], feedback: [], lastFeedback: null, banner: null,
   soundsPlayed: 0, soundsBlocked: 0, audioState: "none",
   bridgeOnline: null, cosimOnline: null, wsConnected: false, service: null,
   ego: null, vehicles: {}, plan: null, indicatorLit: { left: false, right: false },
@@ -527,8 +527,11 @@ function frame(now) {
     state.scenesDrawn += 1;
     lastDrawnAt = now;
     if (msg.published_unix_ms > 0) {
+      // publish (co-simulation) -> drawn here; and the part of it until the HMI service had it
       state.latencies_ms.push(performance.timeOrigin + performance.now() - msg.published_unix_ms);
+      if (msg.received_unix_ms) state.serviceLatencies_ms.push(msg.received_unix_ms - msg.published_unix_ms);
       if (state.latencies_ms.length > 2000) state.latencies_ms.splice(0, 1000);
+      if (state.serviceLatencies_ms.length > 2000) state.serviceLatencies_ms.splice(0, 1000);
     }
   }
   fpsCount += 1;
