@@ -73,10 +73,14 @@ def page(browser):
     ctx = browser.new_context(viewport=VIEWPORT, device_scale_factor=1)
     pg = ctx.new_page()
     errors: list[str] = []
+    urls: list[str] = []
     pg.on("pageerror", lambda e: errors.append(str(e)))
+    pg.on("request", lambda r: urls.append(r.url))
     yield pg
     ctx.close()
     assert not errors, f"errors on the page: {errors}"
+    external = [u for u in urls if not u.startswith(("http://127.0.0.1:", "data:"))]
+    assert not external, f"the page must need no external host: {external}"
 
 
 @pytest.fixture(scope="module")
@@ -305,6 +309,10 @@ def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -
             state = page.evaluate("({bridge: hmi.state.bridgeOnline, mode: hmi.state.drivingMode, drawn: hmi.state.scenesDrawn})")
             assert state["bridge"] is True and state["mode"] == "cooperative" and state["drawn"] > 5
             assert "sports car" in page.locator("#banner").inner_text()
+            assert page.locator("#bridge").inner_text() == "eye tracker: online"
+            bridge.stop()  # the eye tracker goes away: the page says so, the simulation goes on
+            page.wait_for_function("hmi.state.bridgeOnline === false", timeout=10_000)
+            assert page.locator("#bridge").inner_text() == "eye tracker: offline"
             assert cosim.proc.wait(timeout=30) == 0, cosim.output()
         assert "run 0: 12.0 s" in cosim.output() and "interventions 1" in cosim.output()
 
