@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import socket
 import statistics
 import subprocess
 import sys
@@ -66,12 +65,6 @@ def synthetic_scene(seq: int, t_s: float) -> bytes:
                         bridge_online=True, threshold=0.5)  # fmt: skip
     assert len(msg["vehicles"]) == N_VEHICLES
     return json.dumps(msg).encode()
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Publisher(threading.Thread):
@@ -127,7 +120,7 @@ def main() -> int:
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
-    zport, http = free_port(), free_port()
+    zport, http = headless.free_port(), headless.free_port()
     bus = ServiceBus("bench-hmi", zport)
     hmi = subprocess.Popen([str(Path(sys.executable).parent / "coop-sim"), "hmi", "--port", str(http), "--session", "bench-hmi",
                             "--zenoh-port", str(zport)], stdout=subprocess.DEVNULL)  # fmt: skip

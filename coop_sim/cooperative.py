@@ -164,8 +164,6 @@ class HumanStage:
         self.input = HumanInput(self.display)
         self._pose_t: list[float] = []
         self._poses: list[tuple[float, float, float]] = []
-        self.feedback: list[dict[str, Any]] = []
-        """What each press got (selected vehicle and direction, or why nothing), in order."""
         self.pending_events: list[Event] = []
         """Bridge presence changes, emitted by the loop after ``drain``."""
 
@@ -184,9 +182,9 @@ class HumanStage:
             self.source.events.clear()
 
     def _feedback(self, events: list[Event], item: dict[str, Any]) -> None:
-        """What the press got: kept, published for the HMI, and recorded as a ``feedback`` event
-        (its detail is the message's JSON, so a replay shows exactly what the live HMI showed)."""
-        self.feedback.append(item)
+        """What the press got (the vehicle and direction, or why nothing): published for the HMI and
+        recorded as a ``feedback`` event whose detail is the message's JSON, so a replay shows
+        exactly what the live HMI showed."""
         events.append(Event(t_s=item["t_s"], kind="feedback", vehicle_id=item.get("selected") or EGO_ID, detail=json.dumps(item)))
         publish = getattr(self.source, "publish_feedback", None)
         if publish is not None:

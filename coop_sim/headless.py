@@ -9,6 +9,7 @@ need no external host), and sound allowed without a click (the confirmation soun
 from __future__ import annotations
 
 import shutil
+import socket
 import time
 import urllib.error
 import urllib.request
@@ -38,6 +39,13 @@ def chromium_path() -> str:
 def launch(playwright: Any) -> Any:
     """A fresh headless Chromium (its own temporary profile)."""
     return playwright.chromium.launch(executable_path=chromium_path(), args=list(FLAGS), headless=True)
+
+
+def free_port() -> int:
+    """A loopback TCP port nobody listens on now (for a service started next)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def wait_http(url: str, timeout_s: float = 20.0) -> None:

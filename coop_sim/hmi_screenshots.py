@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import socket
 import subprocess
 import sys
 import tempfile
@@ -52,14 +51,8 @@ def moment(replay: dict[str, Any]) -> float:
     return float(min(ahead)[1]) if ahead else after + 1.0
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def shoot(run_dir: Path, t_s: float, out: Path, browser: Any) -> None:
-    port = free_port()
+    port = headless.free_port()
     exe = Path(sys.executable).parent / "coop-sim"
     proc = subprocess.Popen([str(exe), "hmi", "--replay", str(run_dir), "--port", str(port)], stdout=subprocess.DEVNULL)
     try:

@@ -22,6 +22,8 @@ from typing import Any
 
 import zenoh
 
+from coop_sim.scene import FEEDBACK_SCHEMA
+
 SERVICES_DIR = Path(__file__).resolve().parent.parent / "services"
 CLOCK_SCHEMA = "coop.clock/1"
 SYNC_SCHEMA = "coop.sync/1"
@@ -138,7 +140,7 @@ class ServiceBus:
         return out
 
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
-        self.feedback_pub.put(json.dumps({"schema": "coop.feedback/1", **feedback}))
+        self.feedback_pub.put(json.dumps({"schema": FEEDBACK_SCHEMA, **feedback}))
 
     def publish_scene(self, payload: bytes) -> None:
         self.scene_pub.put(payload)

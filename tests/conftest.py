@@ -47,14 +47,6 @@ def run_to(tmp_path):
     return _run
 
 
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 class Process:
     """A service started as its own process for a test; stopped (SIGINT, then kill) on exit."""
 

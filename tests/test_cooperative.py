@@ -1,24 +1,17 @@
 """Cooperative mode end to end: gaze -> selection -> injection -> plan change; real Zenoh on loopback."""
 
 import json
-import socket
 import time
 
 import pytest
 
-from coop_sim import scenario
+from coop_sim import headless, scenario
 from coop_sim.cooperative import ReplaySource, ZenohSource, session_path
 from coop_sim.display import Display
 from coop_sim.gaze import HumanInput, read_session
 from coop_sim.loop import TIMING_COLUMNS, run_scenario, write_result
 from coop_sim.zenoh_bus import BridgeBus, ServiceBus
 from tests.conftest import events_of, first_event
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +73,7 @@ def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) 
 
     _, _, inproc = s2_runs
     sc = scenario.load("s2_sports_car")
-    port = free_port()
+    port = headless.free_port()
     source = ZenohSource(session_path(sc.name), "test-lockstep", port)
     hmi = zenoh.open(config("bridge", port))  # an HMI-like listener of the feedback topic
     try:
@@ -115,7 +108,7 @@ class KillBridgeAt:
 @pytest.mark.timeout(300)
 def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> None:
     sc = scenario.load("s2_sports_car")
-    source = ZenohSource(session_path(sc.name), "test-kill", free_port())
+    source = ZenohSource(session_path(sc.name), "test-kill", headless.free_port())
     try:
         result = run_scenario(sc, "cooperative", source=source, observers=(KillBridgeAt(source, 0.8),))
     finally:
@@ -131,7 +124,7 @@ def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> Non
 
 @pytest.mark.timeout(60)
 def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
-    port = free_port()
+    port = headless.free_port()
     service = ServiceBus("test-bad", port)
     try:
         bridge = BridgeBus("test-bad", port)

@@ -20,7 +20,7 @@ from coop_sim import headless, scenario
 from coop_sim.loop import run_scenario, write_result
 from coop_sim.replay import RunDirError, load_replay
 from coop_sim.scene import SCENE_SCHEMA, ScenePublisher, validate_scene
-from tests.conftest import Process, events_of, free_port, read
+from tests.conftest import Process, events_of, read
 
 REPO = Path(__file__).resolve().parent.parent
 GAZE_S2 = REPO / "gaze" / "s2_sports_car.gaze.jsonl"
@@ -47,7 +47,7 @@ def share(png: bytes, box: dict, test) -> float:
 
 
 def start_hmi(*args: str, log: Path) -> tuple[Process, str]:
-    port = free_port()
+    port = headless.free_port()
     proc = Process("coop-sim", "hmi", "--port", str(port), *args, log=log)
     url = f"http://127.0.0.1:{port}/"
     try:
@@ -241,7 +241,7 @@ def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
 def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
     from coop_sim.zenoh_bus import ServiceBus
 
-    zport = free_port()
+    zport = headless.free_port()
     bus = ServiceBus("test-hmi-bad", zport)
     try:
         hmi, url = start_hmi("--session", "test-hmi-bad", "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
@@ -287,7 +287,7 @@ def load_replay_frame() -> dict:
 def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -> None:
     """The co-simulation service (wall clock), the replay bridge (live) and the HMI as separate
     processes; the page sees the driver's selection of the sports car and plays the sound."""
-    session, zport = "test-hmi-live", free_port()
+    session, zport = "test-hmi-live", headless.free_port()
     hmi, url = start_hmi("--session", session, "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
     with hmi:
         page.goto(url)
@@ -321,7 +321,7 @@ def test_make_demo_starts_three_processes_and_ctrl_c_stops_them(tmp_path) -> Non
     import signal
     import subprocess
 
-    http, zport = free_port(), free_port()
+    http, zport = headless.free_port(), headless.free_port()
     demo = Process(
         str(REPO / "services" / "demo.py"),
         "--http-port",

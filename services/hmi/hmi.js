@@ -248,12 +248,13 @@ function parts(vtype, length, width, isEgo) {
   };
 }
 
+const partMatrix = new THREE.Matrix4(), partPos = new THREE.Vector3(), partScale = new THREE.Vector3(), noRotation = new THREE.Quaternion();
 function setPart(mesh, i, x, z, yaw, part) {
   dummy.position.set(x, 0, z);
   dummy.rotation.set(0, yaw, 0);
   dummy.updateMatrix();
-  const local = new THREE.Matrix4().compose(new THREE.Vector3(...part.p), new THREE.Quaternion(), new THREE.Vector3(...part.s));
-  mesh.setMatrixAt(i, dummy.matrix.clone().multiply(local));
+  partMatrix.compose(partPos.fromArray(part.p), noRotation, partScale.fromArray(part.s));
+  mesh.setMatrixAt(i, partMatrix.premultiply(dummy.matrix));
 }
 
 function drawVehicles(msg) {
@@ -277,13 +278,11 @@ function drawVehicles(msg) {
     state.vehicles[e.id] = { vtype: e.vtype, selected: e.selected, predicted: e.predicted, p_change_left: e.p_change_left, p_change_right: e.p_change_right };
   });
   let na = 0;
-  for (const [id, v] of drawnVehicles) {
+  for (const v of drawnVehicles.values()) {
     if (v.e.predicted !== "left" && v.e.predicted !== "right") continue;
     const sx = v.e.predicted === "left" ? -1 : 1;
-    const arrow = { p: [sx * (v.e.width_m / 2 + 0.25), Math.max(1.0, v.p.h * 0.6), 0], s: [sx, 1, 1] };
-    setPart(fleet.arrows, na++, v.x, v.z, v.yaw, arrow);
-    v.arrow = arrow;
-    void id;
+    v.arrow = { p: [sx * (v.e.width_m / 2 + 0.25), Math.max(1.0, v.p.h * 0.6), 0], s: [sx, 1, 1] };
+    setPart(fleet.arrows, na++, v.x, v.z, v.yaw, v.arrow);
   }
   fleet.bodies.count = fleet.cabins.count = list.length;
   fleet.lamps.count = 2 * list.length;
@@ -374,7 +373,6 @@ function drawPlan(msg) {
   const pts = [start, ...p.sd_m.slice(1)].map(([s, d]) => new THREE.Vector3(-d, 0.04, -(s - egoS)));
   if (pts[pts.length - 1].distanceTo(pts[0]) < 3) { planMesh.visible = false; return; }
   const curve = new THREE.CatmullRomCurve3(pts);
-  const body = curve.getSpacedPoints(PLAN_SAMPLES);
   const arr = planGeometry.attributes.position.array;
   const half = 0.45, headHalf = 1.2, headLen = 3.0;
   const total = curve.getLength();
@@ -394,7 +392,6 @@ function drawPlan(msg) {
   planGeometry.attributes.position.needsUpdate = true;
   planGeometry.computeBoundingSphere();
   planMesh.visible = true;
-  void body;
 }
 
 // ---------------------------------------------------------------- status, feedback, sound
