@@ -70,8 +70,9 @@ const MIN_FPS = 30, RESOLUTION = { max: Math.min(window.devicePixelRatio || 1, 2
 renderer.setPixelRatio(RESOLUTION.fixed ?? RESOLUTION.max);
 $("view").appendChild(renderer.domElement);
 const scene3 = new THREE.Scene();
-scene3.background = new THREE.Color(0x8fb0cf);
-scene3.fog = new THREE.Fog(0x8fb0cf, 180, 320);
+const SKY = new THREE.Color(0x8fb0cf), GRASS = new THREE.Color(COLORS.grass);
+renderer.autoClear = false; // sky and grass are two scissored clears (see drawBackdrop), not shaded pixels
+scene3.fog = new THREE.Fog(COLORS.grass, 200, 330); // the far road fades into the grass
 const camera = new THREE.PerspectiveCamera(CAMERA.fov_deg, 1, 0.5, 600);
 scene3.add(new THREE.HemisphereLight(0xdfefff, 0x445533, 1.6));
 const sun = new THREE.DirectionalLight(0xffffff, 1.6);
@@ -94,38 +95,44 @@ const unitBox = new THREE.BoxGeometry(1, 1, 1);
 const basic = (color, extra = {}) => new THREE.MeshBasicMaterial({ color, ...extra });
 const lambert = (color) => new THREE.MeshLambertMaterial({ color });
 
-const grass = new THREE.Mesh(unitPlane, basic(COLORS.grass));
-grass.scale.set(2000, 1, 2000);
-grass.position.y = -0.05;
-scene3.add(grass);
-
-// ---------------------------------------------------------------- layer 1: road and lane marks
-const road = new THREE.Group();
-scene3.add(road);
-const lanePatches = [];
-const asphaltMat = basic(COLORS.asphalt), egoLaneMat = basic(COLORS.egoLane), markMat = basic(COLORS.mark);
-const MAX_DASHES = 600;
-const dashes = new THREE.InstancedMesh(unitPlane, markMat, MAX_DASHES);
-dashes.position.y = 0.02;
-road.add(dashes);
-const solids = [];
-let rampMesh = null, rampKey = "";
-
-function patch(list, i, material) {
-  while (list.length <= i) {
-    const m = new THREE.Mesh(unitPlane, material);
-    road.add(m);
-    list.push(m);
+// The backdrop: sky above the horizon, grass below, as two clears of the frame (a clear costs far
+// less than shading a ground plane, which matters for software WebGL).
+const horizon = new THREE.Vector3();
+function drawBackdrop() {
+  const size = renderer.getDrawingBufferSize(new THREE.Vector2());
+  horizon.set(camera.position.x, 0, camera.position.z - camera.far).project(camera);
+  const y = Math.round(Math.min(1, Math.max(0, (horizon.y + 1) / 2)) * size.y); // rows from the bottom
+  renderer.setScissorTest(true);
+  for (const [color, y0, h] of [[SKY, y, size.y - y], [GRASS, 0, y]]) {
+    if (h <= 0) continue;
+    renderer.setScissor(0, y0 / renderer.getPixelRatio(), size.x / renderer.getPixelRatio(), h / renderer.getPixelRatio());
+    renderer.setClearColor(color);
+    renderer.clear(true, true, false);
   }
-  const m = list[i];
-  m.material = material;
-  m.visible = true;
-  return m;
+  renderer.setScissorTest(false);
 }
 
-function place(mesh, sFrom, sTo, dCentre, width, egoS, y) {
-  mesh.scale.set(width, 1, Math.max(sTo - sFrom, 0.01));
-  mesh.position.set(-dCentre, y, -((sFrom + sTo) / 2 - egoS));
+// ---------------------------------------------------------------- layer 1: road and lane marks
+// Lanes and marks are instanced (one draw call each): with software WebGL every draw call counts.
+const road = new THREE.Group();
+scene3.add(road);
+const MAX_LANES = 16, MAX_MARKS = 800;
+const lanePatches = new THREE.InstancedMesh(unitPlane, basic(0xffffff), MAX_LANES);
+const marks = new THREE.InstancedMesh(unitPlane, basic(COLORS.mark), MAX_MARKS);
+marks.position.y = 0.02;
+for (const m of [lanePatches, marks]) {
+  m.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
+  m.frustumCulled = false;
+  m.count = 0;
+  road.add(m);
+}
+let rampMesh = null, rampKey = "";
+const patchMatrix = new THREE.Matrix4(), patchColor = new THREE.Color();
+
+// a patch of the road from sFrom to sTo, centred at dCentre, `width` wide (ego at the origin)
+function patchAt(mesh, i, sFrom, sTo, dCentre, width, egoS) {
+  patchMatrix.makeScale(width, 1, Math.max(sTo - sFrom, 0.01)).setPosition(-dCentre, 0, -((sFrom + sTo) / 2 - egoS));
+  mesh.setMatrixAt(i, patchMatrix);
 }
 
 // Where the boundary between lane k (right) and lane k+1 (left) is dashed (both exist) or solid.
@@ -141,29 +148,32 @@ function boundarySegments(a, b) {
   return out;
 }
 
-const dashMatrix = new THREE.Matrix4();
 function drawRoad(msg) {
   const r = msg.road, egoS = msg.ego.s_m, w = r.lane_width_m;
   const byLane = new Map(r.lanes.map((l) => [l.lane, l]));
-  lanePatches.forEach((m) => { m.visible = false; });
-  solids.forEach((m) => { m.visible = false; });
-  r.lanes.forEach((l, i) => {
-    place(patch(lanePatches, i, l.lane === r.ego_lane ? egoLaneMat : asphaltMat), l.start_s_m, l.end_s_m, l.centre_d_m, w, egoS, 0);
+  const lanes = r.lanes.slice(0, MAX_LANES);
+  lanes.forEach((l, i) => {
+    patchAt(lanePatches, i, l.start_s_m, l.end_s_m, l.centre_d_m, w, egoS);
+    lanePatches.setColorAt(i, patchColor.setHex(l.lane === r.ego_lane ? COLORS.egoLane : COLORS.asphalt));
   });
-  let nd = 0, ns = 0;
-  const lanes = r.lanes.map((l) => l.lane);
-  for (let k = Math.min(...lanes) - 1; k <= Math.max(...lanes); k++) {
+  lanePatches.count = lanes.length;
+  let n = 0;
+  const ids = lanes.map((l) => l.lane);
+  for (let k = Math.min(...ids) - 1; k <= Math.max(...ids); k++) {
     const d = (k + 0.5) * w;
     for (const seg of boundarySegments(byLane.get(k), byLane.get(k + 1))) {
-      if (!seg.dashed) { place(patch(solids, ns++, markMat), seg.from, seg.to, d, MARK_W_M * 1.4, egoS, 0.02); continue; }
-      for (let s0 = Math.ceil(seg.from / (DASH_M + GAP_M)) * (DASH_M + GAP_M); s0 + DASH_M <= seg.to && nd < MAX_DASHES; s0 += DASH_M + GAP_M) {
-        dashMatrix.makeScale(MARK_W_M, 1, DASH_M).setPosition(-d, 0, -(s0 + DASH_M / 2 - egoS));
-        dashes.setMatrixAt(nd++, dashMatrix);
+      if (!seg.dashed) {
+        if (n < MAX_MARKS) patchAt(marks, n++, seg.from, seg.to, d, MARK_W_M * 1.4, egoS);
+        continue;
+      }
+      for (let s0 = Math.ceil(seg.from / (DASH_M + GAP_M)) * (DASH_M + GAP_M); s0 + DASH_M <= seg.to && n < MAX_MARKS; s0 += DASH_M + GAP_M) {
+        patchAt(marks, n++, s0, s0 + DASH_M, d, MARK_W_M, egoS);
       }
     }
   }
-  dashes.count = nd;
-  dashes.instanceMatrix.needsUpdate = true;
+  marks.count = n;
+  for (const m of [lanePatches, marks]) m.instanceMatrix.needsUpdate = true;
+  if (lanePatches.instanceColor) lanePatches.instanceColor.needsUpdate = true;
   drawRamp(r, egoS);
 }
 
@@ -198,8 +208,8 @@ function drawRamp(r, egoS) {
 }
 
 // ---------------------------------------------------------------- vehicles (layers 2 and 4)
-// The other vehicles are instanced (one draw call per part for all of them: bodies, cabins, brake
-// lamps, prediction arrows), so 50 vehicles cost what one does; the ego is a group of its own.
+// All vehicles, the ego among them, are instances of four meshes (bodies, cabins, lamps, prediction
+// arrows): one draw call per part for all of them, so 50 vehicles cost about what one does.
 const MAX_VEHICLES = 256;
 const dummy = new THREE.Object3D();
 const tmpColor = new THREE.Color();
@@ -226,7 +236,7 @@ const arrowGeometry = (() => {
 const fleet = {
   bodies: instanced(unitBox, lambert(0xffffff), MAX_VEHICLES),
   cabins: instanced(unitBox, lambert(0x3a4d63), MAX_VEHICLES),
-  lamps: instanced(unitBox, basic(0xffffff), 2 * MAX_VEHICLES),
+  lamps: instanced(unitBox, basic(0xffffff), 2 * MAX_VEHICLES + 16),
   arrows: instanced(arrowGeometry, basic(COLORS.arrow, { side: THREE.DoubleSide }), MAX_VEHICLES),
 };
 const drawnVehicles = new Map(); // id -> where its parts are (for project())
@@ -257,35 +267,69 @@ function setPart(mesh, i, x, z, yaw, part) {
   mesh.setMatrixAt(i, partMatrix.premultiply(dummy.matrix));
 }
 
+// The lamps of a vehicle in its own frame: two brake lamps; the ego also a centre brake lamp and
+// indicators (rear, mirror, front) on each side.
+function lampParts(e, p, isEgo) {
+  const rear = e.length_m / 2 + 0.03, w = e.width_m;
+  const out = {
+    brake: [
+      { p: [-(w / 2 - 0.3), p.lampY, rear], s: [0.35, 0.18, 0.06] },
+      { p: [w / 2 - 0.3, p.lampY, rear], s: [0.35, 0.18, 0.06] },
+    ],
+  };
+  if (isEgo) {
+    out.brake.push({ p: [0, p.h * 0.98, e.length_m * 0.3 + 0.02], s: [0.5, 0.08, 0.06] });
+    for (const [side, sx] of [["left", -1], ["right", 1]]) {
+      out[side] = [
+        { p: [sx * (w / 2 - 0.12), p.lampY + 0.22, rear + 0.01], s: [0.3, 0.2, 0.08] },
+        { p: [sx * ((w * 0.85) / 2 + 0.25), p.h * 0.72, -e.length_m * 0.12], s: [0.08, 0.16, 0.3] },
+        { p: [sx * (w / 2 - 0.15), p.lampY, -rear], s: [0.3, 0.16, 0.08] },
+      ];
+    }
+  }
+  return out;
+}
+
+// All vehicles, the ego last, as instances of the fleet's meshes.
 function drawVehicles(msg) {
   const egoS = msg.ego.s_m;
-  const list = msg.vehicles.slice(0, MAX_VEHICLES);
+  const list = msg.vehicles.slice(0, MAX_VEHICLES - 1);
+  const egoEntry = { ...msg.ego, id: "ego", vtype: "ego", selected: false, predicted: null };
   state.vehicles = {};
   drawnVehicles.clear();
-  list.forEach((e, i) => {
+  let nl = 0, na = 0;
+  for (const [i, e] of [...list, egoEntry].entries()) {
+    const isEgo = e === egoEntry;
     const x = -e.d_m, z = -(e.s_m - egoS), yaw = e.yaw_rad; // yaw CCW from +s is a +y rotation here
-    const p = parts(e.vtype, e.length_m, e.width_m, false);
+    const p = parts(e.vtype, e.length_m, e.width_m, isEgo);
     setPart(fleet.bodies, i, x, z, yaw, p.body);
     setPart(fleet.cabins, i, x, z, yaw, p.cabin);
-    fleet.bodies.setColorAt(i, tmpColor.setHex(e.selected ? COLORS.selected : (COLORS[e.vtype] ?? COLORS.other)));
-    const rear = e.length_m / 2 + 0.03;
-    for (const [k, sx] of [[0, -1], [1, 1]]) {
-      setPart(fleet.lamps, 2 * i + k, x, z, yaw, { p: [sx * (e.width_m / 2 - 0.3), p.lampY, rear], s: [0.35, 0.18, 0.06] });
-      fleet.lamps.setColorAt(2 * i + k, tmpColor.setHex(e.brake_light ? COLORS.brakeOn : COLORS.brakeOff));
+    fleet.bodies.setColorAt(i, tmpColor.setHex(isEgo ? COLORS.ego : e.selected ? COLORS.selected : (COLORS[e.vtype] ?? COLORS.other)));
+    const lamps = lampParts(e, p, isEgo);
+    const lampsOn = [[lamps.brake, e.brake_light, COLORS.brakeOn, COLORS.brakeOff]];
+    if (isEgo) {
+      lampsOn.push([lamps.left, state.indicatorLit.left, COLORS.indOn, COLORS.indOff], [lamps.right, state.indicatorLit.right, COLORS.indOn, COLORS.indOff]);
     }
-    drawnVehicles.set(e.id, { x, z, yaw, p, e, arrow: null });
-    knownTypes.set(e.id, e.vtype);
-    state.vehicles[e.id] = { vtype: e.vtype, selected: e.selected, predicted: e.predicted, p_change_left: e.p_change_left, p_change_right: e.p_change_right };
-  });
-  let na = 0;
-  for (const v of drawnVehicles.values()) {
-    if (v.e.predicted !== "left" && v.e.predicted !== "right") continue;
-    const sx = v.e.predicted === "left" ? -1 : 1;
-    v.arrow = { p: [sx * (v.e.width_m / 2 + 0.25), Math.max(1.0, v.p.h * 0.6), 0], s: [sx, 1, 1] };
-    setPart(fleet.arrows, na++, v.x, v.z, v.yaw, v.arrow);
+    for (const [group, on, onColor, offColor] of lampsOn) {
+      for (const part of group) {
+        setPart(fleet.lamps, nl, x, z, yaw, part);
+        fleet.lamps.setColorAt(nl++, tmpColor.setHex(on ? onColor : offColor));
+      }
+    }
+    const v = { x, z, yaw, p, e, lamps, arrow: null };
+    if (e.predicted === "left" || e.predicted === "right") {
+      const sx = e.predicted === "left" ? -1 : 1;
+      v.arrow = { p: [sx * (e.width_m / 2 + 0.25), Math.max(1.0, p.h * 0.6), 0], s: [sx, 1, 1] };
+      setPart(fleet.arrows, na++, x, z, yaw, v.arrow);
+    }
+    drawnVehicles.set(e.id, v);
+    if (!isEgo) {
+      knownTypes.set(e.id, e.vtype);
+      state.vehicles[e.id] = { vtype: e.vtype, selected: e.selected, predicted: e.predicted, p_change_left: e.p_change_left, p_change_right: e.p_change_right };
+    }
   }
-  fleet.bodies.count = fleet.cabins.count = list.length;
-  fleet.lamps.count = 2 * list.length;
+  fleet.bodies.count = fleet.cabins.count = list.length + 1;
+  fleet.lamps.count = nl;
   fleet.arrows.count = na;
   for (const m of Object.values(fleet)) {
     m.instanceMatrix.needsUpdate = true;
@@ -293,61 +337,11 @@ function drawVehicles(msg) {
   }
 }
 
-// The ego: a group with its brake lights (two and a centre one) and indicators (rear, mirror, front).
-function lamp(color, w, h, d) {
-  const m = new THREE.Mesh(unitBox, basic(color));
-  m.scale.set(w, h, d);
-  return m;
-}
-
-let ego = null;
-function makeEgo(length, width) {
-  const g = new THREE.Group();
-  const p = parts("ego", length, width, true);
-  const box = (part, color) => {
-    const m = new THREE.Mesh(unitBox, lambert(color));
-    m.position.set(...part.p);
-    m.scale.set(...part.s);
-    return m;
-  };
-  const body = box(p.body, COLORS.ego), cabin = box(p.cabin, 0x3a4d63);
-  g.add(body, cabin);
-  const rear = length / 2 + 0.03;
-  const brake = [lamp(COLORS.brakeOff, 0.35, 0.18, 0.06), lamp(COLORS.brakeOff, 0.35, 0.18, 0.06), lamp(COLORS.brakeOff, 0.5, 0.08, 0.06)];
-  brake[0].position.set(-width / 2 + 0.3, p.lampY, rear);
-  brake[1].position.set(width / 2 - 0.3, p.lampY, rear);
-  brake[2].position.set(0, p.h * 0.98, length * 0.3 + 0.02);
-  g.add(...brake);
-  const ind = {};
-  for (const [side, sx] of [["left", -1], ["right", 1]]) {
-    const back = lamp(COLORS.indOff, 0.3, 0.2, 0.08), mirror = lamp(COLORS.indOff, 0.08, 0.16, 0.3), front = lamp(COLORS.indOff, 0.3, 0.16, 0.08);
-    back.position.set(sx * (width / 2 - 0.12), p.lampY + 0.22, rear + 0.01);
-    mirror.position.set(sx * (width * 0.85 / 2 + 0.25), p.h * 0.72, -length * 0.12);
-    front.position.set(sx * (width / 2 - 0.15), p.lampY, -rear);
-    ind[side] = [back, mirror, front];
-    g.add(back, mirror, front);
-  }
-  scene3.add(g);
-  return { group: g, body, brake, ind, size: `${length}|${width}` };
-}
-
-function setLamp(meshes, on, onColor, offColor) {
-  for (const m of meshes) m.material.color.setHex(on ? onColor : offColor);
-}
-
+// The ego's state, its indicator phase (blinking on simulation time) and the camera behind it.
 function drawEgo(msg) {
   const e = msg.ego;
-  if (!ego || ego.size !== `${e.length_m}|${e.width_m}`) {
-    if (ego) scene3.remove(ego.group);
-    ego = makeEgo(e.length_m, e.width_m);
-  }
-  ego.group.position.set(-e.d_m, 0, 0);
-  ego.group.rotation.y = e.yaw_rad;
-  setLamp(ego.brake, e.brake_light, COLORS.brakeOn, COLORS.brakeOff);
   const lit = Math.floor(msg.t_s / BLINK_PERIOD_S + 1e-6) % 2 === 0;
   state.indicatorLit = { left: e.indicator_left && lit, right: e.indicator_right && lit };
-  setLamp(ego.ind.left, state.indicatorLit.left, COLORS.indOn, COLORS.indOff);
-  setLamp(ego.ind.right, state.indicatorLit.right, COLORS.indOn, COLORS.indOff);
   $("ind-left").classList.toggle("lit", state.indicatorLit.left);
   $("ind-right").classList.toggle("lit", state.indicatorLit.right);
   state.ego = { s_m: e.s_m, d_m: e.d_m, lane: e.lane, speed_mps: e.speed_mps, indicator_left: e.indicator_left, indicator_right: e.indicator_right, brake_light: e.brake_light, behaviour: e.behaviour };
@@ -518,6 +512,7 @@ function frame(now) {
     pending = null;
     drawScene(msg);
   }
+  drawBackdrop();
   renderer.render(scene3, camera);
   state.framesRendered += 1;
   if (msg) {
@@ -664,30 +659,23 @@ async function startReplay() {
 // Screen-space box (CSS pixels) of a part of a vehicle ("body", "arrow"; the ego also "brake",
 // "indicator_left", "indicator_right"), or null if it is not drawn: for tests and tools.
 function project(id, part = "body") {
+  const v = drawnVehicles.get(id);
+  if (!v) return null;
+  const lamp = { brake: v.lamps.brake?.[0], indicator_left: v.lamps.left?.[0], indicator_right: v.lamps.right?.[0] }[part];
+  const geo = part === "arrow" ? v.arrow : part === "body" ? v.p.body : lamp;
+  if (!geo) return null;
+  dummy.position.set(v.x, 0, v.z);
+  dummy.rotation.set(0, v.yaw, 0);
+  dummy.updateMatrix();
   const corners = [];
-  if (id === "ego") {
-    if (!ego) return null;
-    const mesh = { body: ego.body, brake: ego.brake[0], indicator_left: ego.ind.left[0], indicator_right: ego.ind.right[0] }[part];
-    if (!mesh) return null;
-    ego.group.updateMatrixWorld(true);
-    const box = new THREE.Box3().setFromObject(mesh);
-    for (const x of [box.min.x, box.max.x]) for (const y of [box.min.y, box.max.y]) for (const z of [box.min.z, box.max.z]) corners.push(new THREE.Vector3(x, y, z));
+  if (part === "arrow") {
+    const sx = geo.s[0];
+    for (const [ax, ay] of [[0, -ARROW.half_height_m], [0, ARROW.half_height_m], [ARROW.length_m, -ARROW.half_height_m], [ARROW.length_m, ARROW.half_height_m]]) {
+      corners.push(new THREE.Vector3(geo.p[0] + sx * ax, geo.p[1] + ay, geo.p[2]).applyMatrix4(dummy.matrix));
+    }
   } else {
-    const v = drawnVehicles.get(id);
-    const geo = part === "arrow" ? v?.arrow : v?.p.body;
-    if (!geo) return null;
-    dummy.position.set(v.x, 0, v.z);
-    dummy.rotation.set(0, v.yaw, 0);
-    dummy.updateMatrix();
-    if (part === "arrow") {
-      const sx = geo.s[0];
-      for (const [ax, ay] of [[0, -ARROW.half_height_m], [0, ARROW.half_height_m], [ARROW.length_m, -ARROW.half_height_m], [ARROW.length_m, ARROW.half_height_m]]) {
-        corners.push(new THREE.Vector3(geo.p[0] + sx * ax, geo.p[1] + ay, geo.p[2]).applyMatrix4(dummy.matrix));
-      }
-    } else {
-      for (const dx of [-0.5, 0.5]) for (const dy of [-0.5, 0.5]) for (const dz of [-0.5, 0.5]) {
-        corners.push(new THREE.Vector3(geo.p[0] + dx * geo.s[0], geo.p[1] + dy * geo.s[1], geo.p[2] + dz * geo.s[2]).applyMatrix4(dummy.matrix));
-      }
+    for (const dx of [-0.5, 0.5]) for (const dy of [-0.5, 0.5]) for (const dz of [-0.5, 0.5]) {
+      corners.push(new THREE.Vector3(geo.p[0] + dx * geo.s[0], geo.p[1] + dy * geo.s[1], geo.p[2] + dz * geo.s[2]).applyMatrix4(dummy.matrix));
     }
   }
   const rect = renderer.domElement.getBoundingClientRect();
