@@ -235,7 +235,12 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--seed", type=int, default=None)
     sv.add_argument("--set", action="append", metavar="KEY=VALUE")
     sv.add_argument("--out", default=None, help="write each run's result files to OUT/run=N/")
-    sv.add_argument("--wait", type=float, default=10.0, help="seconds to wait at the start for the bridge and an HMI (0: start at once)")
+    sv.add_argument(
+        "--wait",
+        type=float,
+        default=10.0,
+        help="seconds to wait at the start for the bridge and an HMI page open in a browser (0: start at once)",
+    )
     sv.set_defaults(func=cmd_serve)
     h = sub.add_parser("hmi", help="the driver HMI in the browser: live over Zenoh, or --replay RUN_DIR")
     h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")

@@ -81,6 +81,7 @@ class Hub:
         self.loop = loop
         self.session = session
         self.clients: set[_Client] = set()
+
         self.stats = HmiStats()
         self.latest_scene: str | None = None
         self.latest_bridge_online: bool | None = None
@@ -222,6 +223,7 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         await ws.prepare(request)
         client = _Client(ws)
         hub.clients.add(client)
+        app["bus"].set_viewing(True)
         client.offer(json.dumps(hub.status()))
         if hub.latest_scene is not None:
             client.offer_scene(hub.latest_scene)
@@ -232,6 +234,7 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
                     break
         finally:
             hub.clients.discard(client)
+            app["bus"].set_viewing(bool(hub.clients))
             pump.cancel()
         return ws
 

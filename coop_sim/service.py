@@ -50,17 +50,19 @@ class WallClockPacer:
 
 def wait_for_peers(bus: Any, *, bridge: bool, timeout_s: float) -> None:
     """Before the first run: wait (up to ``timeout_s``) for the eye-tracker bridge (if ``bridge``)
-    and for an HMI subscribed to the scenes, so a live session does not start unseen."""
+    and for an HMI page open in a browser, so a live session does not start unseen."""
     deadline = time.monotonic() + timeout_s
     said = False
     while time.monotonic() < deadline:
         bus.bridge_changes()
         have_bridge = bool(bus.bridges) and bus.clock_pub.matching_status.matching
-        have_hmi = bus.scene_pub.matching_status.matching
+        have_hmi = bus.has_viewer()
         if (have_bridge or not bridge) and have_hmi:
             return
         if not said:
-            missing = [n for n, ok in (("the eye-tracker bridge", have_bridge or not bridge), ("an HMI", have_hmi)) if not ok]
+            missing = [
+                n for n, ok in (("the eye-tracker bridge", have_bridge or not bridge), ("an HMI page in a browser", have_hmi)) if not ok
+            ]
             print(f"co-simulation service: waiting up to {timeout_s:g} s for {' and '.join(missing)}", flush=True)
             said = True
         time.sleep(0.05)

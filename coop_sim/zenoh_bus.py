@@ -68,6 +68,9 @@ class ServiceBus:
                 key(session_name, "bridge/**"), history=True, handler=zenoh.handlers.FifoChannel(64)
             )
             self.token = self.session.liveliness().declare_token(key(session_name, "service/cosim"))
+            self.viewers_sub = self.session.liveliness().declare_subscriber(
+                key(session_name, "hmi/**"), history=True, handler=zenoh.handlers.FifoChannel(64)
+            )
         except Exception:
             self.session.close()
             raise
@@ -76,9 +79,16 @@ class ServiceBus:
         """Bridge presence changes not yet taken by the caller (appended by ``bridge_changes``)."""
         self.stats = BusStats()
         self.synced_us = -1
+        self._viewer = False
 
     def close(self) -> None:
         self.session.close()
+
+    def has_viewer(self) -> bool:
+        """Whether an HMI has a page open (its ``hmi/viewer`` liveliness token)."""
+        while (s := self.viewers_sub.try_recv()) is not None:
+            self._viewer = s.kind == zenoh.SampleKind.PUT
+        return self._viewer
 
     def bridge_changes(self) -> list[tuple[str, bool]]:
         """Take in liveliness changes; returns (and keeps in ``changes``) the new ones."""
@@ -171,6 +181,16 @@ class HmiBus:
         except Exception:
             self.session.close()
             raise
+        self._viewer_key = key(session_name, "hmi/viewer")
+        self._viewer_token: Any = None
+
+    def set_viewing(self, viewing: bool) -> None:
+        """Announce (liveliness token ``hmi/viewer``) whether a browser has the page open."""
+        if viewing and self._viewer_token is None:
+            self._viewer_token = self.session.liveliness().declare_token(self._viewer_key)
+        elif not viewing and self._viewer_token is not None:
+            self._viewer_token.undeclare()
+            self._viewer_token = None
 
     def close(self) -> None:
         self.session.close()

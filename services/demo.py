@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     zenoh = ["--session", args.session, "--zenoh-port", str(args.zenoh_port)]
     commands = {
         "hmi": [str(BIN / "coop-sim"), "hmi", "--port", str(args.http_port), *zenoh],
-        "co-simulation": [str(BIN / "coop-sim"), "serve", args.scenario, "--mode", "cooperative", "--repeat", *zenoh],
+        "co-simulation": [str(BIN / "coop-sim"), "serve", args.scenario, "--mode", "cooperative", "--repeat", "--wait", "600", *zenoh],
         "bridge": [sys.executable, str(REPO / "gaze" / "replay_bridge.py"), str(gaze), "--session", args.session, "--port", str(args.zenoh_port), "--live"],
     }  # fmt: skip
     stop = {"now": False}
@@ -55,7 +55,10 @@ def main(argv: list[str] | None = None) -> int:
         for name, cmd in commands.items():
             # own process groups: a Ctrl-C in the terminal reaches this launcher only, which stops them in order
             procs[name] = subprocess.Popen(cmd, cwd=REPO, start_new_session=True)
-        print(f"\ndemo: open http://127.0.0.1:{args.http_port}/ in a browser (Ctrl-C stops all three)\n", flush=True)
+        print(
+            f"\ndemo: open http://127.0.0.1:{args.http_port}/ in a browser: the scenario starts when the page is open (Ctrl-C stops all three)\n",
+            flush=True,
+        )
         while not stop["now"]:
             for name, p in procs.items():
                 if p.poll() is not None:

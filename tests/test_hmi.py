@@ -317,7 +317,7 @@ def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -
         assert "run 0: 12.0 s" in cosim.output() and "interventions 1" in cosim.output()
 
 
-def test_make_demo_starts_three_processes_and_ctrl_c_stops_them(tmp_path) -> None:
+def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, page) -> None:
     import signal
     import subprocess
 
@@ -334,13 +334,14 @@ def test_make_demo_starts_three_processes_and_ctrl_c_stops_them(tmp_path) -> Non
     )
     try:
         headless.wait_http(f"http://127.0.0.1:{http}/api/status")
-        deadline = time.monotonic() + 30
-        while True:
-            status = json.load(urllib.request.urlopen(f"http://127.0.0.1:{http}/api/status"))
-            if status["scenes"] > 5 and status["bridge_online"]:
-                break
-            assert time.monotonic() < deadline, (status, demo.output())
-            time.sleep(0.2)
+        time.sleep(1.0)
+        status = json.load(urllib.request.urlopen(f"http://127.0.0.1:{http}/api/status"))
+        assert status["scenes"] == 0, "the scenario waits for a page"
+        page.goto(f"http://127.0.0.1:{http}/")
+        try:  # the driver's press on the sports car, 1.3 s into the scenario, is seen
+            page.wait_for_function("hmi.state.lastFeedback && hmi.state.lastFeedback.selected === 'sports_car'", timeout=30_000)
+        except Exception:
+            raise AssertionError(demo.output()) from None
         assert f"open http://127.0.0.1:{http}/" in demo.output()
         demo.proc.send_signal(signal.SIGINT)
         assert demo.proc.wait(timeout=20) == 0, demo.output()
