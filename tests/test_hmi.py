@@ -156,6 +156,7 @@ def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(
         page.goto(url)
         page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.scenesDrawn > 0")
         assert page.evaluate("hmi.state.mode") == "replay"
+        assert page.locator("#timeline").is_visible() and not page.locator("#sound-gate").is_visible()
 
         # before the press: the sports car is drawn in its own colour, no arrow
         seek(page, press_t - 0.5)
@@ -310,6 +311,7 @@ def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -
             assert state["bridge"] is True and state["mode"] == "cooperative" and state["drawn"] > 5
             assert "sports car" in page.locator("#banner").inner_text()
             assert page.locator("#bridge").inner_text() == "eye tracker: online"
+            assert not page.locator("#timeline").is_visible(), "no replay timeline in live mode"
             bridge.stop()  # the eye tracker goes away: the page says so, the simulation goes on
             page.wait_for_function("hmi.state.bridgeOnline === false", timeout=10_000)
             assert page.locator("#bridge").inner_text() == "eye tracker: offline"
