@@ -267,6 +267,9 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
 def run(*, host: str, port: int, replay: Path | None, session: str, zenoh_port: int) -> int:
     app = make_app(replay=replay, session=session, zenoh_port=zenoh_port)
     what = f"replay of {replay}" if replay is not None else f"live, Zenoh session {session!r} via tcp/127.0.0.1:{zenoh_port}"
-    print(f"HMI: http://{host}:{port}/ ({what}); Ctrl-C stops", flush=True)
-    web.run_app(app, host=host, port=port, print=None, handle_signals=True, shutdown_timeout=2.0)
+
+    def started(_: str) -> None:  # called by aiohttp once the port is bound
+        print(f"HMI: http://{host}:{port}/ ({what}); Ctrl-C stops", flush=True)
+
+    web.run_app(app, host=host, port=port, print=started, handle_signals=True, shutdown_timeout=2.0)
     return 0
