@@ -80,6 +80,10 @@ class ServiceBus:
         self.stats = BusStats()
         self.synced_us = -1
         self._viewer = False
+        self._inbox: list[tuple[str, bytes]] = []
+        self._base = (0, 0)
+        """Gaze and button counts when the current bridge appeared (its sync counts from there)."""
+        self._expect = (0, 0)
 
     def close(self) -> None:
         self.session.close()
@@ -97,6 +101,9 @@ class ServiceBus:
             k = str(s.key_expr)
             online = s.kind == zenoh.SampleKind.PUT
             (self.bridges.add if online else self.bridges.discard)(k)
+            if online:  # a new bridge counts what it sends from zero
+                self._pull()
+                self._base, self._expect, self.synced_us = (self.stats.gaze, self.stats.buttons), (0, 0), -1
             out.append((k, online))
         self.changes += out
         return out
@@ -113,11 +120,35 @@ class ServiceBus:
     def publish_clock(self, t_s: float) -> None:
         self.clock_pub.put(json.dumps({"schema": CLOCK_SCHEMA, "t_us": round(t_s * 1e6)}))
 
-    def wait_synced(self, t_s: float, timeout_s: float) -> bool:
-        """Wait until the bridge says it published everything up to ``t_s`` (lockstep)."""
+    def _pull(self) -> None:
+        """Move what has arrived into the inbox, counting it."""
+        while (s := self.gaze_sub.try_recv()) is not None:
+            self._inbox.append(("gaze", s.payload.to_bytes()))
+            self.stats.gaze += 1
+        while (s := self.button_sub.try_recv()) is not None:
+            self._inbox.append(("button", s.payload.to_bytes()))
+            self.stats.buttons += 1
+
+    def _arrived(self) -> bool:
+        """Whether everything the bridge's last sync counted has arrived (from this bridge)."""
+        return self.stats.gaze - self._base[0] >= self._expect[0] and self.stats.buttons - self._base[1] >= self._expect[1]
+
+    def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float = 1.0) -> bool:
+        """Wait until the bridge says it published everything up to ``t_s`` (lockstep), and until
+        everything it counted in that sync has arrived: Zenoh orders samples per key, not across
+        keys, so a sync can overtake the last gaze samples published before it."""
         target = round(t_s * 1e6)
         deadline = time.monotonic() + timeout_s
-        while self.synced_us < target:
+        synced_at: float | None = None
+        while True:
+            self._pull()
+            if self.synced_us >= target:
+                if self._arrived():
+                    return True
+                synced_at = synced_at or time.monotonic()
+                if time.monotonic() > synced_at + arrival_timeout_s:  # e.g. gaze dropped by the ring channel
+                    self.stats.waits_timed_out += 1
+                    return False
             s = self.sync_sub.try_recv()
             if s is None:
                 if time.monotonic() > deadline:
@@ -132,21 +163,16 @@ class ServiceBus:
                 m = json.loads(s.payload.to_bytes())
                 if m.get("schema") == SYNC_SCHEMA and isinstance(m.get("up_to_us"), int):
                     self.synced_us = max(self.synced_us, m["up_to_us"])
+                    self._expect = (int(m.get("gaze_sent", 0)), int(m.get("buttons_sent", 0)))
                 else:
                     self.stats.bad += 1
-            except ValueError:
+            except (ValueError, TypeError):
                 self.stats.bad += 1
-        return True
 
     def drain(self) -> list[tuple[str, bytes]]:
-        """Buttons first in arrival order, gaze samples after (latest-wins channel)."""
-        out: list[tuple[str, bytes]] = []
-        while (s := self.gaze_sub.try_recv()) is not None:
-            out.append(("gaze", s.payload.to_bytes()))
-            self.stats.gaze += 1
-        while (s := self.button_sub.try_recv()) is not None:
-            out.append(("button", s.payload.to_bytes()))
-            self.stats.buttons += 1
+        """What arrived since the last drain: gaze samples (latest-wins channel) and buttons."""
+        self._pull()
+        out, self._inbox = self._inbox, []
         return out
 
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
@@ -216,18 +242,28 @@ class BridgeBus:
         except Exception:
             self.session.close()
             raise
+        self.sent_gaze = 0
+        self.sent_buttons = 0
 
     def close(self) -> None:
         self.session.close()
 
     def publish(self, topic: str, message: dict[str, Any]) -> None:
-        (self.gaze_pub if topic == "gaze" else self.button_pub).put(json.dumps(message))
+        self.publish_raw(topic, json.dumps(message).encode())
 
     def publish_raw(self, topic: str, payload: bytes) -> None:
-        (self.gaze_pub if topic == "gaze" else self.button_pub).put(payload)
+        if topic == "gaze":
+            self.gaze_pub.put(payload)
+            self.sent_gaze += 1
+        else:
+            self.button_pub.put(payload)
+            self.sent_buttons += 1
 
     def sync(self, up_to_us: int) -> None:
-        self.sync_pub.put(json.dumps({"schema": SYNC_SCHEMA, "up_to_us": up_to_us}))
+        """Everything up to ``up_to_us`` is published: that many gaze samples and buttons so far."""
+        self.sync_pub.put(
+            json.dumps({"schema": SYNC_SCHEMA, "up_to_us": up_to_us, "gaze_sent": self.sent_gaze, "buttons_sent": self.sent_buttons})
+        )
 
     def next_clock(self, timeout_s: float) -> int | None:
         """The next clock time (us) from the service, or None after ``timeout_s``."""

@@ -89,7 +89,14 @@ def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) 
         source.close()
     assert [(g["selected"], g["direction"], g["reason"]) for g in got] == [("sports_car", "left", "selected")], got
     write_result(result, tmp_path / "zenoh")
-    assert strip_timing(tmp_path / "zenoh") == strip_timing(inproc)
+    got_files, want_files = strip_timing(tmp_path / "zenoh"), strip_timing(inproc)
+    for name in want_files:  # the first differing rows, for a readable failure
+        for col, want in want_files[name].items():
+            have = got_files[name].get(col)
+            if have != want:
+                rows = [i for i, (a, b) in enumerate(zip(have or [], want, strict=False)) if a != b][:3]
+                diff = [(i, have[i], want[i]) for i in rows] if have else "missing"
+                raise AssertionError(f"{name}.{col} differs (zenoh, in-process): {diff}; lengths {len(have or [])}, {len(want)}")
 
 
 class KillBridgeAt:
@@ -181,3 +188,43 @@ def test_replay_source_delivers_by_device_time() -> None:
     first = src.poll(0.5)
     assert first and all(m["device_time_us"] <= 500_000 for _, m in first)
     assert all(m["device_time_us"] > 500_000 for _, m in src.poll(1.0))
+
+
+def test_lockstep_waits_for_samples_a_sync_overtook() -> None:
+    """Zenoh orders samples per key only: a sync may arrive before gaze published just before it.
+    The sync counts what the bridge sent; the service waits until that much has arrived."""
+    import threading
+
+    from coop_sim.zenoh_bus import BridgeBus, ServiceBus
+
+    port = headless.free_port()
+    service = ServiceBus("test-overtake", port)
+    try:
+        bridge = BridgeBus("test-overtake", port)
+        try:
+            assert service.wait_for_bridge(20.0)
+            sample = {
+                "schema": "coop.gaze/1",
+                "seq": 1,
+                "device_time_us": 100_000,
+                "panel": "centre",
+                "x_px": 1.0,
+                "y_px": 1.0,
+                "valid": True,
+            }
+            bridge.sent_gaze += 1  # the sync goes first, counting a sample still on its way
+            bridge.sync(100_000)
+            bridge.sent_gaze -= 1
+            late = threading.Timer(0.3, bridge.publish, args=("gaze", sample))
+            late.start()
+            try:
+                t0 = time.monotonic()
+                assert service.wait_synced(0.1, timeout_s=10.0) is True
+                assert time.monotonic() - t0 >= 0.25, "it waited for the late sample"
+                assert [topic for topic, _ in service.drain()] == ["gaze"]
+            finally:
+                late.join()
+        finally:
+            bridge.close()
+    finally:
+        service.close()
