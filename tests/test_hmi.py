@@ -29,7 +29,8 @@ VIEWPORT = {"width": 1280, "height": 720}
 
 # ------------------------------------------------------------------ helpers
 def is_red(p: tuple[int, ...]) -> bool:
-    return p[0] > 150 and p[1] < 80 and p[2] < 80
+    """Red, lit or in shade (the sports car's own yellow and the grey road are not)."""
+    return p[0] > 100 and p[0] > 2.5 * max(p[1], p[2])
 
 
 def is_amber(p: tuple[int, ...]) -> bool:
@@ -153,7 +154,7 @@ def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(
     assert indicator_t < lc_t
     hmi, url = start_hmi("--replay", str(s2_coop), log=tmp_path / "hmi.log")
     with hmi:
-        page.goto(url)
+        page.goto(url + "?render_scale=1")  # full resolution: pixels that do not depend on the machine's load
         page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.scenesDrawn > 0")
         assert page.evaluate("hmi.state.mode") == "replay"
         assert page.locator("#timeline").is_visible() and not page.locator("#sound-gate").is_visible()
@@ -162,8 +163,8 @@ def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(
         seek(page, press_t - 0.5)
         car = page.evaluate("hmi.state.vehicles.sports_car")
         assert car["selected"] is False and car["predicted"] is None
-        box = page.evaluate("hmi.project('sports_car')")
-        assert share(page.screenshot(), box, is_red) < 0.02
+        before = share(page.screenshot(), page.evaluate("hmi.project('sports_car', 'rear')"), is_red)
+        assert before < 0.02
         assert page.evaluate("hmi.project('sports_car', 'arrow')") is None
 
         # after it: red, with a red arrow on its left, and the confirmation shown
@@ -172,8 +173,9 @@ def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(
         assert car["selected"] is True and car["predicted"] == "left"
         png = page.screenshot()
         (tmp_path / "after_press.png").write_bytes(png)
-        # (the box of a 3-D box holds road and cabin too: a tenth red is a red body; before, none was)
-        assert share(png, page.evaluate("hmi.project('sports_car')"), is_red) > 0.1
+        # the car's rear face (what the camera behind sees of its body) is red now
+        after = share(png, page.evaluate("hmi.project('sports_car', 'rear')"), is_red)
+        assert after > 0.5, (before, after)
         arrow = page.evaluate("hmi.project('sports_car', 'arrow')")
         assert arrow["x"] + arrow["width"] / 2 < page.evaluate("(b => b.x + b.width / 2)(hmi.project('sports_car'))"), "arrow on the left"
         assert share(png, arrow, is_red) > 0.2

@@ -656,13 +656,13 @@ async function startReplay() {
   if (params.get("play") === "1") play();
 }
 
-// Screen-space box (CSS pixels) of a part of a vehicle ("body", "arrow"; the ego also "brake",
-// "indicator_left", "indicator_right"), or null if it is not drawn: for tests and tools.
+// Screen-space box (CSS pixels) of a part of a vehicle ("body", its "rear" face, "arrow", "brake";
+// the ego also "indicator_left", "indicator_right"), or null if it is not drawn: for tests and tools.
 function project(id, part = "body") {
   const v = drawnVehicles.get(id);
   if (!v) return null;
   const lamp = { brake: v.lamps.brake?.[0], indicator_left: v.lamps.left?.[0], indicator_right: v.lamps.right?.[0] }[part];
-  const geo = part === "arrow" ? v.arrow : part === "body" ? v.p.body : lamp;
+  const geo = part === "arrow" ? v.arrow : part === "body" || part === "rear" ? v.p.body : lamp;
   if (!geo) return null;
   dummy.position.set(v.x, 0, v.z);
   dummy.rotation.set(0, v.yaw, 0);
@@ -674,7 +674,7 @@ function project(id, part = "body") {
       corners.push(new THREE.Vector3(geo.p[0] + sx * ax, geo.p[1] + ay, geo.p[2]).applyMatrix4(dummy.matrix));
     }
   } else {
-    for (const dx of [-0.5, 0.5]) for (const dy of [-0.5, 0.5]) for (const dz of [-0.5, 0.5]) {
+    for (const dx of [-0.5, 0.5]) for (const dy of [-0.5, 0.5]) for (const dz of part === "rear" ? [0.5] : [-0.5, 0.5]) {
       corners.push(new THREE.Vector3(geo.p[0] + dx * geo.s[0], geo.p[1] + dy * geo.s[1], geo.p[2] + dz * geo.s[2]).applyMatrix4(dummy.matrix));
     }
   }
