@@ -25,12 +25,14 @@ $(STAMP): pyproject.toml
 
 # the HMI page's one dependency, three.js, from the npm registry (pinned in package-lock.json)
 $(HMI_DEPS): services/hmi/package.json services/hmi/package-lock.json
-	@command -v npm >/dev/null || { $(APT) update -qq && $(APT) install -y -qq --no-install-recommends nodejs npm; }
+	@command -v npm >/dev/null || { echo "installing Debian's nodejs and npm (apt-get) for three.js"; $(APT) update -qq && $(APT) install -y -qq --no-install-recommends nodejs npm; } || \
+	  { echo "make: npm is missing and could not be installed with apt-get (root or sudo needed)" >&2; exit 1; }
 	cd services/hmi && npm ci --no-audit --no-fund --loglevel=error
 
 $(CHROMIUM):
-	$(APT) update -qq
-	$(APT) install -y -qq --no-install-recommends chromium
+	@echo "installing Debian's chromium (apt-get) for the HMI tests"
+	@$(APT) update -qq && $(APT) install -y -qq --no-install-recommends chromium || \
+	  { echo "make: could not install chromium with apt-get (root or sudo needed): install Debian's chromium package, then run make again" >&2; exit 1; }
 
 install: $(STAMP) $(HMI_DEPS) ## create .venv and install coop-sim with its pinned dependencies and the HMI's three.js (idempotent)
 
