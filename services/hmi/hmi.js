@@ -55,7 +55,7 @@ try {
   // multisampling only on a GPU: a software renderer spends most of its time on it
   const aa = new URLSearchParams(location.search).get("aa");
   state.softwareGl = softwareRenderer();
-  renderer = new THREE.WebGLRenderer({ antialias: aa === null ? !state.softwareGl : aa === "1" });
+  renderer = new THREE.WebGLRenderer({ antialias: aa === null ? !state.softwareGl : aa === "1", stencil: false, alpha: false });
 } catch (err) {
   fail(`WebGL is not available in this browser (${err.message}); the HMI needs WebGL.`);
   throw err;
