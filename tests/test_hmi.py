@@ -240,6 +240,19 @@ def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
         assert "cannot be replayed" in page.title() or "cannot be replayed" in page.locator("h1").inner_text()
     assert "no such directory" in hmi.output()
 
+    # a batch dataset instead of one of its runs: 422 and the run to pass instead
+    run = tmp_path / "batch" / "scenario=s2_sports_car" / "mode=cooperative" / "seed=0"
+    run.mkdir(parents=True)
+    (run / "summary.parquet").write_text("x")
+    hmi, url = start_hmi("--replay", str(tmp_path / "batch"), log=tmp_path / "hmi2.log")
+    with hmi:
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(url)
+        assert err.value.code == 422
+        page.goto(url)
+        text = page.locator("#error-message").inner_text()
+        assert "a batch dataset of 1 runs, not one run" in text and "seed=0" in text
+
 
 def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
     from coop_sim.zenoh_bus import ServiceBus
