@@ -100,6 +100,7 @@ def measure(browser, url: str, seconds: float) -> dict:
     lat = page.evaluate("hmi.state.latencies_ms.slice()")
     service = page.evaluate("hmi.state.serviceLatencies_ms.slice()")
     scale = page.evaluate("hmi.state.renderScale")
+    timing = page.evaluate("hmi.state.timing")
     vehicles = page.evaluate("Object.keys(hmi.state.vehicles).length")
     page.close()
     dt = (end[2] - start[2]) / 1000
@@ -110,6 +111,7 @@ def measure(browser, url: str, seconds: float) -> dict:
         "latencies": lat,
         "service": service,
         "scale": scale,
+        "timing": timing,
         "vehicles": vehicles,
     }
 
@@ -149,7 +151,8 @@ def main() -> int:
         print(
             f"  {name}: {m['vehicles']} vehicles drawn, render scale {m['scale']:.2f}; "
             f"{m['fps']:.1f} frames/s (worst second {m['fps_min_1s']:.1f}) = {m['fps'] / 30:.2f} x the 30 fps target; "
-            f"{m['scenes_per_s']:.1f} scenes drawn/s; publish -> drawn latency median {statistics.median(lat):.1f} ms, "
+            f"{m['scenes_per_s']:.1f} scenes drawn/s (building one {m['timing']['scene_ms']:.1f} ms, issuing a frame's draw "
+            f"{m['timing']['render_ms']:.1f} ms on the page's thread); publish -> drawn latency median {statistics.median(lat):.1f} ms, "
             f"p95 {p95:.1f} ms, max {lat[-1]:.1f} ms (n = {len(lat)}) = p95 {p95 / 100:.2f} x the 100 ms target "
             f"(of which publish -> HMI service: median {statistics.median(m['service']):.1f} ms)"
         )

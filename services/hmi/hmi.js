@@ -35,7 +35,7 @@ const state = {
   soundsPlayed: 0, soundsBlocked: 0, audioState: "none",
   bridgeOnline: null, cosimOnline: null, wsConnected: false, service: null,
   ego: null, vehicles: {}, plan: null, indicatorLit: { left: false, right: false },
-  replay: null, playing: false, error: null, ready: false, renderScale: 1,
+  replay: null, playing: false, error: null, ready: false, renderScale: 1, timing: { scene_ms: 0, render_ms: 0 },
 };
 
 const $ = (id) => document.getElementById(id);
@@ -508,12 +508,18 @@ function frame(now) {
   requestAnimationFrame(frame);
   if (state.mode === "replay") replayTick(now);
   const msg = pending;
+  const t0 = performance.now();
   if (msg) {
     pending = null;
     drawScene(msg);
   }
+  const t1 = performance.now();
   drawBackdrop();
   renderer.render(scene3, camera);
+  const t2 = performance.now();
+  // where a frame's time goes (moving averages, ms): building a new scene, and issuing the draw
+  if (msg) state.timing.scene_ms = 0.9 * state.timing.scene_ms + 0.1 * (t1 - t0);
+  state.timing.render_ms = 0.9 * state.timing.render_ms + 0.1 * (t2 - t1);
   state.framesRendered += 1;
   if (msg) {
     state.scenesDrawn += 1;
