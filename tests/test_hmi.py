@@ -228,30 +228,31 @@ def test_a_press_that_selected_nothing_says_so_and_why(tmp_path, page) -> None:
         assert not any(v["selected"] for v in page.evaluate("Object.values(hmi.state.vehicles)"))
 
 
-def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
-    hmi, url = start_hmi("--replay", str(tmp_path / "missing-run"), log=tmp_path / "hmi.log")
+def error_page(page, run_dir: Path, log: Path) -> tuple[int, str, str]:
+    """(HTTP status, error message on the page, the service's output) of a replay of ``run_dir``."""
+    hmi, url = start_hmi("--replay", str(run_dir), log=log)
     with hmi:
         with pytest.raises(urllib.error.HTTPError) as err:
             urllib.request.urlopen(url)
-        assert err.value.code == 404
         page.goto(url)
+        assert "cannot be replayed" in page.locator("h1").inner_text()
         text = page.locator("#error-message").inner_text()
-        assert "missing-run: no such directory" in text and "pass the directory of one finished run" in text
-        assert "cannot be replayed" in page.title() or "cannot be replayed" in page.locator("h1").inner_text()
-    assert "no such directory" in hmi.output()
+    return err.value.code, text, hmi.output()
+
+
+def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
+    status, text, output = error_page(page, tmp_path / "missing-run", tmp_path / "hmi.log")
+    assert status == 404
+    assert "missing-run: no such directory" in text and "pass the directory of one finished run" in text
+    assert "no such directory" in output
 
     # a batch dataset instead of one of its runs: 422 and the run to pass instead
     run = tmp_path / "batch" / "scenario=s2_sports_car" / "mode=cooperative" / "seed=0"
     run.mkdir(parents=True)
     (run / "summary.parquet").write_text("x")
-    hmi, url = start_hmi("--replay", str(tmp_path / "batch"), log=tmp_path / "hmi2.log")
-    with hmi:
-        with pytest.raises(urllib.error.HTTPError) as err:
-            urllib.request.urlopen(url)
-        assert err.value.code == 422
-        page.goto(url)
-        text = page.locator("#error-message").inner_text()
-        assert "a batch dataset of 1 runs, not one run" in text and "seed=0" in text
+    status, text, _ = error_page(page, tmp_path / "batch", tmp_path / "hmi2.log")
+    assert status == 422
+    assert "a batch dataset of 1 runs, not one run" in text and "seed=0" in text
 
 
 def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
