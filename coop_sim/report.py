@@ -130,7 +130,9 @@ def write_report(dataset: Path) -> Path:
     parts.append(f"<p>{len(summary['status'])} runs, {n_failed} failed.</p>")
     table = paper_table(summary)
     if table:
-        cols = sorted({k for r in table for k in r} - {"scenario"}, key=lambda c: (c.split()[-1] not in MODES, c))
+        present = {k for r in table for k in r}
+        order = [f"peak decel {m}" for m in MODES] + [f"LC before cut-in {m}" for m in MODES] + ["redundant injections"]
+        cols = [c for c in order if c in present]  # the paper's order (as in docs/PAPER_TABLE.md)
         head = "".join(f"<th>{html.escape(c)}</th>" for c in ["scenario", *cols])
         body = "".join("<tr>" + "".join(f"<td>{html.escape(r.get(c, '-'))}</td>" for c in ["scenario", *cols]) + "</tr>" for r in table)
         parts.append(
