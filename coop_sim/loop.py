@@ -178,7 +178,11 @@ def run_scenario(
         background = spawn(scenario, corridor, backend)
         snapshot = backend.step()
         check_inserted(scenario, backend)
-        geometry = {"coop_sim.corridor": corridor_to_dict(corridor)}
+        # what a replay of the run needs besides its rows (the HMI: road, ego size, arrow threshold)
+        geometry: dict[str, Any] = {
+            "coop_sim.corridor": corridor_to_dict(corridor),
+            "coop_sim.display_threshold": scenario.prediction.display_threshold,
+        }
         if snapshot.ego is not None:
             geometry["coop_sim.ego_size_m"] = {"length_m": snapshot.ego.length_m, "width_m": snapshot.ego.width_m}
         controller.setup(scenario, corridor)

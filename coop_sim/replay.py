@@ -78,7 +78,7 @@ def load_replay(run_dir: Path) -> dict[str, Any]:
         )
     corridor = corridor_from_dict(meta["coop_sim.corridor"])
     size = meta.get("coop_sim.ego_size_m", {})
-    threshold = float(meta.get("coop_sim.scenario", {}).get("prediction", {}).get("display_threshold", 0.5))
+    threshold = float(meta.get("coop_sim.display_threshold", 0.5))
     by_t: dict[float, list[dict[str, Any]]] = defaultdict(list)
     for row in _rows(vehicles):
         by_t[row["t_s"]].append(row)

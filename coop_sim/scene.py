@@ -130,7 +130,8 @@ def scene_message(
     vehicles' rows (``vehicles.parquet`` columns); only perceived vehicles in view are kept."""
     ego_s, ego_d = _num(ego["s_m"]), _num(ego["d_m"])
     lo, hi = ego_s - VIEW_BEHIND_M, ego_s + VIEW_AHEAD_M
-    shown = [vehicle_entry(v, threshold) for v in vehicles if v.get("track_confirmed") and lo <= _num(v.get("est_s_m", v["s_m"])) <= hi]
+    perceived = (vehicle_entry(v, threshold) for v in vehicles if v.get("track_confirmed"))
+    shown = [e for e in perceived if lo <= e["s_m"] <= hi]
     return {
         "schema": SCENE_SCHEMA,
         "seq": seq,

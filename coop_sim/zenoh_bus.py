@@ -81,9 +81,9 @@ class ServiceBus:
         self.synced_us = -1
         self._viewer = False
         self._inbox: list[tuple[str, bytes]] = []
-        self._base = (0, 0)
-        """Gaze and button counts when the current bridge appeared (its sync counts from there)."""
-        self._expect = (0, 0)
+        self._owed = [0, 0]
+        """Gaze samples and buttons the bridge's syncs announced that have not arrived yet (negative:
+        arrived before their sync, the usual order)."""
 
     def close(self) -> None:
         self.session.close()
@@ -101,9 +101,6 @@ class ServiceBus:
             k = str(s.key_expr)
             online = s.kind == zenoh.SampleKind.PUT
             (self.bridges.add if online else self.bridges.discard)(k)
-            if online:  # a new bridge counts what it sends from zero
-                self._pull()
-                self._base, self._expect, self.synced_us = (self.stats.gaze, self.stats.buttons), (0, 0), -1
             out.append((k, online))
         self.changes += out
         return out
@@ -125,28 +122,28 @@ class ServiceBus:
         while (s := self.gaze_sub.try_recv()) is not None:
             self._inbox.append(("gaze", s.payload.to_bytes()))
             self.stats.gaze += 1
+            self._owed[0] -= 1
         while (s := self.button_sub.try_recv()) is not None:
             self._inbox.append(("button", s.payload.to_bytes()))
             self.stats.buttons += 1
-
-    def _arrived(self) -> bool:
-        """Whether everything the bridge's last sync counted has arrived (from this bridge)."""
-        return self.stats.gaze - self._base[0] >= self._expect[0] and self.stats.buttons - self._base[1] >= self._expect[1]
+            self._owed[1] -= 1
 
     def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float = 1.0) -> bool:
         """Wait until the bridge says it published everything up to ``t_s`` (lockstep), and until
-        everything it counted in that sync has arrived: Zenoh orders samples per key, not across
-        keys, so a sync can overtake the last gaze samples published before it."""
+        everything it counted in its syncs has arrived: Zenoh orders samples per key, not across
+        keys, so a sync can overtake the last gaze samples published before it. What does not
+        arrive within ``arrival_timeout_s`` (e.g. gaze the ring channel dropped) is written off."""
         target = round(t_s * 1e6)
         deadline = time.monotonic() + timeout_s
         synced_at: float | None = None
         while True:
             self._pull()
             if self.synced_us >= target:
-                if self._arrived():
+                if max(self._owed) <= 0:
                     return True
                 synced_at = synced_at or time.monotonic()
-                if time.monotonic() > synced_at + arrival_timeout_s:  # e.g. gaze dropped by the ring channel
+                if time.monotonic() > synced_at + arrival_timeout_s:
+                    self._owed = [min(0, n) for n in self._owed]
                     self.stats.waits_timed_out += 1
                     return False
             s = self.sync_sub.try_recv()
@@ -163,7 +160,8 @@ class ServiceBus:
                 m = json.loads(s.payload.to_bytes())
                 if m.get("schema") == SYNC_SCHEMA and isinstance(m.get("up_to_us"), int):
                     self.synced_us = max(self.synced_us, m["up_to_us"])
-                    self._expect = (int(m.get("gaze_sent", 0)), int(m.get("buttons_sent", 0)))
+                    self._owed[0] += int(m.get("gaze", 0))
+                    self._owed[1] += int(m.get("buttons", 0))
                 else:
                     self.stats.bad += 1
             except (ValueError, TypeError):
@@ -242,8 +240,8 @@ class BridgeBus:
         except Exception:
             self.session.close()
             raise
-        self.sent_gaze = 0
-        self.sent_buttons = 0
+        self.unsynced = [0, 0]
+        """Gaze samples and buttons published since the last sync (the next sync announces them)."""
 
     def close(self) -> None:
         self.session.close()
@@ -254,16 +252,17 @@ class BridgeBus:
     def publish_raw(self, topic: str, payload: bytes) -> None:
         if topic == "gaze":
             self.gaze_pub.put(payload)
-            self.sent_gaze += 1
+            self.unsynced[0] += 1
         else:
             self.button_pub.put(payload)
-            self.sent_buttons += 1
+            self.unsynced[1] += 1
 
     def sync(self, up_to_us: int) -> None:
-        """Everything up to ``up_to_us`` is published: that many gaze samples and buttons so far."""
-        self.sync_pub.put(
-            json.dumps({"schema": SYNC_SCHEMA, "up_to_us": up_to_us, "gaze_sent": self.sent_gaze, "buttons_sent": self.sent_buttons})
-        )
+        """Everything up to ``up_to_us`` is published: that many gaze samples and buttons since the
+        last sync (counts per sync, so a restarted bridge or a duplicate presence report cannot skew them)."""
+        gaze, buttons = self.unsynced
+        self.sync_pub.put(json.dumps({"schema": SYNC_SCHEMA, "up_to_us": up_to_us, "gaze": gaze, "buttons": buttons}))
+        self.unsynced = [0, 0]
 
     def next_clock(self, timeout_s: float) -> int | None:
         """The next clock time (us) from the service, or None after ``timeout_s``."""

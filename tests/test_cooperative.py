@@ -1,5 +1,6 @@
 """Cooperative mode end to end: gaze -> selection -> injection -> plan change; real Zenoh on loopback."""
 
+import contextlib
 import json
 import time
 
@@ -80,6 +81,7 @@ def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) 
         feedback = hmi.declare_subscriber(key("test-lockstep", "feedback"), zenoh.handlers.FifoChannel(64))
         time.sleep(1.0)  # the subscriber's route to the service
         result = run_scenario(sc, "cooperative", source=source)
+        assert source.bus.stats.waits_timed_out == 0, "every step's gaze arrived without a timeout"
         time.sleep(0.5)
         got = []
         while (s := feedback.try_recv()) is not None:
@@ -129,58 +131,62 @@ def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> Non
     assert result.summary["peak_decel_mps2"] == pytest.approx(auto["peak_decel_mps2"])
 
 
-@pytest.mark.timeout(60)
-def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
+@contextlib.contextmanager
+def bus_pair(session: str):
+    """A co-simulation bus and a bridge bus on a fresh loopback port, the bridge seen; closed after."""
     port = headless.free_port()
-    service = ServiceBus("test-bad", port)
+    service = ServiceBus(session, port)
     try:
-        bridge = BridgeBus("test-bad", port)
+        bridge = BridgeBus(session, port)
         try:
             assert service.wait_for_bridge(20.0)
-            deadline = time.monotonic() + 20
-            while (
-                not (bridge.gaze_pub.matching_status.matching and bridge.button_pub.matching_status.matching)
-                and time.monotonic() < deadline
-            ):
-                time.sleep(0.01)
-            time.sleep(0.2)  # the subscriber's side of the route, too
-            # junk of every kind and one good sample per round; rounds repeat until the good one is
-            # through (the first puts on a fresh route can be lost, see FACTS.md)
-            h = HumanInput(Display())
-            got: list = []
-            deadline = time.monotonic() + 30
-            seq = 0
-            while h.stats.gaze == 0 and time.monotonic() < deadline:
-                seq += 1
-                good = {
-                    "schema": "coop.gaze/1",
-                    "seq": seq,
-                    "device_time_us": 1000 * seq,
-                    "panel": "centre",
-                    "x_px": 1.0,
-                    "y_px": 1.0,
-                    "valid": True,
-                }
-                for payload in (
-                    b"garbage",
-                    b'{"schema": "coop.gaze/1", "seq": "x"}',
-                    json.dumps({**good, "x_px": 1e9}).encode(),
-                    json.dumps(good).encode(),
-                ):
-                    bridge.publish_raw("gaze", payload)
-                bridge.publish_raw("button", b"[1, 2, 3]")
-                time.sleep(0.2)
-                batch = service.drain()
-                got += batch
-                for topic, payload in batch:
-                    (h.add_gaze if topic == "gaze" else h.add_button)(payload)
-            assert h.stats.gaze >= 1, "the good sample got through"
-            assert h.stats.malformed >= 3, "each kind of junk was counted"
-            assert h.stats.malformed + h.stats.gaze == len(got), "every message counted once: dropped or kept"
+            yield service, bridge
         finally:
             bridge.close()
     finally:
         service.close()
+
+
+@pytest.mark.timeout(60)
+def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
+    with bus_pair("test-bad") as (service, bridge):
+        deadline = time.monotonic() + 20
+        while not (bridge.gaze_pub.matching_status.matching and bridge.button_pub.matching_status.matching) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.2)  # the subscriber's side of the route, too
+        # junk of every kind and one good sample per round; rounds repeat until the good one is
+        # through (the first puts on a fresh route can be lost, see FACTS.md)
+        h = HumanInput(Display())
+        got: list = []
+        deadline = time.monotonic() + 30
+        seq = 0
+        while h.stats.gaze == 0 and time.monotonic() < deadline:
+            seq += 1
+            good = {
+                "schema": "coop.gaze/1",
+                "seq": seq,
+                "device_time_us": 1000 * seq,
+                "panel": "centre",
+                "x_px": 1.0,
+                "y_px": 1.0,
+                "valid": True,
+            }
+            for payload in (
+                b"garbage",
+                b'{"schema": "coop.gaze/1", "seq": "x"}',
+                json.dumps({**good, "x_px": 1e9}).encode(),
+                json.dumps(good).encode(),
+            ):
+                bridge.publish_raw("gaze", payload)
+            bridge.publish_raw("button", b"[1, 2, 3]")
+            time.sleep(0.2)
+            batch = service.drain()
+            got += batch
+            for topic, payload in batch:
+                (h.add_gaze if topic == "gaze" else h.add_button)(payload)
+        assert h.stats.gaze >= 1, "the good sample got through"
+        assert h.stats.malformed >= 3, "each kind of junk was counted"
+        assert h.stats.malformed + h.stats.gaze == len(got), "every message counted once: dropped or kept"
 
 
 def test_replay_source_delivers_by_device_time() -> None:
@@ -195,36 +201,24 @@ def test_lockstep_waits_for_samples_a_sync_overtook() -> None:
     The sync counts what the bridge sent; the service waits until that much has arrived."""
     import threading
 
-    from coop_sim.zenoh_bus import BridgeBus, ServiceBus
-
-    port = headless.free_port()
-    service = ServiceBus("test-overtake", port)
-    try:
-        bridge = BridgeBus("test-overtake", port)
+    with bus_pair("test-overtake") as (service, bridge):
+        sample = {
+            "schema": "coop.gaze/1",
+            "seq": 1,
+            "device_time_us": 100_000,
+            "panel": "centre",
+            "x_px": 1.0,
+            "y_px": 1.0,
+            "valid": True,
+        }
+        bridge.unsynced[0] += 1  # the sync goes first, counting a sample still on its way
+        bridge.sync(100_000)
+        late = threading.Timer(0.3, bridge.publish, args=("gaze", sample))
+        late.start()
         try:
-            assert service.wait_for_bridge(20.0)
-            sample = {
-                "schema": "coop.gaze/1",
-                "seq": 1,
-                "device_time_us": 100_000,
-                "panel": "centre",
-                "x_px": 1.0,
-                "y_px": 1.0,
-                "valid": True,
-            }
-            bridge.sent_gaze += 1  # the sync goes first, counting a sample still on its way
-            bridge.sync(100_000)
-            bridge.sent_gaze -= 1
-            late = threading.Timer(0.3, bridge.publish, args=("gaze", sample))
-            late.start()
-            try:
-                t0 = time.monotonic()
-                assert service.wait_synced(0.1, timeout_s=10.0) is True
-                assert time.monotonic() - t0 >= 0.25, "it waited for the late sample"
-                assert [topic for topic, _ in service.drain()] == ["gaze"]
-            finally:
-                late.join()
+            t0 = time.monotonic()
+            assert service.wait_synced(0.1, timeout_s=10.0) is True
+            assert time.monotonic() - t0 >= 0.25, "it waited for the late sample"
+            assert [topic for topic, _ in service.drain()] == ["gaze"]
         finally:
-            bridge.close()
-    finally:
-        service.close()
+            late.join()

@@ -120,6 +120,17 @@ def test_scene_publisher_rate_and_content() -> None:
     assert any(m["vehicles"] for m in msgs) and all(m["plan"] for m in msgs[1:])
 
 
+def test_replay_draws_arrows_at_the_runs_own_threshold(tmp_path) -> None:
+    run = tmp_path / "s1"
+    sc = scenario.load("s1_truck_overtake", overrides=["duration_s=8", "prediction.display_threshold=0.9"])
+    write_result(run_scenario(sc, "automated"), run)
+    frames = load_replay(run)["frames"]
+    assert {f["prediction_threshold"] for f in frames} == {0.9}
+    shown = [v for f in frames for v in f["vehicles"]]
+    assert all((v["predicted"] is not None) == (max(v["p_change_left"], v["p_change_right"]) >= 0.9) for v in shown)
+    assert any(0.5 <= max(v["p_change_left"], v["p_change_right"]) < 0.9 for v in shown), "a probability the default would have shown"
+
+
 def test_bad_run_directories_are_named_with_the_fix(tmp_path, s2_coop) -> None:
     with pytest.raises(RunDirError, match="no such directory"):
         load_replay(tmp_path / "nope")
@@ -267,7 +278,7 @@ def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
             while not bus.scene_pub.matching_status.matching:
                 assert time.monotonic() < deadline, "the HMI never subscribed"
                 time.sleep(0.05)
-            data = load_replay_frame()
+            data = one_scene()
             for payload in (b"{not json", json.dumps({"schema": "coop.scene/0"}).encode(), json.dumps(data).encode()):
                 bus.publish_scene(payload)
             bus.feedback_pub.put(b'{"schema": "coop.feedback/1"}')
@@ -285,20 +296,12 @@ def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
         bus.close()
 
 
-_FRAME: dict = {}
-
-
-def load_replay_frame() -> dict:
-    """One valid scene (from a short automated run)."""
-    if not _FRAME:
-        sent: list[bytes] = []
-        run_scenario(
-            scenario.load("s1_truck_overtake", overrides=["duration_s=1"]),
-            "automated",
-            observers=(ScenePublisher(sent.append, lambda: None),),
-        )
-        _FRAME.update(json.loads(sent[-1]))
-    return dict(_FRAME)
+def one_scene() -> dict:
+    """A valid scene, the last one a short automated run published."""
+    sent: list[bytes] = []
+    sc = scenario.load("s1_truck_overtake", overrides=["duration_s=1"])
+    run_scenario(sc, "automated", observers=(ScenePublisher(sent.append, lambda: None),))
+    return json.loads(sent[-1])
 
 
 def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -> None:
