@@ -54,7 +54,7 @@ test: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## all tests, real SUMO and a real headle
 	$(PY) -m pytest -q
 
 nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netconvert
-	$(PY) -m coop_sim.nets
+	$(PY) -m coop_sim.scenario.networks
 
 lint: $(STAMP) ## ruff (lint and format check) and mypy
 	$(VENV)/bin/ruff check coop_sim tests benchmarks gaze services
@@ -70,13 +70,13 @@ bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction
 	$(PY) benchmarks/bench_hmi.py
 
 screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
-	$(PY) -m coop_sim.hmi_screenshots --out docs/hmi
+	$(PY) -m coop_sim.apps.screenshots --out docs/hmi
 
 eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
-	$(PY) -m coop_sim.eval_prediction --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md
+	$(PY) -m coop_sim.evaluation.prediction_quality --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md
 
 eval-modes: $(STAMP) ## outcomes per family and mode (21 variants each) -> docs/AUTOMATED_RESULTS.md
-	$(PY) -m coop_sim.eval_modes --modes reactive,automated --variants 20 --out docs/AUTOMATED_RESULTS.md
+	$(PY) -m coop_sim.evaluation.modes --modes reactive,automated --variants 20 --out docs/AUTOMATED_RESULTS.md
 
 clean: ## remove results and caches (keeps .venv)
 	rm -rf results .pytest_cache .hypothesis

@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def batch(out: Path, jobs: int, seeds: int) -> float:
-    cmd = [sys.executable, "-m", "coop_sim.cli", "batch", "--scenarios", "s1_truck_overtake,s2_sports_car", "--modes", "automated",
+    cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--scenarios", "s1_truck_overtake,s2_sports_car", "--modes", "automated",
            "--seeds", str(seeds), "--jobs", str(jobs), "--out", str(out)]  # fmt: skip
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, cwd=REPO)

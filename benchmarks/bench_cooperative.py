@@ -21,12 +21,13 @@ import textwrap
 import time
 from pathlib import Path
 
-from coop_sim import scenario
-from coop_sim.cooperative import HumanStage
-from coop_sim.foresight import Foresight
-from coop_sim.loop import run_scenario, spawn
-from coop_sim.sumo_backend import SumoBackend
-from coop_sim.zenoh_bus import ServiceBus
+from coop_sim.cosim.runs import run_mode
+from coop_sim.sim.traffic import spawn
+from coop_sim.human.stage import HumanStage
+from coop_sim.prediction.foresight import Foresight
+from coop_sim.scenario import loader as scenario
+from coop_sim.sim.sumo import SumoBackend
+from coop_sim.transport.zenoh_bus import ServiceBus
 
 REPO = Path(__file__).resolve().parent.parent
 PRESSES = 30
@@ -35,7 +36,7 @@ PUBLISHER = textwrap.dedent(
     """
     import json, random, sys, time
     sys.path.insert(0, {repo!r})
-    from coop_sim.zenoh_bus import BridgeBus
+    from coop_sim.transport.zenoh_bus import BridgeBus
     bus = BridgeBus("bench-latency", {port})
     try:
         time.sleep(2.0)
@@ -113,10 +114,10 @@ def run_ratio(repeats: int = 3) -> tuple[float, float]:
     autos, coops = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        run_scenario(sc, "automated")
+        run_mode(sc, "automated")
         autos.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        run_scenario(sc, "cooperative")
+        run_mode(sc, "cooperative")
         coops.append(time.perf_counter() - t0)
     return min(autos), min(coops)
 

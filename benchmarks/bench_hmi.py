@@ -31,10 +31,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from coop_sim import headless  # noqa: E402
-from coop_sim.frames import Corridor  # noqa: E402
-from coop_sim.scene import scene_message  # noqa: E402
-from coop_sim.zenoh_bus import ServiceBus  # noqa: E402
+from coop_sim.apps import headless  # noqa: E402
+from coop_sim.hmi.scene import scene_message  # noqa: E402
+from coop_sim.transport.zenoh_bus import ServiceBus  # noqa: E402
+from coop_sim.world.road import Corridor  # noqa: E402
 
 N_VEHICLES = 50
 RATE_HZ = 20.0

@@ -14,9 +14,11 @@ import argparse
 import statistics
 import time
 
-from coop_sim import scenario
-from coop_sim.loop import run_scenario, spawn, write_result
-from coop_sim.sumo_backend import SumoBackend
+from coop_sim.cosim.runs import run_mode
+from coop_sim.sim.traffic import spawn
+from coop_sim.results.run_files import write_result
+from coop_sim.scenario import loader as scenario
+from coop_sim.sim.sumo import SumoBackend
 
 
 def bare(sc: scenario.Scenario) -> float:
@@ -33,7 +35,7 @@ def bare(sc: scenario.Scenario) -> float:
 
 def full(sc: scenario.Scenario, out: str, foresight: bool = True) -> tuple[float, dict]:
     t0 = time.perf_counter()
-    result = run_scenario(sc, "reactive", foresight_in_reactive=foresight)
+    result = run_mode(sc, "reactive", foresight_in_reactive=foresight)
     write_result(result, __import__("pathlib").Path(out))
     return time.perf_counter() - t0, result.summary
 

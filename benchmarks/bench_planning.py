@@ -16,9 +16,10 @@ import time
 
 import numpy as np
 
-from coop_sim import scenario
-from coop_sim.loop import run_scenario, spawn
-from coop_sim.sumo_backend import SumoBackend, libsumo
+from coop_sim.cosim.runs import run_mode
+from coop_sim.sim.traffic import spawn
+from coop_sim.scenario import loader as scenario
+from coop_sim.sim.sumo import SumoBackend, libsumo
 
 S1_50 = ["background.density_veh_per_km_lane=6", "background.inflow_veh_per_h=0", "background.clearance_m=40", "duration_s=60"]
 
@@ -43,7 +44,7 @@ def measure(label: str, sc: scenario.Scenario, repeats: int) -> None:
         b, n_total = bare(sc)
         bares.append(b)
         t0 = time.perf_counter()
-        result = run_scenario(sc, "automated")
+        result = run_mode(sc, "automated")
         fulls.append(time.perf_counter() - t0)
         ego = result.recorder.ego
         ticks = [i for i, st in enumerate(ego["plan_status"]) if st in ("ok", "fallback")]

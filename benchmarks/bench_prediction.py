@@ -12,11 +12,11 @@ from __future__ import annotations
 import statistics
 import time
 
-from coop_sim import scenario
-from coop_sim.loop import spawn
-from coop_sim.perception import Tracker, sense
-from coop_sim.prediction import Predictor
-from coop_sim.sumo_backend import SumoBackend
+from coop_sim.sim.traffic import spawn
+from coop_sim.perception.tracker import Tracker, sense
+from coop_sim.prediction.predictor import Predictor
+from coop_sim.scenario import loader as scenario
+from coop_sim.sim.sumo import SumoBackend
 
 
 def main() -> None:

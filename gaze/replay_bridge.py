@@ -8,7 +8,8 @@ service the bridge publishes every message with device time up to that clock.
 it exits when the service's clock stops for ``--idle-timeout``. ``--live`` (the wall-clock
 co-simulation service, ``make demo``): no sync, the service never waits; it waits for the service
 as long as it takes and starts the session over when the service's clock goes back (a new run).
-It announces itself with a liveliness token. Ctrl-C / SIGTERM close the session.
+It announces itself with a liveliness token. Ctrl-C / SIGTERM close the session. The logic is
+``coop_sim.human.replay_bridge``; this file is the process.
 """
 
 from __future__ import annotations
@@ -18,10 +19,15 @@ import signal
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+try:
+    import coop_sim  # noqa: F401 - installed (pip install .) or on the path
+except ImportError:  # run from a checkout without installing
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from coop_sim.gaze import read_session
-from coop_sim.zenoh_bus import BridgeBus
+from coop_sim.contracts.errors import SessionError
+from coop_sim.human.replay_bridge import replay
+from coop_sim.human.session import read_session
+from coop_sim.transport.zenoh_bus import BridgeBus
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,7 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--live", action="store_true")
     ap.add_argument("--idle-timeout", type=float, default=10.0, help="lockstep: exit after this long without a clock")
     args = ap.parse_args(argv)
-    session = read_session(args.file)
+    try:
+        session = read_session(args.file)
+    except SessionError as exc:
+        print(f"replay bridge: error: {exc}", file=sys.stderr)
+        return 2
     stop = {"now": False}
 
     def on_signal(*_: object) -> None:
@@ -44,23 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     bus = BridgeBus(args.session, args.port)
     try:
-        msgs = list(session.messages)
-        i = 0
-        last_us = -1
-        while not stop["now"]:
-            t_us = bus.next_clock(1.0 if args.live else args.idle_timeout)
-            if t_us is None:
-                if args.live:
-                    continue  # the live service may start later or restart
-                break
-            if t_us < last_us:
-                i = 0  # the service started a new run
-            last_us = t_us
-            while i < len(msgs) and msgs[i][1]["device_time_us"] <= t_us:
-                bus.publish(*msgs[i])
-                i += 1
-            if not args.live:
-                bus.sync(t_us)
+        replay(session, bus, live=args.live, idle_timeout_s=args.idle_timeout, stop=lambda: stop["now"])
     finally:
         bus.close()
     return 0

@@ -5,8 +5,9 @@ import pyarrow.parquet as pq
 import pytest
 from hypothesis import settings
 
-from coop_sim import scenario
-from coop_sim.loop import RunResult, run_scenario, write_result
+from coop_sim.results.run_files import RunResult, write_result
+from coop_sim.cosim.runs import run_mode
+from coop_sim.scenario import loader as scenario
 
 # the same examples on every machine: a property that fails, fails everywhere, not by chance on CI
 settings.register_profile("repeatable", derandomize=True)
@@ -39,7 +40,7 @@ def series_at(cols: dict, vehicle_id: str, t_s: float) -> dict:
 def run_to(tmp_path):
     def _run(name: str, mode: str = "reactive", seed: int | None = None, overrides=(), **kwargs) -> tuple[RunResult, Path]:
         sc = scenario.load(name, seed=seed, overrides=list(overrides))
-        result = run_scenario(sc, mode, **kwargs)
+        result = run_mode(sc, mode, **kwargs)
         out = tmp_path / f"{name}-{mode}-{seed}-{len(list(tmp_path.iterdir()))}"
         write_result(result, out)
         return result, out

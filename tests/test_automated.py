@@ -6,10 +6,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coop_sim import scenario
-from coop_sim.frames import Corridor
-from coop_sim.loop import run_scenario
-from coop_sim.planner import EgoState, PlannerConfig, candidates, smoothstep
+from coop_sim.cosim.runs import run_mode
+from coop_sim.planning.inputs import EgoState, PlannerConfig
+from coop_sim.planning.lateral import candidates, smoothstep
+from coop_sim.scenario import loader as scenario
+from coop_sim.world.road import Corridor
 from tests.conftest import events_of, first_event, read
 
 HIGHWAY = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={})
@@ -35,10 +36,10 @@ def test_lateral_profile_and_candidates() -> None:
 
 @pytest.fixture(scope="module")
 def s1(tmp_path_factory):
-    from coop_sim.loop import write_result
+    from coop_sim.results.run_files import write_result
 
     out = tmp_path_factory.mktemp("s1")
-    result = run_scenario(scenario.load("s1_truck_overtake"), "automated")
+    result = run_mode(scenario.load("s1_truck_overtake"), "automated")
     write_result(result, out)
     return result, out
 
@@ -64,13 +65,13 @@ def test_s1_the_ego_moves_left_before_the_cut_in_with_the_indicator_3_s_ahead(s1
 @pytest.mark.parametrize(("name", "min_decel"), [("s2_sports_car", 2.0), ("s3_ramp_merge", 3.0)])
 def test_without_prediction_the_ego_must_brake(name: str, min_decel: float) -> None:
     # the paper's premise: no motif covers the sports car (s2) or the van at the end of its lane (s3)
-    result = run_scenario(scenario.load(name), "automated")
+    result = run_mode(scenario.load(name), "automated")
     assert result.summary["peak_decel_mps2"] >= min_decel
     assert result.summary["collisions"] == 0
 
 
 def test_brake_light_mirrors_deceleration() -> None:
-    result = run_scenario(scenario.load("s2_sports_car"), "automated")
+    result = run_mode(scenario.load("s2_sports_car"), "automated")
     ego = result.recorder.ego
     for a, brake in zip(ego["accel_mps2"], ego["brake_light"], strict=True):
         if a < -0.6:
@@ -81,8 +82,8 @@ def test_brake_light_mirrors_deceleration() -> None:
 
 def test_automated_runs_repeat_exactly_in_one_process() -> None:
     # a pending moveToXY must not leak into the next simulation of the process
-    a = run_scenario(scenario.load("s1_truck_overtake", seed=4), "automated").summary
-    b = run_scenario(scenario.load("s1_truck_overtake", seed=4), "automated").summary
+    a = run_mode(scenario.load("s1_truck_overtake", seed=4), "automated").summary
+    b = run_mode(scenario.load("s1_truck_overtake", seed=4), "automated").summary
     keys = [k for k in a if k not in ("wall_time_s", "real_time_factor")]
     assert [a[k] for k in keys] == pytest.approx([b[k] for k in keys], nan_ok=True)
 
@@ -90,7 +91,7 @@ def test_automated_runs_repeat_exactly_in_one_process() -> None:
 @pytest.mark.parametrize("name", ["s1_truck_overtake", "s2_sports_car", "s3_ramp_merge"])
 def test_no_collision_across_variants(name: str) -> None:
     for seed in (1, 2, 3):
-        assert run_scenario(scenario.load(name, seed=seed), "automated").summary["collisions"] == 0, seed
+        assert run_mode(scenario.load(name, seed=seed), "automated").summary["collisions"] == 0, seed
 
 
 BASELINE: dict[str, dict] = {}
@@ -108,8 +109,8 @@ def test_human_input_cannot_make_the_car_unsafe(name, actor, direction, at_s) ->
     sc = scenario.load(name)
     vehicle = sc.actors[actor].actor_id
     if name not in BASELINE:
-        BASELINE[name] = run_scenario(sc, "automated").summary
-    inj = run_scenario(
+        BASELINE[name] = run_mode(sc, "automated").summary
+    inj = run_mode(
         scenario.load(name, overrides=[f'injections=[{{vehicle = "{vehicle}", at_s = {at_s:.2f}, direction = "{direction}"}}]']),
         "automated",
     ).summary

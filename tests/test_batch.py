@@ -11,7 +11,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def batch(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "coop_sim.cli", "batch", "--out", str(out), "--jobs", "2", *extra]
+    cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--out", str(out), "--jobs", "2", *extra]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=600)
 
 
@@ -46,7 +46,7 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
     assert "5 runs to do, 3 already done" in again.stdout, again.stdout
     assert pq.read_table(out / "summary.parquet").num_rows == 8
     # the report: the paper's table and the plots, from the dataset
-    rep = subprocess.run([sys.executable, "-m", "coop_sim.cli", "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
+    rep = subprocess.run([sys.executable, "-m", "coop_sim.apps.cli", "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
     assert rep.returncode == 0, rep.stderr
     page = (out / "report" / "index.html").read_text()
     assert "The paper's table" in page and "s2_sports_car" in page
@@ -58,7 +58,7 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
 
 def test_report_of_a_missing_dataset_is_a_clear_error(tmp_path) -> None:
     rep = subprocess.run(
-        [sys.executable, "-m", "coop_sim.cli", "report", str(tmp_path / "nothing")], capture_output=True, text=True, cwd=REPO, timeout=60
+        [sys.executable, "-m", "coop_sim.apps.cli", "report", str(tmp_path / "nothing")], capture_output=True, text=True, cwd=REPO, timeout=60
     )
     assert rep.returncode == 2 and "no summary.parquet" in rep.stderr
 
@@ -69,7 +69,7 @@ def test_ctrl_c_stops_cleanly_and_the_batch_resumes(tmp_path) -> None:
 
     out = tmp_path / "c"
     args = ["--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "6"]
-    cmd = [sys.executable, "-m", "coop_sim.cli", "batch", "--out", str(out), "--jobs", "2", *args]
+    cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--out", str(out), "--jobs", "2", *args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, start_new_session=True)
     assert proc.stdout is not None
     for line in proc.stdout:

@@ -5,13 +5,19 @@ import json
 import time
 
 import pytest
+from coop_sim.human.input import HumanInput
+from coop_sim.human.session import read_session
 
-from coop_sim import headless, scenario
-from coop_sim.cooperative import ReplaySource, ZenohSource, session_path
-from coop_sim.display import Display
-from coop_sim.gaze import HumanInput, read_session
-from coop_sim.loop import TIMING_COLUMNS, run_scenario, write_result
-from coop_sim.zenoh_bus import BridgeBus, ServiceBus
+from coop_sim.apps import headless
+from coop_sim.contracts.columns import TIMING_COLUMNS
+from coop_sim.cosim.runs import run_mode
+from coop_sim.results.run_files import write_result
+from coop_sim.human.display import Display
+from coop_sim.human.sources import ReplaySource
+from coop_sim.apps.bridge import bridged_source
+from coop_sim.cosim.sessions import session_path
+from coop_sim.scenario import loader as scenario
+from coop_sim.transport.zenoh_bus import BridgeBus, ServiceBus
 from tests.conftest import events_of, first_event
 
 
@@ -19,8 +25,8 @@ from tests.conftest import events_of, first_event
 def s2_runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("s2")
     sc = scenario.load("s2_sports_car")
-    coop = run_scenario(sc, "cooperative")
-    auto = run_scenario(sc, "automated")
+    coop = run_mode(sc, "cooperative")
+    auto = run_mode(sc, "automated")
     write_result(coop, out / "coop")
     return coop, auto, out / "coop"
 
@@ -40,7 +46,7 @@ def test_s2_the_human_points_out_the_sports_car_and_the_ego_moves_away_early(s2_
 
 
 def test_s1_the_injection_is_redundant() -> None:
-    result = run_scenario(scenario.load("s1_truck_overtake"), "cooperative")
+    result = run_mode(scenario.load("s1_truck_overtake"), "cooperative")
     ev = result.recorder.events
     details = [d for k, d in zip(ev["kind"], ev["detail"], strict=True) if k == "injection"]
     assert len(details) == 1 and "redundant" in details[0]
@@ -70,25 +76,30 @@ def strip_timing(run_dir) -> dict:
 def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) -> None:
     import zenoh
 
-    from coop_sim.zenoh_bus import config, key
+    from coop_sim.transport.zenoh_bus import config
+    from coop_sim.contracts.wire import key
 
     _, _, inproc = s2_runs
     sc = scenario.load("s2_sports_car")
     port = headless.free_port()
-    source = ZenohSource(session_path(sc.name), "test-lockstep", port)
     hmi = zenoh.open(config("bridge", port))  # an HMI-like listener of the feedback topic
     try:
         feedback = hmi.declare_subscriber(key("test-lockstep", "feedback"), zenoh.handlers.FifoChannel(64))
-        time.sleep(1.0)  # the subscriber's route to the service
-        result = run_scenario(sc, "cooperative", source=source)
-        assert source.bus.stats.waits_timed_out == 0, "every step's gaze arrived without a timeout"
-        time.sleep(0.5)
-        got = []
-        while (s := feedback.try_recv()) is not None:
-            got.append(json.loads(s.payload.to_bytes()))
+        with bridged_source(session_path(sc.name), "test-lockstep", port) as bridged:
+            bus = bridged.source.bus
+            wait_until(lambda: bus.feedback_pub.matching_status.matching, 20.0, "the feedback subscriber's route to the service")
+            result = run_mode(sc, "cooperative", source=bridged.source)
+            assert bus.stats.waits_timed_out == 0, "every step's gaze arrived without a timeout"
+        got: list[dict] = []
+
+        def one_feedback() -> bool:
+            while (s := feedback.try_recv()) is not None:
+                got.append(json.loads(s.payload.to_bytes()))
+            return bool(got)
+
+        wait_until(one_feedback, 10.0, "the press feedback on the HMI side")
     finally:
         hmi.close()
-        source.close()
     assert [(g["selected"], g["direction"], g["reason"]) for g in got] == [("sports_car", "left", "selected")], got
     write_result(result, tmp_path / "zenoh")
     got_files, want_files = strip_timing(tmp_path / "zenoh"), strip_timing(inproc)
@@ -102,32 +113,35 @@ def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) 
 
 
 class KillBridgeAt:
-    def __init__(self, source: ZenohSource, t_s: float) -> None:
-        self.source, self.t_s = source, t_s
+    def __init__(self, process, t_s: float) -> None:
+        self.process, self.t_s = process, t_s
+
+    def on_start(self, scenario, mode, corridor) -> None:
+        pass
+
+    def on_end(self, end_reason) -> None:
+        pass
 
     def on_event(self, event) -> None:
         pass
 
     def on_step(self, snapshot, record, beliefs) -> None:
-        if snapshot.t_s >= self.t_s and self.source.proc is not None and self.source.proc.poll() is None:
-            self.source.proc.kill()
-            self.source.proc.wait()
+        if snapshot.t_s >= self.t_s and self.process.poll() is None:
+            self.process.kill()
+            self.process.wait()
 
 
 @pytest.mark.timeout(300)
 def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> None:
     sc = scenario.load("s2_sports_car")
-    source = ZenohSource(session_path(sc.name), "test-kill", headless.free_port())
-    try:
-        result = run_scenario(sc, "cooperative", source=source, observers=(KillBridgeAt(source, 0.8),))
-    finally:
-        source.close()
+    with bridged_source(session_path(sc.name), "test-kill", headless.free_port()) as bridged:
+        result = run_mode(sc, "cooperative", source=bridged.source, observers=(KillBridgeAt(bridged.process, 0.8),))
     ev = result.recorder.events
     kinds = ev["kind"]
     assert "bridge_offline" in kinds
     assert result.summary["sim_time_s"] == pytest.approx(30.0)
     assert "injection" not in kinds, "the press at 1.3 s never arrived: the system drove on its own"
-    auto = run_scenario(sc, "automated").summary
+    auto = run_mode(sc, "automated").summary
     assert result.summary["peak_decel_mps2"] == pytest.approx(auto["peak_decel_mps2"])
 
 

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from coop_sim import frames
-from coop_sim.frames import Corridor
+from coop_sim.world import road as frames
+from coop_sim.world.road import Corridor
 
 angles = st.floats(min_value=-720.0, max_value=720.0, allow_nan=False)
 yaws = st.floats(min_value=-math.pi + 1e-9, max_value=math.pi, allow_nan=False)

@@ -16,10 +16,14 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from coop_sim import headless, scenario
-from coop_sim.loop import run_scenario, write_result
-from coop_sim.replay import RunDirError, load_replay
-from coop_sim.scene import SCENE_SCHEMA, ScenePublisher, validate_scene
+from coop_sim.apps import headless
+from coop_sim.cosim.runs import run_mode
+from coop_sim.results.run_files import write_result
+from coop_sim.contracts.errors import RunDirError
+from coop_sim.hmi.replay import load_replay
+from coop_sim.contracts.wire import SCENE_SCHEMA
+from coop_sim.hmi.scene import ScenePublisher, validate_scene
+from coop_sim.scenario import loader as scenario
 from tests.conftest import Process, events_of, read
 
 REPO = Path(__file__).resolve().parent.parent
@@ -87,7 +91,7 @@ def page(browser):
 @pytest.fixture(scope="module")
 def s2_coop(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("hmi") / "s2-coop"
-    write_result(run_scenario(scenario.load("s2_sports_car"), "cooperative"), out)
+    write_result(run_mode(scenario.load("s2_sports_car"), "cooperative"), out)
     return out
 
 
@@ -112,7 +116,7 @@ def test_scene_publisher_rate_and_content() -> None:
     sent: list[bytes] = []
     pub = ScenePublisher(sent.append, lambda: True, period_s=0.2)
     sc = scenario.load("s1_truck_overtake")
-    run_scenario(sc, "automated", observers=(pub,))
+    run_mode(sc, "automated", observers=(pub,))
     msgs = [json.loads(m) for m in sent]
     assert abs(len(msgs) - sc.duration_s / 0.2) <= 2
     assert all(validate_scene(m) is None and m["schema"] == SCENE_SCHEMA and m["bridge_online"] is True for m in msgs)
@@ -123,7 +127,7 @@ def test_scene_publisher_rate_and_content() -> None:
 def test_replay_draws_arrows_at_the_runs_own_threshold(tmp_path) -> None:
     run = tmp_path / "s1"
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=8", "prediction.display_threshold=0.9"])
-    write_result(run_scenario(sc, "automated"), run)
+    write_result(run_mode(sc, "automated"), run)
     frames = load_replay(run)["frames"]
     assert {f["prediction_threshold"] for f in frames} == {0.9}
     shown = [v for f in frames for v in f["vehicles"]]
@@ -216,15 +220,16 @@ def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(
 def test_a_press_that_selected_nothing_says_so_and_why(tmp_path, page) -> None:
     import dataclasses
 
-    from coop_sim.cooperative import ReplaySource
-    from coop_sim.gaze import read_session
+    from coop_sim.human.session import read_session
+
+    from coop_sim.human.sources import ReplaySource
 
     session = read_session(GAZE_S2)
     # the same session, but the driver looks at the sky (top of the centre panel) when pressing
     sky = tuple((t, {**m, "y_px": 5.0} if t == "gaze" else m) for t, m in session.messages)
     run = tmp_path / "sky"
     write_result(
-        run_scenario(scenario.load("s2_sports_car"), "cooperative", source=ReplaySource(dataclasses.replace(session, messages=sky))), run
+        run_mode(scenario.load("s2_sports_car"), "cooperative", source=ReplaySource(dataclasses.replace(session, messages=sky))), run
     )
     fb = [e for e in events_of(run) if e["kind"] == "feedback"]
     assert len(fb) == 1 and json.loads(fb[0]["detail"])["selected"] is None
@@ -267,7 +272,7 @@ def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
 
 
 def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
-    from coop_sim.zenoh_bus import ServiceBus
+    from coop_sim.transport.zenoh_bus import ServiceBus
 
     zport = headless.free_port()
     bus = ServiceBus("test-hmi-bad", zport)
@@ -300,7 +305,7 @@ def one_scene() -> dict:
     """A valid scene, the last one a short automated run published."""
     sent: list[bytes] = []
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=1"])
-    run_scenario(sc, "automated", observers=(ScenePublisher(sent.append, lambda: None),))
+    run_mode(sc, "automated", observers=(ScenePublisher(sent.append, lambda: None),))
     return json.loads(sent[-1])
 
 

@@ -10,13 +10,16 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from coop_sim import parquet_io, scenario
-from coop_sim.frames import Corridor
-from coop_sim.loop import TIMING_COLUMNS, run_scenario, write_result
-from coop_sim.recording import EGO_COLUMNS, VEHICLE_COLUMNS
-from coop_sim.scenario import Scenario
-from coop_sim.sumo_backend import BackendError
-from coop_sim.types import EgoCommand, Signals, WorldSnapshot
+from coop_sim.contracts.columns import TIMING_COLUMNS
+from coop_sim.cosim.runs import run_mode
+from coop_sim.results.run_files import write_result
+from coop_sim.results import parquet_io
+from coop_sim.contracts.columns import EGO_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.scenario import loader as scenario
+from coop_sim.scenario.model import Scenario
+from coop_sim.contracts.errors import BackendError
+from coop_sim.world.road import Corridor
+from coop_sim.world.types import EgoCommand, Signals, WorldSnapshot
 from tests.conftest import events_of, read
 
 REPO = Path(__file__).resolve().parent.parent
@@ -87,7 +90,7 @@ def test_parquet_beside_libsumo_in_one_process(tmp_path) -> None:
         warnings.simplefilter("error")  # the pinned pyarrow must not clash with libsumo's Arrow
         import libsumo  # noqa: F401
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=2.0"])
-    result = run_scenario(sc)
+    result = run_mode(sc)
     paths = write_result(result, tmp_path)
     assert pq.read_table(paths["ego"]).num_rows == 20
     assert parquet_io.pyarrow_version().startswith("23.")
@@ -136,7 +139,7 @@ class DriveStraight:
 def test_ego_follows_commanded_pose_speed_and_lights() -> None:
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=8.0", "actors.car.rel_s_m=-60", "actors.truck.rel_s_m=-60"])
     ctrl = DriveStraight(25.0, lane_change_at_s=2.0)
-    result = run_scenario(sc, controller=ctrl)
+    result = run_mode(sc, controller=ctrl)
     ego = result.recorder.ego
     by_t = dict(ctrl.commands)
     checked = 0
@@ -161,8 +164,8 @@ def test_ego_follows_commanded_pose_speed_and_lights() -> None:
 def test_non_finite_command_never_reaches_sumo_and_the_next_run_works() -> None:
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=3.0"])
     with pytest.raises(ValueError, match="x_m = nan: not finite"):
-        run_scenario(sc, controller=DriveStraight(25.0, nan_at_s=1.0))
-    assert run_scenario(sc).summary["sim_time_s"] == pytest.approx(3.0)
+        run_mode(sc, controller=DriveStraight(25.0, nan_at_s=1.0))
+    assert run_mode(sc).summary["sim_time_s"] == pytest.approx(3.0)
 
 
 def test_collision_is_detected_once_and_ends_the_run() -> None:
@@ -177,7 +180,7 @@ def test_collision_is_detected_once_and_ends_the_run() -> None:
             "manoeuvres=[]",
         ],
     )
-    result = run_scenario(sc, controller=DriveStraight(35.0))
+    result = run_mode(sc, controller=DriveStraight(35.0))
     ev = result.recorder.events
     collisions = [i for i, k in enumerate(ev["kind"]) if k == "collision"]
     assert len(collisions) == 1
@@ -194,12 +197,12 @@ def test_scripted_vehicle_that_cannot_be_inserted_is_a_clear_error() -> None:
     car = dataclasses.replace(sc.actor("car"), lane=1, rel_s_m=2.0, s_m=sc.ego.s_m + 2.0)
     sc = dataclasses.replace(sc, actors=(car, sc.actor("truck")))
     with pytest.raises(BackendError, match="could not insert car"):
-        run_scenario(sc)
+        run_mode(sc)
 
 
 def test_failed_export_leaves_no_file_readers_pick_up(tmp_path, monkeypatch) -> None:
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=1.0"])
-    result = run_scenario(sc)
+    result = run_mode(sc)
     real = parquet_io.pq.write_table
     calls = []
 
@@ -216,7 +219,7 @@ def test_failed_export_leaves_no_file_readers_pick_up(tmp_path, monkeypatch) -> 
 
 
 def test_cli_run_writes_the_four_files_and_bad_input_is_a_clear_error(tmp_path) -> None:
-    exe = [sys.executable, "-m", "coop_sim.cli"]
+    exe = [sys.executable, "-m", "coop_sim.apps.cli"]
     out = tmp_path / "s1"
     done = subprocess.run(
         [*exe, "run", "s1_truck_overtake", "--mode", "reactive", "--out", str(out), "--set", "duration_s=3"],
@@ -241,5 +244,5 @@ def test_cli_run_writes_the_four_files_and_bad_input_is_a_clear_error(tmp_path) 
 
 def test_reactive_run_without_foresight_records_no_beliefs() -> None:
     sc = scenario.load("s1_truck_overtake", overrides=["duration_s=3.0"])
-    veh = run_scenario(sc, foresight_in_reactive=False).recorder.vehicles
+    veh = run_mode(sc, foresight_in_reactive=False).recorder.vehicles
     assert veh["t_s"] and all(p is None for p in veh["p_change_left"])

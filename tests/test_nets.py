@@ -4,9 +4,9 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from coop_sim import nets
-from coop_sim.scenario import VTYPE_DIMENSIONS_M
-from coop_sim.sumo_backend import SumoBackend
+from coop_sim.scenario import networks as nets
+from coop_sim.scenario.model import VTYPE_DIMENSIONS_M
+from coop_sim.sim.sumo import SumoBackend
 
 
 @pytest.mark.parametrize("name", sorted(nets.NETWORKS))

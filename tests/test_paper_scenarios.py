@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from coop_sim.sumo_backend import LANE_CHANGE_DURATION_S
+from coop_sim.sim.sumo import LANE_CHANGE_DURATION_S
 from tests.conftest import events_of, first_event, read, series_at
 
 

@@ -8,8 +8,8 @@ from filterpy.kalman import KalmanFilter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coop_sim.perception import Measurement, SensorConfig, Tracker, model_matrices, sense
-from coop_sim.types import VehicleState, WorldSnapshot
+from coop_sim.perception.tracker import Measurement, SensorConfig, Tracker, model_matrices, sense
+from coop_sim.world.types import VehicleState, WorldSnapshot
 
 DT = 0.1
 

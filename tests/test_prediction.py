@@ -6,11 +6,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coop_sim.foresight import Foresight, direction_from_side
-from coop_sim.frames import Corridor
-from coop_sim.perception import SensorConfig, Track
-from coop_sim.prediction import ALTERNATIVES, PredictionConfig, Predictor
-from coop_sim.types import VehicleState, WorldSnapshot
+from coop_sim.perception.tracker import SensorConfig, Track
+from coop_sim.prediction.foresight import Foresight
+from coop_sim.contracts.direction import direction_from_side
+from coop_sim.prediction.predictor import ALTERNATIVES, PredictionConfig, Predictor
+from coop_sim.world.road import Corridor
+from coop_sim.world.types import VehicleState, WorldSnapshot
 
 HIGHWAY = Corridor(
     x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={0: 3000.0, 1: 3000.0, 2: 3000.0}

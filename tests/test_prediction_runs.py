@@ -2,7 +2,7 @@
 
 import pytest
 
-from coop_sim import eval_prediction
+from coop_sim.evaluation import prediction_quality as eval_prediction
 from tests.conftest import events_of, read
 
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coop_sim import clarabel_solver
-from coop_sim.qp import QPTemplate, build, consistent_initial_accel
+from coop_sim.planning import clarabel_solver
+from coop_sim.planning.qp import QPTemplate, build, consistent_initial_accel
 
 TPL = QPTemplate(16, 0.5, with_follower=False)
 TPL_F = QPTemplate(16, 0.5, with_follower=True)

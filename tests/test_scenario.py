@@ -5,8 +5,8 @@ import tomllib
 
 import pytest
 
-from coop_sim import scenario
-from coop_sim.scenario import ScenarioError
+from coop_sim.scenario import loader as scenario
+from coop_sim.contracts.errors import ScenarioError
 
 PAPER = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
 

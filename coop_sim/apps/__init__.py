@@ -1,0 +1,1 @@
+"""The runnable programs: the command line, batches, the sweep, the live service, the bridge launcher, screenshots."""

@@ -1,0 +1,175 @@
+"""``coop-sim``: the command line.
+
+coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
+coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
+coop-sim report DATASET | sweep ... | make-gaze
+coop-sim serve [SCENARIO] --session S --zenoh-port P [--repeat]   (live co-simulation service)
+coop-sim hmi --port H [--replay RUN_DIR]                           (the driver HMI web service)
+
+Importing this module is cheap: each command imports what it needs when it runs, so ``coop-sim hmi``
+and ``coop-sim report`` never load SUMO.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from coop_sim.contracts.columns import MODES
+from coop_sim.contracts.errors import CoopSimError, ScenarioError
+
+PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from coop_sim.apps.runner import run_one
+
+    summary = run_one(args.scenario, args.mode, Path(args.out), args.seed, args.set or [], args.transport, args.zenoh_port)
+    print(
+        f"{args.scenario} [{args.mode}]: {summary['sim_time_s']:.1f} s simulated, peak decel "
+        f"{summary['peak_decel_mps2']:.2f} m/s^2, collisions {summary['collisions']}, "
+        f"{summary['real_time_factor']:.0f}x real time -> {args.out}/"
+    )
+    return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    from coop_sim.apps.batch import run_batch
+
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    modes = [m for m in args.modes.split(",") if m]
+    return run_batch(scenarios, modes, args.seeds, Path(args.out), args.jobs, args.force)
+
+
+def cmd_make_gaze(args: argparse.Namespace) -> int:
+    from coop_sim.cosim.runs import sumo_backend
+    from coop_sim.cosim.sessions import generate_session, session_path
+    from coop_sim.human.session import write_session
+    from coop_sim.scenario import loader
+
+    for name in args.scenarios.split(","):
+        sc = loader.load(name)
+        session = generate_session(sc, sumo_backend())
+        path = Path(args.out) / f"{sc.name}.gaze.jsonl" if args.out else session_path(sc.name)
+        write_session(path, session)
+        print(f"{path}: {len(session.messages)} messages; {session.description}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from coop_sim.evaluation.report import write_report
+
+    dataset = Path(args.dataset)
+    if not (dataset / "summary.parquet").exists():
+        raise ScenarioError(f"{dataset}: no summary.parquet; run `coop-sim batch --out {dataset}` first")
+    print(f"report: {write_report(dataset)}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Cooperative runs with the press moved earlier and later: the benefit against the press time."""
+    from coop_sim.apps.sweep import run_sweep
+
+    path = run_sweep(args.scenarios.split(","), [float(x) for x in args.leads.split(",")], args.seeds, Path(args.out))
+    print(f"sweep: {path}")
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    import signal
+
+    from coop_sim.apps.serve import serve
+
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops as cleanly as Ctrl-C
+    return serve(
+        args.scenario, args.mode, session=args.session, zenoh_port=args.zenoh_port, speed=args.speed, scene_hz=args.scene_hz,
+        repeat=args.repeat, seed=args.seed, overrides=args.set or [], out=Path(args.out) if args.out else None, wait_s=args.wait,
+    )  # fmt: skip
+
+
+def cmd_hmi(args: argparse.Namespace) -> int:
+    from coop_sim.hmi.server import run
+
+    return run(
+        host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run one scenario and write its result files")
+    r.add_argument("scenario", help="scenario file or name in scenarios/ (e.g. s1_truck_overtake)")
+    r.add_argument("--mode", choices=MODES, default="reactive")
+    r.add_argument("--out", required=True, help="output directory")
+    r.add_argument("--seed", type=int, default=None, help="0: nominal scenario; k >= 1: variant k (default: the file's seed)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value, e.g. ego.speed_mps=25")
+    r.add_argument(
+        "--transport",
+        choices=("inprocess", "zenoh"),
+        default="inprocess",
+        help="cooperative mode: replay the gaze session in this process, or through the bridge process over Zenoh (lockstep)",
+    )
+    r.add_argument("--zenoh-port", type=int, default=7447, help="loopback port of the co-simulation service's Zenoh peer")
+    r.set_defaults(func=cmd_run)
+    b = sub.add_parser("batch", help="run scenarios x modes x seeds")
+    b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
+    b.add_argument("--modes", default="reactive")
+    b.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
+    b.add_argument("--out", required=True)
+    b.add_argument("--jobs", type=int, default=2, help="worker processes (one libsumo each)")
+    b.add_argument("--force", action="store_true", help="redo runs that are already done")
+    b.set_defaults(func=cmd_batch)
+    rp = sub.add_parser("report", help="HTML report of a batch dataset (DATASET/report/index.html)")
+    rp.add_argument("dataset")
+    rp.set_defaults(func=cmd_report)
+    sw = sub.add_parser("sweep", help="intervention timing: cooperative runs with the press earlier and later")
+    sw.add_argument("--scenarios", default="s2_sports_car,s3_ramp_merge")
+    sw.add_argument("--leads", default="0,1,2,3,4,5,6", help="press this many seconds before the cut-in")
+    sw.add_argument("--seeds", type=int, default=1)
+    sw.add_argument("--out", required=True)
+    sw.set_defaults(func=cmd_sweep)
+    g = sub.add_parser("make-gaze", help="record the virtual driver's gaze sessions (gaze/<scenario>.gaze.jsonl)")
+    g.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
+    g.add_argument("--out", default=None, help="directory (default: gaze/)")
+    g.set_defaults(func=cmd_make_gaze)
+    sv = sub.add_parser("serve", help="the live co-simulation service: one scenario at wall-clock pace, scenes for the HMI over Zenoh")
+    sv.add_argument("scenario", nargs="?", default="s2_sports_car")
+    sv.add_argument("--mode", choices=MODES, default="cooperative")
+    sv.add_argument("--session", default="demo", help="Zenoh session name (key expressions coop/v1/<session>/...)")
+    sv.add_argument("--zenoh-port", type=int, default=7447, help="loopback port the service's Zenoh peer listens on")
+    sv.add_argument("--speed", type=float, default=1.0, help="simulation speed as a multiple of real time")
+    sv.add_argument("--scene-hz", type=float, default=10.0, help="scene messages per second of simulation time")
+    sv.add_argument("--repeat", action="store_true", help="start the scenario over when it ends (a demo)")
+    sv.add_argument("--seed", type=int, default=None)
+    sv.add_argument("--set", action="append", metavar="KEY=VALUE")
+    sv.add_argument("--out", default=None, help="write each run's result files to OUT/run=N/")
+    sv.add_argument(
+        "--wait",
+        type=float,
+        default=10.0,
+        help="seconds to wait at the start for the bridge and an HMI page open in a browser (0: start at once)",
+    )
+    sv.set_defaults(func=cmd_serve)
+    h = sub.add_parser("hmi", help="the driver HMI in the browser: live over Zenoh, or --replay RUN_DIR")
+    h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")
+    h.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
+    h.add_argument("--replay", default=None, metavar="RUN_DIR", help="replay a finished run (its Parquet files) instead of live")
+    h.add_argument("--session", default="demo", help="live: Zenoh session name")
+    h.add_argument("--zenoh-port", type=int, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")
+    h.set_defaults(func=cmd_hmi)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (CoopSimError, RuntimeError, ValueError, OSError) as exc:
+        print(f"coop-sim: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""The live co-simulation service (``coop-sim serve``): one scenario at wall-clock pace, driver input
+from an eye-tracker bridge over Zenoh, HMI scenes published at 10 Hz.
+
+Unlike a batch run it never waits for the bridge: the simulation goes on at real time whether a
+bridge is there or not (without one, cooperative mode behaves as automated, and the scenes say the
+bridge is offline). With ``--repeat`` it starts the scenario over when it ends (a demo).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from coop_sim.cosim.runs import run_mode
+from coop_sim.hmi.scene import ScenePublisher
+from coop_sim.human.sources import BusSource
+from coop_sim.results.run_files import write_result
+from coop_sim.scenario import loader
+from coop_sim.transport.bus import ServiceBus
+from coop_sim.world.road import Corridor
+
+
+class WallClockPacer:
+    """Loop observer that holds each step until its simulation time is due on the wall clock
+    (``speed`` x real time). A step that is late is not made up for: the clock is re-based so the
+    simulation never races to catch up."""
+
+    def __init__(self, speed: float = 1.0) -> None:
+        if speed <= 0:
+            raise ValueError(f"--speed must be > 0 (got {speed})")
+        self.speed = speed
+        self._t0_wall = 0.0
+        self._t0_sim = 0.0
+        self.late_steps = 0
+
+    def on_start(self, scenario: Any, mode: str, corridor: Corridor) -> None:
+        self._t0_wall, self._t0_sim = time.monotonic(), 0.0
+
+    def on_end(self, end_reason: str) -> None:
+        pass
+
+    def on_event(self, event: Any) -> None:
+        pass
+
+    def on_step(self, snapshot: Any, record: Any, beliefs: Any) -> None:
+        due = self._t0_wall + (snapshot.t_s - self._t0_sim) / self.speed
+        wait = due - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        elif wait < -0.25:
+            self.late_steps += 1
+            self._t0_wall, self._t0_sim = time.monotonic(), snapshot.t_s
+
+
+def wait_for_peers(bus: ServiceBus, *, bridge: bool, timeout_s: float) -> None:
+    """Before the first run: wait (up to ``timeout_s``) for the eye-tracker bridge (if ``bridge``)
+    and for an HMI page open in a browser, so a live session does not start unseen."""
+    deadline = time.monotonic() + timeout_s
+    said = False
+    while time.monotonic() < deadline:
+        have_bridge = bus.bridge_listening()
+        have_hmi = bus.has_viewer()
+        if (have_bridge or not bridge) and have_hmi:
+            return
+        if not said:
+            missing = [
+                n for n, ok in (("the eye-tracker bridge", have_bridge or not bridge), ("an HMI page in a browser", have_hmi)) if not ok
+            ]
+            print(f"co-simulation service: waiting up to {timeout_s:g} s for {' and '.join(missing)}", flush=True)
+            said = True
+        time.sleep(0.05)
+    print("co-simulation service: starting without them (the HMI shows what is offline)", flush=True)
+
+
+def serve(
+    scenario_name: str,
+    mode: str,
+    *,
+    session: str,
+    zenoh_port: int,
+    speed: float = 1.0,
+    scene_hz: float = 10.0,
+    repeat: bool = False,
+    seed: int | None = None,
+    overrides: list[str] | None = None,
+    out: Path | None = None,
+    wait_s: float = 10.0,
+) -> int:
+    from coop_sim.transport.zenoh_bus import ServiceBus as ZenohServiceBus
+
+    if not 1.0 <= scene_hz <= 50.0:
+        raise ValueError(f"--scene-hz must be within 1-50 (got {scene_hz:g})")
+    sc = loader.load(scenario_name, seed=seed, overrides=overrides or [])
+    bus = ZenohServiceBus(session, zenoh_port)
+    source = BusSource(bus, lockstep=False) if mode == "cooperative" else None
+    online = source.online if source is not None else (lambda: None)
+    publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
+    pacer = WallClockPacer(speed)
+    print(
+        f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tcp/127.0.0.1:{zenoh_port}, "
+        f"scenes at {scene_hz:g} Hz" + (", repeating" if repeat else ""),
+        flush=True,
+    )
+    run = 0
+    try:
+        if wait_s > 0:
+            wait_for_peers(bus, bridge=source is not None, timeout_s=wait_s)
+            bus.take_presence_changes()  # who was there at the start is not an event of the run
+        while True:
+            result = run_mode(sc, mode, source=source, observers=(publisher, pacer))
+            s = result.summary
+            where = ""
+            if out is not None:
+                run_dir = out / f"run={run}"
+                write_result(result, run_dir)
+                where = f" -> {run_dir}/"
+            print(
+                f"run {run}: {s['sim_time_s']:.1f} s, peak decel {s['peak_decel_mps2']:.2f} m/s^2, "
+                f"interventions {s.get('interventions', 0)}, {pacer.late_steps} late steps{where}",
+                flush=True,
+            )
+            run += 1
+            if not repeat:
+                return 0
+    except KeyboardInterrupt:
+        print("co-simulation service: stopped", flush=True)
+        return 0
+    finally:
+        bus.close()

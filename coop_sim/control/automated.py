@@ -1,0 +1,173 @@
+"""The ``automated`` controller: prediction -> planning -> behaviour selection -> execution.
+
+Takes the ego from SUMO. On every controller tick it plans (:mod:`coop_sim.planning.planner`) from its own
+kinematic state (speed and acceleration are the controller's, the position is where SUMO put the
+ego); between ticks and within the step it follows the selected plan with the plan's first-interval
+jerk. The indicator is on from the decision to change lanes (3 s before the lateral move) to the end
+of the move; the brake light while decelerating.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from coop_sim.contracts.direction import label
+from coop_sim.planning.clarabel_solver import ClarabelSolver
+from coop_sim.planning.fallback import fallback_accel, integrate
+from coop_sim.planning.inputs import EgoState, PlannerConfig
+from coop_sim.planning.lateral import LateralPlan
+from coop_sim.planning.planner import Planner
+from coop_sim.planning.solver import Solver
+from coop_sim.prediction.foresight import ForesightOutput
+from coop_sim.scenario.model import Scenario
+from coop_sim.world.road import Corridor
+from coop_sim.world.types import EGO_ID, EgoCommand, Event, Signals, WorldSnapshot
+
+
+class AutomatedController:
+    name = "automated"
+    takes_ego = True
+    reports_lane_changes = True
+    """It emits the ego's lane_change_start/end itself (when the planned lateral move starts/ends)."""
+
+    def __init__(self, config: PlannerConfig | None = None, solver: Solver | None = None) -> None:
+        self.config = config or PlannerConfig()
+        self.solver = solver or ClarabelSolver()
+        self._events: list[Event] = []
+        self._record: dict[str, Any] = {}
+
+    def setup(self, scenario: Scenario, corridor: Corridor) -> None:
+        self.corridor = corridor
+        self.dt_s = scenario.step_length_s
+        self.planner = Planner(corridor, self.config, scenario.ego.desired_speed_mps, self.solver)
+        self.desired_speed_mps = scenario.ego.desired_speed_mps
+        self.v_mps = scenario.ego.speed_mps
+        self.a_mps2 = 0.0
+        self.jerk_mps3 = 0.0
+        self.lane = scenario.ego.lane
+        self.lateral: LateralPlan | None = None
+        self.fallback = False
+        self._alternatives_due_t_s = -math.inf
+        self._moving = False
+
+    def drain_events(self) -> list[Event]:
+        out, self._events = self._events, []
+        return out
+
+    def record(self) -> dict[str, Any]:
+        return self._record
+
+    def _lane_now(self, t_s: float) -> int:
+        if self.lateral is None:
+            return self.lane
+        return self.lateral.lane_at(t_s)
+
+    def step(self, snapshot: WorldSnapshot, foresight: ForesightOutput | None) -> EgoCommand:
+        ego = snapshot.ego
+        assert ego is not None
+        t = snapshot.t_s
+        if self.lateral is not None and t >= self.lateral.end_t_s:
+            self.lane = self.lateral.to_lane
+            if self._moving:
+                self._events.append(
+                    Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"lane {self.lateral.origin_lane} -> {self.lane}")
+                )
+            self.lateral = None
+            self._moving = False
+        if self.lateral is not None and self.lateral.kind == "change" and not self._moving and t >= self.lateral.move_start_t_s - 1e-9:
+            # the ego's lane change starts when its planned lateral move does (not when it is first visible)
+            side = label(self.lateral.direction)
+            self._events.append(
+                Event(t_s=t, kind="lane_change_start", vehicle_id=EGO_ID, detail=f"{side} from lane {self.lateral.origin_lane}")
+            )
+            self._moving = True
+        if foresight is not None and math.isclose(foresight.t_s, t):
+            self._tick(snapshot, foresight)
+        else:
+            self._record = {**self._record, "plan_status": "following", "solve_time_ms": 0.0, "plan_time_ms": 0.0, "qps_solved": 0}
+        s, v, a = integrate(ego.s_m, self.v_mps, self.a_mps2, self.jerk_mps3, self.dt_s)
+        self.v_mps, self.a_mps2 = v, a
+        t_next = t + self.dt_s
+        if self.lateral is None:
+            d, d_rate = self.corridor.lane_centre_d(self.lane), 0.0
+        else:
+            d, d_rate = self.lateral.d_at(t_next, self.corridor), self.lateral.d_rate_at(t_next, self.corridor)
+        x, y = self.corridor.to_world(s, d)
+        yaw = math.atan2(d_rate, max(v, 0.1))
+        direction = self.lateral.direction if self.lateral is not None and t_next < self.lateral.end_t_s else 0
+        signals = Signals(indicator_left=direction > 0, indicator_right=direction < 0, brake_light=a < self.config.brake_light_mps2)
+        return EgoCommand(x_m=x, y_m=y, yaw_rad=yaw, speed_mps=v, signals=signals)
+
+    def _tick(self, snapshot: WorldSnapshot, foresight: ForesightOutput) -> None:
+        ego = snapshot.ego
+        assert ego is not None
+        t = snapshot.t_s
+        state = EgoState(
+            t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t)
+        )
+        tracks = list(foresight.tracks.values())
+        alternatives = t >= self._alternatives_due_t_s - 1e-9 or self.fallback
+        t0 = time.perf_counter()
+        tick = self.planner.plan(state, self.lateral, foresight.prediction, tracks, alternatives=alternatives)
+        plan_ms = (time.perf_counter() - t0) * 1e3
+        if alternatives:
+            self._alternatives_due_t_s = t + self.config.alternatives_period_s
+        lim = self.planner.limits
+        if tick.chosen is None:
+            a_target = fallback_accel(state, tracks, self.corridor, self.desired_speed_mps)
+            self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, (a_target - self.a_mps2) / self.dt_s))
+            if not self.fallback:
+                self._events.append(
+                    Event(t_s=t, kind="planner_fallback", vehicle_id=EGO_ID, detail=f"all {len(tick.all)} candidates failed")
+                )
+            self.fallback = True
+            status, behaviour, cost = "fallback", "keep" if self.lateral is None else self.lateral.behaviour, math.nan
+        else:
+            self.fallback = False
+            cand = tick.chosen.candidate
+            if cand.new_lane_change:
+                side = label(cand.lateral.direction)
+                self._events.append(
+                    Event(
+                        t_s=t,
+                        kind="indicator_on",
+                        vehicle_id=EGO_ID,
+                        detail=f"{side}: lateral move at t = {cand.lateral.move_start_t_s:.1f} s",
+                    )
+                )
+                self.lateral = cand.lateral
+            elif cand.name == "abort":
+                self._events.append(
+                    Event(t_s=t, kind="lane_change_abort", vehicle_id=EGO_ID, detail=f"back to lane {cand.lateral.origin_lane}")
+                )
+                if self._moving:
+                    self._events.append(
+                        Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"aborted, back on lane {cand.lateral.origin_lane}")
+                    )
+                self._moving = False
+                self.lateral = cand.lateral
+            self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, tick.jerk_first_mps3))
+            status = "ok"
+            behaviour = self.lateral.behaviour if self.lateral is not None else "keep"
+            cost = tick.chosen.expected_cost
+        times, s_plan = tick.times_s, tick.s_plan_m
+        mid = len(times) // 2
+        lat = self.lateral
+        self._record = {
+            "behaviour": behaviour,
+            "plan_status": status,
+            "solve_time_ms": tick.solve_time_ms,
+            "plan_time_ms": plan_ms,
+            "qps_solved": tick.qps_solved,
+            "plan_cost": cost,
+            "plan_v_end_mps": float(tick.v_plan_mps[-1]),
+            "plan_s_mid_m": float(s_plan[mid]),
+            "plan_d_mid_m": lat.d_at(t + times[mid], self.corridor) if lat else self.corridor.lane_centre_d(self.lane),
+            "plan_s_end_m": float(s_plan[-1]),
+            "plan_d_end_m": lat.d_at(t + times[-1], self.corridor) if lat else self.corridor.lane_centre_d(self.lane),
+            # the plan's knots (the HMI's trajectory arrow)
+            "plan_s_m": [float(x) for x in s_plan],
+            "plan_d_m": [lat.d_at(t + tk, self.corridor) for tk in times] if lat else [self.corridor.lane_centre_d(self.lane)] * len(times),
+        }

@@ -1,0 +1,1 @@
+"""The co-simulation loop: one step of simulation -> perception -> prediction -> planning -> actuation -> observers."""

@@ -1,0 +1,52 @@
+"""One run of a mode with the usual parts: what the command line, batches and evaluations call.
+
+:func:`run_mode` picks the controller of the mode, a SUMO backend (libsumo is imported only when a
+run starts) and, for ``cooperative`` without a given source, the scenario's session replayed in
+process (:mod:`coop_sim.cosim.sessions`: for a variant, a reference run made first).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from coop_sim.control.controllers import Controller, make_controller
+from coop_sim.cosim.loop import run_scenario
+from coop_sim.cosim.observers import Observer
+from coop_sim.cosim.sessions import session_for
+from coop_sim.human.sources import ReplaySource, Source
+from coop_sim.results.run_files import RunResult
+from coop_sim.scenario.model import Scenario
+from coop_sim.sim.backend import Backend
+
+
+def sumo_backend() -> Backend:
+    """A fresh libsumo backend (one simulation per process at a time)."""
+    from coop_sim.sim.sumo import SumoBackend
+
+    return SumoBackend()
+
+
+def default_source(scenario: Scenario, make_backend: Callable[[], Backend] = sumo_backend) -> Source:
+    """The scenario's driver, replayed in process (a reference run first for a variant)."""
+    return ReplaySource(session_for(scenario, make_backend))
+
+
+def run_mode(
+    scenario: Scenario,
+    mode: str = "reactive",
+    *,
+    source: Source | None = None,
+    observers: tuple[Observer, ...] = (),
+    controller: Controller | None = None,
+    make_backend: Callable[[], Backend] = sumo_backend,
+    stop_on_collision: bool = True,
+    foresight_in_reactive: bool = True,
+) -> RunResult:
+    """Run ``scenario`` in ``mode`` (reactive, automated, cooperative) and return what was recorded."""
+    controller = controller or make_controller(mode)
+    if mode == "cooperative" and source is None:
+        source = default_source(scenario, make_backend)
+    return run_scenario(
+        scenario, mode, backend=make_backend(), controller=controller, source=source,
+        observers=observers, stop_on_collision=stop_on_collision, foresight_in_reactive=foresight_in_reactive,
+    )  # fmt: skip

@@ -1,0 +1,244 @@
+"""Scene messages for the driver HMI: schema ``coop.scene/1`` on ``coop/v1/<session>/scene``.
+
+One builder for both paths: the co-simulation service publishes :func:`scene_message` live
+(:class:`ScenePublisher`, 10 Hz of simulation time), and :mod:`coop_sim.hmi.replay` rebuilds the same
+messages from a finished run's Parquet files. Positions are road coordinates (``s_m`` along the
+corridor, ``d_m`` left of the centre of main lane 0), SI units in every name. The page
+(``services/hmi/``) draws exactly what a message says; it never computes a belief itself.
+
+A message (JSON)::
+
+    {"schema": "coop.scene/1", "seq": 12, "t_s": 1.2, "published_unix_ms": 1765664000123.4,
+     "scenario": "s2_sports_car", "mode": "cooperative", "bridge_online": true,
+     "prediction_threshold": 0.5,
+     "road": {"lane_width_m": 3.5, "ego_lane": 1, "lanes": [{"lane": 0, "centre_d_m": 0.0,
+              "start_s_m": .., "end_s_m": ..}, ...], "ramp_sd_m": [[s, d], ...]},
+     "ego": {"s_m", "d_m", "yaw_rad", "lane", "speed_mps", "accel_mps2", "length_m", "width_m",
+             "indicator_left", "indicator_right", "brake_light", "behaviour"},
+     "plan": {"behaviour": "left", "sd_m": [[s_ego, d_ego], [s, d] at each knot of the plan]} | null,
+     "vehicles": [{"id", "vtype", "s_m", "d_m", "yaw_rad", "length_m", "width_m", "speed_mps",
+                   "brake_light", "p_change_left", "p_change_right",
+                   "predicted": "left" | "right" | null, "selected": bool}, ...]}
+
+``vehicles`` holds what the system perceives (confirmed tracks, at their estimated position);
+``predicted`` is set where a lane-change probability reaches the threshold; ``selected`` marks a
+vehicle whose lane change the driver injected (still active).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
+
+from coop_sim.contracts.wire import FEEDBACK_SCHEMA, SCENE_SCHEMA
+from coop_sim.world.road import Corridor
+from coop_sim.world.types import WorldSnapshot
+
+VIEW_BEHIND_M = 80.0
+VIEW_AHEAD_M = 300.0
+
+_EGO_KEYS = ("s_m", "d_m", "yaw_rad", "speed_mps", "length_m", "width_m", "indicator_left", "indicator_right", "brake_light")
+_VEHICLE_KEYS = ("id", "vtype", "s_m", "d_m", "yaw_rad", "length_m", "width_m", "selected")
+
+
+def _num(x: Any, default: float = 0.0) -> float:
+    """A JSON-safe float (NaN/inf/None -> default)."""
+    if x is None:
+        return default
+    x = float(x)
+    return x if math.isfinite(x) else default
+
+
+def road(corridor: Corridor, ego_s_m: float, ego_d_m: float) -> dict[str, Any]:
+    """The lanes in view of the ego (clipped to ``VIEW_BEHIND_M`` / ``VIEW_AHEAD_M``)."""
+    lo, hi = ego_s_m - VIEW_BEHIND_M, ego_s_m + VIEW_AHEAD_M
+    lanes = []
+    for lane in range(corridor.min_lane, corridor.main_lanes):
+        start = corridor.lane_start_s_m.get(lane, 0.0)
+        end = corridor.lane_end_s_m.get(lane, corridor.length_m)
+        if end < lo or start > hi:
+            continue
+        lanes.append({"lane": lane, "centre_d_m": corridor.lane_centre_d(lane), "start_s_m": max(start, lo), "end_s_m": min(end, hi)})
+    ramp = [[s, d] for s, d in corridor.ramp_sd_m]
+    in_view = len(ramp) > 1 and ramp[0][0] < hi and ramp[-1][0] > lo
+    return {
+        "lane_width_m": corridor.lane_width_m,
+        "ego_lane": corridor.lane_of_d(ego_d_m),
+        "lanes": lanes,
+        "ramp_sd_m": ramp if in_view else [],
+    }
+
+
+def predicted_direction(p_left: float | None, p_right: float | None, threshold: float) -> str | None:
+    """The side of the red arrow: the more probable lane change at or above the threshold."""
+    left, right = p_left or 0.0, p_right or 0.0
+    if max(left, right) < threshold:
+        return None
+    return "left" if left >= right else "right"
+
+
+def vehicle_entry(row: Mapping[str, Any], threshold: float) -> dict[str, Any]:
+    """One perceived vehicle of a scene from a row with the columns of ``vehicles.parquet``."""
+    s = row.get("est_s_m")
+    d = row.get("est_d_m")
+    p_left, p_right = row.get("p_change_left"), row.get("p_change_right")
+    return {
+        "id": row["vehicle_id"],
+        "vtype": row["vtype"],
+        "s_m": _num(s if s is not None else row["s_m"]),
+        "d_m": _num(d if d is not None else row["d_m"]),
+        "yaw_rad": _num(row["yaw_rad"]),
+        "length_m": _num(row["length_m"], 4.5),
+        "width_m": _num(row.get("width_m"), 1.8),
+        "speed_mps": _num(row.get("est_speed_mps", row.get("speed_mps"))),
+        "brake_light": bool(row.get("brake_light")),
+        "p_change_left": _num(p_left),
+        "p_change_right": _num(p_right),
+        "predicted": predicted_direction(p_left, p_right, threshold),
+        "selected": bool(row.get("injected")),
+    }
+
+
+def plan_entry(ego: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The planned trajectory as road points from the ego through the plan's knots (the recorded
+    ``plan_s_m``/``plan_d_m``), or None when nothing plans (reactive mode)."""
+    s_knots, d_knots = ego.get("plan_s_m"), ego.get("plan_d_m")
+    if not s_knots or not d_knots or len(s_knots) != len(d_knots):
+        return None
+    points = [[_num(ego["s_m"]), _num(ego["d_m"])]] + [[_num(s), _num(d)] for s, d in zip(s_knots, d_knots, strict=True)]
+    return {"behaviour": ego.get("behaviour") or "keep", "sd_m": points}
+
+
+def scene_message(
+    *,
+    seq: int,
+    t_s: float,
+    scenario: str,
+    mode: str,
+    corridor: Corridor,
+    ego: Mapping[str, Any],
+    vehicles: Iterable[Mapping[str, Any]],
+    bridge_online: bool | None,
+    threshold: float,
+    published_unix_ms: float | None = None,
+) -> dict[str, Any]:
+    """A scene from the ego's row (``ego.parquet`` columns plus ``length_m``/``width_m``) and the
+    vehicles' rows (``vehicles.parquet`` columns); only perceived vehicles in view are kept."""
+    ego_s, ego_d = _num(ego["s_m"]), _num(ego["d_m"])
+    lo, hi = ego_s - VIEW_BEHIND_M, ego_s + VIEW_AHEAD_M
+    perceived = (vehicle_entry(v, threshold) for v in vehicles if v.get("track_confirmed"))
+    shown = [e for e in perceived if lo <= e["s_m"] <= hi]
+    return {
+        "schema": SCENE_SCHEMA,
+        "seq": seq,
+        "t_s": round(t_s, 6),
+        "published_unix_ms": published_unix_ms if published_unix_ms is not None else time.time() * 1e3,
+        "scenario": scenario,
+        "mode": mode,
+        "bridge_online": bridge_online,
+        "prediction_threshold": threshold,
+        "road": road(corridor, ego_s, ego_d),
+        "ego": {
+            "s_m": ego_s,
+            "d_m": ego_d,
+            "yaw_rad": _num(ego["yaw_rad"]),
+            "lane": int(ego["lane"]),
+            "speed_mps": _num(ego["speed_mps"]),
+            "accel_mps2": _num(ego["accel_mps2"]),
+            "length_m": _num(ego.get("length_m"), 4.8),
+            "width_m": _num(ego.get("width_m"), 1.9),
+            "indicator_left": bool(ego["indicator_left"]),
+            "indicator_right": bool(ego["indicator_right"]),
+            "brake_light": bool(ego["brake_light"]),
+            "behaviour": ego.get("behaviour"),
+        },
+        "plan": plan_entry(ego),
+        "vehicles": shown,
+    }
+
+
+def validate_scene(message: Any) -> str | None:
+    """Why a received scene message cannot be drawn, or None when it can (the HMI counts and drops
+    bad ones)."""
+    if not isinstance(message, dict):
+        return "not a JSON object"
+    if message.get("schema") != SCENE_SCHEMA:
+        return f"schema {message.get('schema')!r}, expected {SCENE_SCHEMA!r}"
+    t = message.get("t_s")
+    if not isinstance(t, int | float) or not math.isfinite(t):
+        return "t_s missing or not a finite number"
+    ego = message.get("ego")
+    if not isinstance(ego, dict) or any(not isinstance(ego.get(k), int | float | bool) for k in _EGO_KEYS):
+        return f"ego missing or without {', '.join(_EGO_KEYS)}"
+    if not isinstance(message.get("road"), dict) or not isinstance(message["road"].get("lanes"), list):
+        return "road.lanes missing"
+    vehicles = message.get("vehicles")
+    if not isinstance(vehicles, list) or any(not isinstance(v, dict) or any(k not in v for k in _VEHICLE_KEYS) for v in vehicles):
+        return f"vehicles missing or an entry without {', '.join(_VEHICLE_KEYS)}"
+    return None
+
+
+def validate_feedback(message: Any) -> str | None:
+    """Why a received press-feedback message cannot be shown, or None."""
+    if not isinstance(message, dict) or message.get("schema") != FEEDBACK_SCHEMA:
+        return f"not a {FEEDBACK_SCHEMA} object"
+    if not isinstance(message.get("t_s"), int | float) or not isinstance(message.get("reason"), str):
+        return "t_s or reason missing"
+    return None
+
+
+class ScenePublisher:
+    """Loop observer of the co-simulation service: a scene every ``period_s`` of simulation time.
+
+    ``publish`` takes the encoded message (the Zenoh publisher's ``put``); ``bridge_online`` says
+    whether the eye-tracker bridge is there (None: no driver input in this mode).
+    """
+
+    def __init__(self, publish: Callable[[bytes], None], bridge_online: Callable[[], bool | None], period_s: float = 0.1) -> None:
+        self.publish = publish
+        self.bridge_online = bridge_online
+        self.period_s = period_s
+        self.seq = 0
+        self._next_t_s = 0.0
+        self._corridor: Corridor | None = None
+        self._scenario = ""
+        self._mode = ""
+        self._threshold = 0.5
+
+    def on_start(self, scenario: Any, mode: str, corridor: Corridor) -> None:
+        self._corridor, self._scenario, self._mode = corridor, scenario.name, mode
+        self._threshold = scenario.prediction.display_threshold
+        self._next_t_s = 0.0
+
+    def on_end(self, end_reason: str) -> None:
+        pass
+
+    def on_event(self, event: Any) -> None:
+        pass
+
+    def on_step(self, snapshot: WorldSnapshot, record: Mapping[str, Any], beliefs: Mapping[str, Mapping[str, Any]]) -> None:
+        ego = snapshot.ego
+        if ego is None or self._corridor is None or snapshot.t_s + 1e-9 < self._next_t_s:
+            return
+        self._next_t_s = snapshot.t_s + self.period_s - 1e-9
+        ego_row = {
+            "s_m": ego.s_m, "d_m": ego.d_m, "yaw_rad": ego.yaw_rad, "lane": self._corridor.lane_of_d(ego.d_m),
+            "speed_mps": ego.speed_mps, "accel_mps2": ego.accel_mps2, "length_m": ego.length_m, "width_m": ego.width_m,
+            "indicator_left": ego.signals.indicator_left, "indicator_right": ego.signals.indicator_right,
+            "brake_light": ego.signals.brake_light, **record,
+        }  # fmt: skip
+        empty: dict[str, Any] = {}
+        rows = [
+            {**v._asdict(), "brake_light": v.signals.brake_light, **beliefs.get(v.vehicle_id, empty)}
+            for v in snapshot.others
+            if v.vehicle_id in beliefs
+        ]
+        self.seq += 1
+        msg = scene_message(
+            seq=self.seq, t_s=snapshot.t_s, scenario=self._scenario, mode=self._mode, corridor=self._corridor,
+            ego=ego_row, vehicles=rows, bridge_online=self.bridge_online(), threshold=self._threshold,
+        )  # fmt: skip
+        self.publish(json.dumps(msg).encode())

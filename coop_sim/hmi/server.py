@@ -1,0 +1,277 @@
+"""The HMI web service (``coop-sim hmi``): serves the driver HMI page (``services/hmi/``) and feeds it.
+
+Live (``coop-sim hmi --port P``): a Zenoh peer (``services/hmi.json5``) subscribed to the session's
+``scene`` and ``feedback`` topics and to who is online (liveliness); every browser gets them over a
+WebSocket (``/ws``). Scenes are latest-wins per browser (a slow page skips stale scenes, never lags
+behind); feedback and presence messages are all delivered. A malformed message is counted
+(``/api/status``) and dropped.
+
+Replay (``coop-sim hmi --replay RUN_DIR --port P``): the run's Parquet files become the same scene
+messages (:mod:`coop_sim.hmi.replay`), served once at ``/api/replay``; the page plays them on a
+timeline. A directory that is not a finished run gets an error page that says why.
+
+It binds to loopback unless told otherwise (``--host``). Only this module imports aiohttp.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import html
+import json
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from aiohttp import WSMsgType, web
+
+from coop_sim.contracts.errors import RunDirError
+from coop_sim.contracts.wire import HMI_STATUS_SCHEMA as STATUS_SCHEMA
+from coop_sim.hmi.replay import load_replay
+from coop_sim.hmi.scene import validate_feedback, validate_scene
+from coop_sim.paths import hmi_page_dir
+
+WEB_DIR = hmi_page_dir()
+THREE_DIR = WEB_DIR / "node_modules" / "three" / "build"
+
+
+@dataclass
+class HmiStats:
+    scenes: int = 0
+    feedback: int = 0
+    bad_scenes: int = 0
+    bad_feedback: int = 0
+    last_error: str = ""
+    clients: int = 0
+    presence: dict[str, bool] = field(default_factory=dict)
+
+
+class _Client:
+    """One browser: the latest scene (latest wins) and a queue of everything else."""
+
+    def __init__(self, ws: web.WebSocketResponse) -> None:
+        self.ws = ws
+        self.scene: str | None = None
+        self.queue: deque[str] = deque()
+        self.wake = asyncio.Event()
+
+    def offer_scene(self, text: str) -> None:
+        self.scene = text
+        self.wake.set()
+
+    def offer(self, text: str) -> None:
+        self.queue.append(text)
+        self.wake.set()
+
+    async def pump(self) -> None:
+        while not self.ws.closed:
+            await self.wake.wait()
+            self.wake.clear()
+            while self.queue:
+                await self.ws.send_str(self.queue.popleft())
+            if self.scene is not None:
+                text, self.scene = self.scene, None
+                await self.ws.send_str(text)
+
+
+class Hub:
+    """Fan-out of the Zenoh messages to the browsers, on the event loop."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, session: str) -> None:
+        self.loop = loop
+        self.session = session
+        self.clients: set[_Client] = set()
+
+        self.stats = HmiStats()
+        self.latest_scene: str | None = None
+        self.latest_bridge_online: bool | None = None
+
+    # called on Zenoh's threads
+    def on_scene(self, payload: bytes) -> None:
+        self.loop.call_soon_threadsafe(self._scene, payload)
+
+    def on_feedback(self, payload: bytes) -> None:
+        self.loop.call_soon_threadsafe(self._feedback, payload)
+
+    def on_presence(self, name: str, online: bool) -> None:
+        self.loop.call_soon_threadsafe(self._presence, name, online)
+
+    # on the event loop
+    def _decode(self, payload: bytes, kind: str) -> dict[str, Any] | None:
+        why: str | None
+        try:
+            msg = json.loads(payload)
+        except ValueError as exc:
+            msg, why = None, f"not JSON ({exc})"
+        else:
+            why = validate_scene(msg) if kind == "scene" else validate_feedback(msg)
+        if why is not None:
+            if kind == "scene":
+                self.stats.bad_scenes += 1
+            else:
+                self.stats.bad_feedback += 1
+            self.stats.last_error = f"{kind}: {why}"
+            return None
+        return msg
+
+    def _scene(self, payload: bytes) -> None:
+        msg = self._decode(payload, "scene")
+        if msg is None:
+            return
+        self.stats.scenes += 1
+        self.latest_bridge_online = msg.get("bridge_online")
+        msg["received_unix_ms"] = time.time() * 1e3
+        self.latest_scene = json.dumps(msg)
+        for c in self.clients:
+            c.offer_scene(self.latest_scene)
+
+    def _feedback(self, payload: bytes) -> None:
+        msg = self._decode(payload, "feedback")
+        if msg is None:
+            return
+        self.stats.feedback += 1
+        text = json.dumps(msg)
+        for c in self.clients:
+            c.offer(text)
+
+    def status(self) -> dict[str, Any]:
+        s = self.stats
+        return {
+            "schema": STATUS_SCHEMA,
+            "mode": "live",
+            "session": self.session,
+            "cosim_online": any(on for k, on in s.presence.items() if k.startswith("service/")),
+            # the co-simulation service knows (the bridge is its peer, not necessarily ours)
+            "bridge_online": self.latest_bridge_online,
+            "presence": s.presence,
+            "scenes": s.scenes,
+            "feedback": s.feedback,
+            "bad_scenes": s.bad_scenes,
+            "bad_feedback": s.bad_feedback,
+            "last_error": s.last_error,
+            "clients": len(self.clients),
+        }
+
+    def _presence(self, name: str, online: bool) -> None:
+        self.stats.presence[name] = online
+        text = json.dumps(self.status())
+        for c in self.clients:
+            c.offer(text)
+
+
+def error_page(title: str, message: str) -> str:
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>coop-sim HMI: {html.escape(title)}</title>
+<link rel="stylesheet" href="/static/style.css"></head>
+<body class="error-page"><main id="error"><h1>{html.escape(title)}</h1><p id="error-message">{html.escape(message)}</p>
+<p>Start the HMI on a finished run, e.g. <code>coop-sim hmi --replay results/run/scenario=s2_sports_car/mode=cooperative/seed=0</code>,
+or live with <code>coop-sim hmi</code> beside <code>coop-sim serve</code> (<code>make demo</code>).</p></main></body></html>
+"""
+
+
+def _missing_assets() -> str | None:
+    for path in (WEB_DIR / "index.html", THREE_DIR / "three.module.js"):
+        if not path.exists():
+            return f"{path} is missing: run `make install` (it installs three.js from the npm registry into services/hmi/node_modules)"
+    return None
+
+
+def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: int = 7447) -> web.Application:
+    """The web application; live (Zenoh) unless ``replay`` names a run directory."""
+    app = web.Application()
+    replay_data: dict[str, Any] | None = None
+    replay_error: RunDirError | None = None
+    if replay is not None:
+        try:
+            replay_data = load_replay(replay)
+        except RunDirError as exc:
+            replay_error = exc
+            print(f"coop-sim hmi: error: {exc}", file=sys.stderr, flush=True)
+    config = {"mode": "replay" if replay is not None else "live", "session": session}
+    replay_body = json.dumps(replay_data).encode() if replay_data is not None else b""
+
+    async def index(request: web.Request) -> web.StreamResponse:
+        missing = _missing_assets()
+        if missing:
+            return web.Response(text=error_page("The HMI page is not installed", missing), content_type="text/html", status=500)
+        if replay_error is not None:
+            status = 404 if not Path(replay or "").exists() else 422
+            return web.Response(text=error_page("This run cannot be replayed", str(replay_error)), content_type="text/html", status=status)
+        return web.FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-store"})
+
+    async def api_config(request: web.Request) -> web.Response:
+        return web.json_response(config)
+
+    async def api_replay(request: web.Request) -> web.Response:
+        if replay_error is not None:
+            return web.json_response({"error": str(replay_error)}, status=404)
+        if replay_data is None:
+            return web.json_response({"error": "live mode: no replay (start with --replay RUN_DIR)"}, status=404)
+        return web.Response(body=replay_body, content_type="application/json")
+
+    async def api_status(request: web.Request) -> web.Response:
+        hub: Hub | None = app.get("hub")
+        if hub is None:
+            return web.json_response({"schema": STATUS_SCHEMA, "mode": "replay", "error": str(replay_error) if replay_error else None})
+        return web.json_response(hub.status())
+
+    async def ws_handler(request: web.Request) -> web.StreamResponse:
+        hub: Hub | None = app.get("hub")
+        if hub is None:
+            return web.json_response({"error": "replay mode: no live stream"}, status=404)
+        ws = web.WebSocketResponse(heartbeat=10.0)
+        await ws.prepare(request)
+        client = _Client(ws)
+        hub.clients.add(client)
+        app["bus"].set_viewing(True)
+        client.offer(json.dumps(hub.status()))
+        if hub.latest_scene is not None:
+            client.offer_scene(hub.latest_scene)
+        pump = asyncio.create_task(client.pump())
+        try:
+            async for msg in ws:  # the page sends nothing we act on; reading notices the close
+                if msg.type == WSMsgType.ERROR:
+                    break
+        finally:
+            hub.clients.discard(client)
+            app["bus"].set_viewing(bool(hub.clients))
+            pump.cancel()
+        return ws
+
+    async def start_bus(app: web.Application) -> None:
+        from coop_sim.transport.zenoh_bus import HmiBus
+
+        hub = Hub(asyncio.get_running_loop(), session)
+        app["hub"] = hub
+        app["bus"] = HmiBus(session, zenoh_port, hub.on_scene, hub.on_feedback, hub.on_presence)
+
+    async def stop_bus(app: web.Application) -> None:
+        for c in list(app["hub"].clients):
+            await c.ws.close()
+        app["bus"].close()
+
+    app.router.add_get("/", index)
+    app.router.add_get("/api/config", api_config)
+    app.router.add_get("/api/replay", api_replay)
+    app.router.add_get("/api/status", api_status)
+    app.router.add_get("/ws", ws_handler)
+    app.router.add_static("/static/", WEB_DIR, show_index=False, follow_symlinks=False)
+    if THREE_DIR.exists():
+        app.router.add_static("/vendor/three/", THREE_DIR, show_index=False)
+    if replay is None:
+        app.on_startup.append(start_bus)
+        app.on_shutdown.append(stop_bus)
+    return app
+
+
+def run(*, host: str, port: int, replay: Path | None, session: str, zenoh_port: int) -> int:
+    app = make_app(replay=replay, session=session, zenoh_port=zenoh_port)
+    what = f"replay of {replay}" if replay is not None else f"live, Zenoh session {session!r} via tcp/127.0.0.1:{zenoh_port}"
+
+    def started(_: str) -> None:  # called by aiohttp once the port is bound
+        print(f"HMI: http://{host}:{port}/ ({what}); Ctrl-C stops", flush=True)
+
+    web.run_app(app, host=host, port=port, print=started, handle_signals=True, shutdown_timeout=2.0)
+    return 0

@@ -1,0 +1,38 @@
+"""The replay eye-tracker bridge's logic: a recorded session published in step with the service's clock.
+
+The session's device times are simulation times: on each clock message of the co-simulation service
+the bridge publishes every message with device time up to that clock. In lockstep it then answers
+with a sync (the service waits for it) and stops when the clock stops for ``idle_timeout_s``; live,
+it never syncs, waits for the service as long as it takes and starts the session over when the
+service's clock goes back (a new run). The process around it is ``gaze/replay_bridge.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from coop_sim.human.session import Session
+from coop_sim.transport.bus import BridgeBus
+
+
+def replay(session: Session, bus: BridgeBus, *, live: bool, idle_timeout_s: float, stop: Callable[[], bool]) -> int:
+    """Publish ``session`` on ``bus`` until ``stop()``, the end of a lockstep run, or a lost clock;
+    returns the number of messages published."""
+    msgs = list(session.messages)
+    i, last_us, published = 0, -1, 0
+    while not stop():
+        t_us = bus.next_clock(1.0 if live else idle_timeout_s)
+        if t_us is None:
+            if live:
+                continue  # the live service may start later or restart
+            break
+        if t_us < last_us:
+            i = 0  # the service started a new run
+        last_us = t_us
+        while i < len(msgs) and msgs[i][1]["device_time_us"] <= t_us:
+            bus.publish(*msgs[i])
+            i += 1
+            published += 1
+        if not live:
+            bus.sync(t_us)
+    return published

@@ -1,0 +1,122 @@
+"""The human stage of the loop: gaze and button input -> selection -> injected prediction.
+
+A :class:`~coop_sim.human.sources.Source` delivers the driver's messages up to the current
+simulation time. :class:`HumanStage` drains it on the loop thread, keeps the gaze history and the
+ego's poses, and on each button press selects a vehicle (Eq. 1-2) among the perceived ones and
+injects its lane change towards the side it is on. Nothing else is overridden: the planner still
+plans.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+from typing import Any
+
+from coop_sim.contracts import wire
+from coop_sim.contracts.direction import direction_from_side
+from coop_sim.human.display import Display
+from coop_sim.human.input import HumanInput
+from coop_sim.human.selection import Candidate, SelectionConfig, look_height_m, select
+from coop_sim.human.sources import Source
+from coop_sim.perception.tracker import Track
+from coop_sim.prediction.foresight import Foresight
+from coop_sim.world.road import Corridor
+from coop_sim.world.types import EGO_ID, Event, WorldSnapshot
+
+
+class HumanStage:
+    def __init__(self, corridor: Corridor, source: Source, display: Display | None = None, config: SelectionConfig | None = None) -> None:
+        self.corridor = corridor
+        self.source = source
+        self.display = display or Display()
+        self.config = config or SelectionConfig()
+        self.input = HumanInput(self.display)
+        self._pose_t: list[float] = []
+        self._poses: list[tuple[float, float, float]] = []
+        self._events: list[Event] = []
+        """Bridge presence changes since the last ``take_events``."""
+
+    def drain(self, snapshot: WorldSnapshot) -> None:
+        """Take in what arrived up to now (every step, on the loop thread)."""
+        ego = snapshot.ego
+        if ego is not None:
+            self._pose_t.append(snapshot.t_s)
+            self._poses.append((ego.x_m, ego.y_m, ego.yaw_rad))
+        for topic, payload in self.source.poll(snapshot.t_s):
+            (self.input.add_gaze if topic == wire.GAZE else self.input.add_button)(payload)
+        for online, name in self.source.presence_changes():
+            kind = "bridge_online" if online else "bridge_offline"
+            self._events.append(Event(t_s=snapshot.t_s, kind=kind, vehicle_id=EGO_ID, detail=name))
+
+    def take_events(self) -> list[Event]:
+        """Events of the input since the last call (bridge online/offline), for the loop to emit."""
+        out, self._events = self._events, []
+        return out
+
+    def _feedback(self, events: list[Event], item: dict[str, Any]) -> None:
+        """What the press got (the vehicle and direction, or why nothing): published for the HMI and
+        recorded as a ``feedback`` event whose detail is the message's JSON, so a replay shows
+        exactly what the live HMI showed."""
+        events.append(Event(t_s=item["t_s"], kind="feedback", vehicle_id=item.get("selected") or EGO_ID, detail=json.dumps(item)))
+        self.source.publish_feedback(item)
+
+    def _pose_at(self, t_s: float) -> tuple[float, float, float]:
+        i = max(0, min(len(self._poses) - 1, bisect.bisect_right(self._pose_t, t_s + 1e-9) - 1))
+        return self._poses[i]
+
+    def presses(self, snapshot: WorldSnapshot, tracks: dict[str, Track], foresight: Foresight, behaviour: str) -> list[Event]:
+        """Handle the button presses that arrived: select, inject, give feedback."""
+        events: list[Event] = []
+        ego = snapshot.ego
+        assert ego is not None
+        while self.input.presses:
+            press = self.input.presses.popleft()
+            t = snapshot.t_s
+            events.append(Event(t_s=t, kind="button", vehicle_id=EGO_ID, detail=f"seq {press.seq} at device {press.t_s:.2f} s"))
+            samples = self.input.window(press.t_s, self.config.window_s)
+            rays = [self.display.ray_world(s.panel, s.x_px, s.y_px, *self._pose_at(s.t_s)) for s in samples]
+            cands = [
+                Candidate(vehicle_id=tr.vehicle_id, x_m=xy[0], y_m=xy[1], z_m=look_height_m(tr.vtype), lane=tr.lane)
+                for tr in tracks.values()
+                if tr.confirmed
+                for xy in [self.corridor.to_world(tr.s_m, tr.d_m)]
+            ]
+            sel = select(rays, cands, self.config)
+            if sel.vehicle_id is None:
+                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=sel.reason))
+                self._feedback(events, {"t_s": t, "selected": None, "reason": sel.reason})
+                continue
+            lane = tracks[sel.vehicle_id].lane
+            direction = direction_from_side(lane, self.corridor.lane_of_d(ego.d_m))
+            angle = math.degrees(math.asin(min(sel.e_best, 1.0)))
+            detail = f"e = {sel.e_best:.4f} ({angle:.2f} deg), runner-up {sel.e_second:.4f}, {sel.n_samples} samples"
+            if direction is None:
+                events.append(
+                    Event(
+                        t_s=t,
+                        kind="selection_rejected",
+                        vehicle_id=sel.vehicle_id,
+                        detail=f"in the ego's lane: no lane change to inject; {detail}",
+                    )
+                )
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": wire.SAME_LANE})
+                continue
+            events.append(Event(t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{direction.label}; {detail}"))
+            if foresight.is_injected(sel.vehicle_id):
+                # a second press on the same vehicle cancels its injection
+                cancelled = foresight.cancel(sel.vehicle_id, t)
+                if cancelled is not None:
+                    events.append(cancelled)
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": wire.CANCELLED})
+                continue
+            injected = foresight.inject(sel.vehicle_id, direction, t, behaviour)
+            events.append(injected)
+            if injected.kind == "injection":
+                self._feedback(
+                    events, {"t_s": t, "selected": sel.vehicle_id, "direction": direction.label, "reason": wire.SELECTED}
+                )
+            else:  # e.g. no lane on that side
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": wire.REJECTED, "detail": injected.detail})
+        return events

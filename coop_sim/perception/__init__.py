@@ -1,0 +1,1 @@
+"""Perception: the ego's sensor model and one Kalman filter per vehicle (filterpy)."""

@@ -1,0 +1,38 @@
+"""Behaviour selection: the candidate with the least expected cost, with commitment (hysteresis).
+
+A candidate's expected cost is the composition-probability-weighted sum of its QP costs (a failed
+solve costs ``FAILED_COST``) plus its behaviour costs. The committed behaviour (keep lane, or
+continue the lane change in progress) stays unless another is cheaper by ``hysteresis``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from coop_sim.planning.lateral import Candidate
+from coop_sim.planning.solver import SolveResult
+from coop_sim.prediction.predictor import Composition
+
+#: Cost of a candidate whose QP failed or was infeasible (any feasible plan is cheaper).
+FAILED_COST = 1.0e7
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CandidateResult:
+    candidate: Candidate
+    expected_cost: float
+    results: tuple[tuple[Composition, SolveResult], ...]
+    ok: bool
+    """At least one composition solved."""
+
+
+def select_behaviour(results: list[CandidateResult], hysteresis: float) -> CandidateResult | None:
+    """The selected candidate; None when every candidate failed (the fallback takes over)."""
+    feasible = [r for r in results if r.ok]
+    if not feasible:
+        return None
+    best = min(feasible, key=lambda r: r.expected_cost)
+    committed = next((r for r in feasible if r.candidate.name in ("keep", "continue")), None)
+    if committed is not None and best is not committed and best.expected_cost > committed.expected_cost - hysteresis:
+        return committed
+    return best

@@ -1,0 +1,94 @@
+"""In-memory recording of a run (pure Python): ego and vehicle time series and events.
+
+Columns (:mod:`coop_sim.contracts.columns`) carry their unit in the name (``speed_mps``);
+:mod:`coop_sim.results.run_files` writes them. A loop observer (start, step, event, end).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from coop_sim.contracts.columns import BELIEF_COLUMNS, COLUMN_KINDS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.world.ssm import leader_of
+from coop_sim.world.types import Event, VehicleState, WorldSnapshot
+
+class RunRecorder:
+    """Observer that keeps every step of a run in column lists."""
+
+    def __init__(self, lane_width_m: float) -> None:
+        self.lane_width_m = lane_width_m
+        self.ego: dict[str, list[Any]] = {c: [] for c in EGO_COLUMNS}
+        self._states: list[VehicleState] = []
+        self._t_of: list[float] = []
+        self._beliefs: list[dict[str, dict[str, Any]]] = []
+        """Per recorded step: vehicle_id -> belief columns (shared dicts, built by the foresight stage)."""
+        self.events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS}
+
+    def on_start(self, scenario: Any, mode: str, corridor: Any) -> None:
+        pass
+
+    def on_end(self, end_reason: str) -> None:
+        pass
+
+    def on_event(self, event: Event) -> None:
+        self.events["t_s"].append(event.t_s)
+        self.events["kind"].append(event.kind)
+        self.events["vehicle_id"].append(event.vehicle_id)
+        self.events["detail"].append(event.detail)
+
+    def on_step(self, snapshot: WorldSnapshot, controller_record: dict[str, Any], vehicle_extra: dict[str, dict[str, Any]]) -> None:
+        ego = snapshot.ego
+        t = snapshot.t_s
+        if ego is not None:
+            lead = leader_of(ego, snapshot.others, self.lane_width_m)
+            row = {
+                "t_s": t, "x_m": ego.x_m, "y_m": ego.y_m, "yaw_rad": ego.yaw_rad, "s_m": ego.s_m, "d_m": ego.d_m,
+                "lane": ego.lane, "speed_mps": ego.speed_mps, "accel_mps2": ego.accel_mps2,
+                "indicator_left": ego.signals.indicator_left, "indicator_right": ego.signals.indicator_right,
+                "brake_light": ego.signals.brake_light,
+                "leader_id": lead.leader_id if lead else None,
+                "gap_m": lead.gap_m if lead else math.nan,
+                "ttc_s": lead.ttc_s if lead else math.inf,
+                "thw_s": lead.thw_s if lead else math.inf,
+                "drac_mps2": lead.drac_mps2 if lead else 0.0,
+                "behaviour": None, "plan_status": None, "solve_time_ms": None, "plan_time_ms": None, "qps_solved": None, "plan_cost": None,
+                "plan_v_end_mps": None, "plan_s_mid_m": None, "plan_d_mid_m": None, "plan_s_end_m": None, "plan_d_end_m": None,
+                "plan_s_m": None, "plan_d_m": None,
+            }  # fmt: skip
+            row.update(controller_record)
+            for c in EGO_COLUMNS:
+                self.ego[c].append(row[c])
+        self._states.extend(snapshot.others)
+        self._t_of.extend([t] * len(snapshot.others))
+        self._beliefs.extend([vehicle_extra] * len(snapshot.others))
+
+    @property
+    def vehicles(self) -> dict[str, list[Any]]:
+        """vehicles.parquet columns, built once from the recorded states (cheaper than per-step appends)."""
+        states = self._states
+        t_of = self._t_of
+        empty: dict[str, Any] = {}
+        beliefs = [b.get(v.vehicle_id, empty) for b, v in zip(self._beliefs, states, strict=True)]
+        cols: dict[str, list[Any]] = {
+            "t_s": list(t_of),
+            "vehicle_id": [v.vehicle_id for v in states],
+            "vtype": [v.vtype for v in states],
+            "x_m": [v.x_m for v in states],
+            "y_m": [v.y_m for v in states],
+            "yaw_rad": [v.yaw_rad for v in states],
+            "s_m": [v.s_m for v in states],
+            "d_m": [v.d_m for v in states],
+            "lane": [v.lane for v in states],
+            "speed_mps": [v.speed_mps for v in states],
+            "accel_mps2": [v.accel_mps2 for v in states],
+            "length_m": [v.length_m for v in states],
+            "width_m": [v.width_m for v in states],
+            "indicator_left": [v.signals.indicator_left for v in states],
+            "indicator_right": [v.signals.indicator_right for v in states],
+            "brake_light": [v.signals.brake_light for v in states],
+        }
+        for key in BELIEF_COLUMNS:
+            cols[key] = [b.get(key) for b in beliefs]
+        assert tuple(cols) == VEHICLE_COLUMNS
+        return cols

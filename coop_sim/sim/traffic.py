@@ -1,0 +1,90 @@
+"""Putting the scenario's traffic on the road: the ego, the scripted actors and the background.
+
+Background traffic is spread along the corridor at t = 0 (exponential spacing with a minimum, so the
+mean matches the density) and flows in at the corridor start (a Poisson stream), all drawn from the
+scenario's seed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coop_sim.contracts.errors import BackendError
+from coop_sim.scenario.model import Scenario
+from coop_sim.sim.backend import Backend
+from coop_sim.world.road import Corridor
+from coop_sim.world.types import EGO_ID
+
+#: Free distance an inflow vehicle needs at the corridor start.
+INFLOW_GAP_M = 40.0
+
+
+class BackgroundTraffic:
+    """Background traffic: vehicles spread along the corridor at t = 0 and an inflow at its start."""
+
+    def __init__(self, scenario: Scenario, corridor: Corridor, backend: Backend) -> None:
+        self.spec = scenario.background
+        self.rng = np.random.default_rng([scenario.seed, 0xB6])
+        self.backend = backend
+        self.corridor = corridor
+        self.count = 0
+        self.dt = scenario.step_length_s
+
+    def _draw(self) -> tuple[str, float]:
+        assert self.spec is not None
+        lo, hi = self.spec.speed_range_mps
+        vtype = "truck" if self.rng.random() < self.spec.truck_share else "car"
+        speed = float(self.rng.uniform(lo, hi))
+        return vtype, min(speed, 24.0) if vtype == "truck" else speed
+
+    def spawn_initial(self, scenario: Scenario) -> None:
+        if self.spec is None or self.spec.density_veh_per_km_lane <= 0:
+            return
+        keep_out = [(scenario.ego.lane, scenario.ego.s_m)] + [(a.lane, a.s_m) for a in scenario.actors]
+        # spacing = a minimum plus an exponential remainder, so the mean matches the density
+        min_spacing = 20.0
+        extra = max(1000.0 / self.spec.density_veh_per_km_lane - min_spacing, 1.0)
+        for lane in range(self.corridor.main_lanes):
+            s = 20.0 + float(self.rng.exponential(extra))
+            while s < self.corridor.length_m - 150.0:
+                vtype, speed = self._draw()
+                if vtype == "truck" and lane == self.corridor.main_lanes - 1:
+                    vtype, speed = "car", max(speed, self.spec.speed_range_mps[0])
+                if all(abs(s - ks) > self.spec.clearance_m for _, ks in keep_out):
+                    self.count += 1
+                    self.backend.add_vehicle(f"bg{self.count:04d}", vtype, lane=lane, s_m=s, speed_mps=speed, desired_speed_mps=speed)
+                s += min_spacing + float(self.rng.exponential(extra))
+
+    def inflow(self) -> None:
+        if self.spec is None or self.spec.inflow_veh_per_h <= 0:
+            return
+        if self.rng.random() < self.spec.inflow_veh_per_h / 3600.0 * self.dt:
+            vtype, speed = self._draw()
+            lane = int(self.rng.integers(0, self.corridor.main_lanes - (1 if vtype == "truck" else 0)))
+            vid = f"bg{self.count + 1:04d}"
+            if self.backend.add_inflow_vehicle(vid, vtype, lane=lane, speed_mps=speed, min_gap_m=INFLOW_GAP_M):
+                self.count += 1
+
+
+def spawn(scenario: Scenario, corridor: Corridor, backend: Backend) -> BackgroundTraffic:
+    """Insert the ego, the actors and the initial background traffic (they appear at the next step)."""
+    ego = scenario.ego
+    backend.add_vehicle(EGO_ID, "ego", lane=ego.lane, s_m=ego.s_m, speed_mps=ego.speed_mps, desired_speed_mps=ego.desired_speed_mps)
+    for a in scenario.actors:
+        backend.add_vehicle(
+            a.actor_id, a.vtype, lane=a.lane, s_m=a.s_m, speed_mps=a.speed_mps,
+            desired_speed_mps=a.desired_speed_mps, lane_changes=a.lane_changes,
+        )  # fmt: skip
+    background = BackgroundTraffic(scenario, corridor, backend)
+    background.spawn_initial(scenario)
+    return background
+
+
+def check_inserted(scenario: Scenario, backend: Backend) -> None:
+    scripted = {EGO_ID, *(a.actor_id for a in scenario.actors)}
+    missing = scripted & set(backend.pending_vehicles())
+    if missing:
+        raise BackendError(
+            f"{scenario.source}: SUMO could not insert {', '.join(sorted(missing))} where the scenario puts them "
+            "(they overlap another vehicle); move them apart (rel_s_m) or change their lane"
+        )
