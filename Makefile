@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch demo test nets lint bench screenshots eval-prediction eval-modes clean
+.PHONY: help install browser run batch demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -50,8 +50,20 @@ batch: $(STAMP) ## the full families (21 seeds each, all modes), the interventio
 demo: $(STAMP) $(HMI_DEPS) ## live demo: co-simulation (s2, wall clock), replay bridge and HMI; prints the URL, Ctrl-C stops all three
 	$(PY) services/demo.py
 
-test: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## all tests, real SUMO and a real headless Chromium included
-	$(PY) -m pytest -q
+test: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## all tests: unit, integration (real SUMO, Clarabel, Zenoh) and system (processes, wheel, headless Chromium)
+	$(PY) -m pytest -q tests/unit tests/integration tests/system
+
+test-fast: $(STAMP) ## the unit tier: pure logic, no libsumo, zenoh or browser (seconds)
+	$(PY) -m pytest -q tests/unit
+
+test-integration: $(STAMP) ## the integration tier: real SUMO, Clarabel and Zenoh on loopback
+	$(PY) -m pytest -q tests/integration
+
+test-system: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## the system tier: processes, the installed wheel, the HMI in a headless Chromium
+	$(PY) -m pytest -q tests/system
+
+contracts: $(STAMP) ## regenerate the HMI page's copy of the wire contract (services/hmi/js/contracts.js)
+	$(PY) -m coop_sim.contracts.wire services/hmi/js/contracts.js
 
 nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netconvert
 	$(PY) -m coop_sim.scenario.networks

@@ -22,11 +22,11 @@ import time
 from pathlib import Path
 
 from coop_sim.cosim.runs import run_mode
-from coop_sim.sim.traffic import spawn
 from coop_sim.human.stage import HumanStage
 from coop_sim.prediction.foresight import Foresight
 from coop_sim.scenario import loader as scenario
 from coop_sim.sim.sumo import SumoBackend
+from coop_sim.sim.traffic import spawn
 from coop_sim.transport.zenoh_bus import ServiceBus
 
 REPO = Path(__file__).resolve().parent.parent

@@ -15,10 +15,10 @@ import statistics
 import time
 
 from coop_sim.cosim.runs import run_mode
-from coop_sim.sim.traffic import spawn
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
 from coop_sim.sim.sumo import SumoBackend
+from coop_sim.sim.traffic import spawn
 
 
 def bare(sc: scenario.Scenario) -> float:

@@ -17,9 +17,9 @@ import time
 import numpy as np
 
 from coop_sim.cosim.runs import run_mode
-from coop_sim.sim.traffic import spawn
 from coop_sim.scenario import loader as scenario
 from coop_sim.sim.sumo import SumoBackend, libsumo
+from coop_sim.sim.traffic import spawn
 
 S1_50 = ["background.density_veh_per_km_lane=6", "background.inflow_veh_per_h=0", "background.clearance_m=40", "duration_s=60"]
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import statistics
 import time
 
-from coop_sim.sim.traffic import spawn
 from coop_sim.perception.tracker import Tracker, sense
 from coop_sim.prediction.predictor import Predictor
 from coop_sim.scenario import loader as scenario
 from coop_sim.sim.sumo import SumoBackend
+from coop_sim.sim.traffic import spawn
 
 
 def main() -> None:

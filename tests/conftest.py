@@ -1,45 +1,33 @@
-import math
-from pathlib import Path
+"""Test tiers: ``tests/unit`` (pure logic, no libsumo, zenoh or browser; ``make test-fast``),
+``tests/integration`` (real SUMO, Clarabel, Zenoh on loopback) and ``tests/system`` (processes,
+the installed wheel, a headless Chromium). ``make test`` runs all three.
 
-import pyarrow.parquet as pq
+Nothing heavy is imported here: fixtures that simulate import the loop when they are used.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
 import pytest
 from hypothesis import settings
-
-from coop_sim.results.run_files import RunResult, write_result
-from coop_sim.cosim.runs import run_mode
-from coop_sim.scenario import loader as scenario
 
 # the same examples on every machine: a property that fails, fails everywhere, not by chance on CI
 settings.register_profile("repeatable", derandomize=True)
 settings.load_profile("repeatable")
 
 
-def read(run_dir: Path, name: str) -> dict:
-    return pq.read_table(run_dir / f"{name}.parquet").to_pydict()
-
-
-def events_of(run_dir: Path) -> list[dict]:
-    return pq.read_table(run_dir / "events.parquet").to_pylist()
-
-
-def first_event(events: list[dict], kind: str, vehicle_id: str) -> dict:
-    found = [e for e in events if e["kind"] == kind and e["vehicle_id"] == vehicle_id]
-    assert found, f"no {kind} event for {vehicle_id}: {events}"
-    return found[0]
-
-
-def series_at(cols: dict, vehicle_id: str, t_s: float) -> dict:
-    """The row of ``vehicle_id`` at time ``t_s`` in vehicles.parquet columns."""
-    for i, (t, v) in enumerate(zip(cols["t_s"], cols["vehicle_id"], strict=True)):
-        if v == vehicle_id and math.isclose(t, t_s, abs_tol=1e-6):
-            return {k: cols[k][i] for k in cols}
-    raise AssertionError(f"{vehicle_id} not recorded at t = {t_s}")
-
-
 @pytest.fixture
 def run_to(tmp_path):
-    def _run(name: str, mode: str = "reactive", seed: int | None = None, overrides=(), **kwargs) -> tuple[RunResult, Path]:
-        sc = scenario.load(name, seed=seed, overrides=list(overrides))
+    """Run a scenario in a mode (real SUMO) and write its files; returns (result, run dir)."""
+
+    def _run(name: str, mode: str = "reactive", seed: int | None = None, overrides=(), **kwargs: Any) -> tuple[Any, Path]:
+        from coop_sim.cosim.runs import run_mode
+        from coop_sim.results.run_files import write_result
+        from coop_sim.scenario import loader
+
+        sc = loader.load(name, seed=seed, overrides=list(overrides))
         result = run_mode(sc, mode, **kwargs)
         out = tmp_path / f"{name}-{mode}-{seed}-{len(list(tmp_path.iterdir()))}"
         write_result(result, out)
@@ -48,40 +36,27 @@ def run_to(tmp_path):
     return _run
 
 
-class Process:
-    """A service started as its own process for a test; stopped (SIGINT, then kill) on exit."""
+class NominalRuns:
+    """The paper scenarios' nominal runs, simulated once per test session and shared (read only)."""
 
-    def __init__(self, *args: str, log: Path) -> None:
-        import subprocess
-        import sys
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self._done: dict[tuple[str, str], tuple[Any, Path]] = {}
 
-        self.log_path = log
-        self._log = open(log, "wb")  # noqa: SIM115 - closed in stop()
-        exe = str(Path(sys.executable).parent / args[0]) if args[0] == "coop-sim" else sys.executable
-        cmd = [exe, *args[1:]] if args[0] == "coop-sim" else [exe, *args]
-        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT)
+    def get(self, name: str, mode: str) -> tuple[Any, Path]:
+        """(RunResult, run directory with its four files) of ``name`` in ``mode``, seed 0."""
+        if (name, mode) not in self._done:
+            from coop_sim.cosim.runs import run_mode
+            from coop_sim.results.run_files import write_result
+            from coop_sim.scenario import loader
 
-    def output(self) -> str:
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text(errors="replace")
+            result = run_mode(loader.load(name, seed=0), mode)
+            out = self.root / f"{name}-{mode}"
+            write_result(result, out)
+            self._done[(name, mode)] = (result, out)
+        return self._done[(name, mode)]
 
-    def stop(self) -> int:
-        import signal
-        import subprocess
 
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        self._log.close()
-        return self.proc.returncode
-
-    def __enter__(self) -> "Process":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+@pytest.fixture(scope="session")
+def nominal_runs(tmp_path_factory) -> NominalRuns:
+    return NominalRuns(tmp_path_factory.mktemp("nominal"))

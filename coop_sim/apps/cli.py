@@ -166,6 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
+    except KeyboardInterrupt:
+        print("coop-sim: interrupted", file=sys.stderr)
+        return 130
     except (CoopSimError, RuntimeError, ValueError, OSError) as exc:
         print(f"coop-sim: error: {exc}", file=sys.stderr)
         return 2

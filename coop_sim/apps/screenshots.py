@@ -19,8 +19,8 @@ from typing import Any
 
 from coop_sim.apps import headless
 from coop_sim.cosim.runs import run_mode
-from coop_sim.results.run_files import write_result
 from coop_sim.hmi.replay import load_replay
+from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
 
 BLINK_PERIOD_S = 0.6  # as in services/hmi/hmi.js

@@ -16,7 +16,7 @@ class Direction(IntEnum):
 
     @property
     def label(self) -> str:
-        """"left" or "right" (events, feedback, scene messages)."""
+        """ "left" or "right" (events, feedback, scene messages)."""
         return "left" if self is Direction.LEFT else "right"
 
     @classmethod
@@ -45,7 +45,7 @@ def behaviour_of(direction: int) -> str:
 
 
 def label(direction: int) -> str:
-    """"left" / "right" of a non-zero direction."""
+    """ "left" / "right" of a non-zero direction."""
     d = Direction.of(direction)
     if d is None:
         raise ValueError("a lane change has a direction: +1 (left) or -1 (right), not 0")

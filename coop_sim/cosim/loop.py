@@ -92,7 +92,7 @@ def run_scenario(
             scenario.network, step_length_s=scenario.step_length_s, seed=scenario.seed, world_range_m=scenario.world_range_m
         )
         recorder = RunRecorder(corridor.lane_width_m)
-        watchers = (recorder, *observers)
+        watchers: tuple[Observer, ...] = (recorder, *observers)
         background = spawn(scenario, corridor, backend)
         snapshot = backend.step()
         check_inserted(scenario, backend)

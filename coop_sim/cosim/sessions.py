@@ -30,7 +30,9 @@ def session_path(scenario_name: str) -> Path:
 def generate_session(scenario: Scenario, backend: Backend) -> Session:
     """The virtual driver's session from an ``automated`` reference run of ``scenario`` on ``backend``."""
     if scenario.driver is None:
-        raise ScenarioError(f"{scenario.source}: cooperative mode needs a [driver] table (the virtual driver's target) or a recorded session")
+        raise ScenarioError(
+            f"{scenario.source}: cooperative mode needs a [driver] table (the virtual driver's target) or a recorded session"
+        )
     ref = run_scenario(scenario, "automated", backend=backend, controller=AutomatedController())
     rec = ref.recorder
     return make_session(scenario.name, scenario.driver, rec.ego, rec.vehicles, rec.events, Display())

@@ -17,7 +17,17 @@ from coop_sim.contracts.errors import MessageError
 from coop_sim.contracts.wire import BUTTON_SCHEMA, GAZE_SCHEMA
 from coop_sim.human.display import Display
 
-__all__ = ["BUTTON_SCHEMA", "GAZE_SCHEMA", "ButtonPress", "GazeSample", "MessageError", "button_message", "gaze_message", "parse_button", "parse_gaze"]
+__all__ = [
+    "BUTTON_SCHEMA",
+    "GAZE_SCHEMA",
+    "ButtonPress",
+    "GazeSample",
+    "MessageError",
+    "button_message",
+    "gaze_message",
+    "parse_button",
+    "parse_gaze",
+]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -93,9 +93,7 @@ def select(
     second = float(scores[order[1]]) if len(order) > 1 else math.inf
     if metric == "e_v":
         if best > math.sin(math.radians(config.accept_deg)):
-            return Selection(
-                vehicle_id=None, reason=NOTHING_NEAR, e_best=best, e_second=second, n_samples=len(rays), scores=named
-            )
+            return Selection(vehicle_id=None, reason=NOTHING_NEAR, e_best=best, e_second=second, n_samples=len(rays), scores=named)
         clear = best < config.margin_ratio * second or math.degrees(math.asin(min(second, 1.0)) - math.asin(best)) >= config.margin_abs_deg
         if not clear:
             return Selection(vehicle_id=None, reason=AMBIGUOUS, e_best=best, e_second=second, n_samples=len(rays), scores=named)

@@ -58,9 +58,7 @@ def read_session(path: Path) -> Session:
             raise SessionError(f"{path}:{i}: device_time_us must be a non-negative integer (microseconds), got {t!r}")
         msgs.append((topic, m))
     msgs.sort(key=lambda tm: tm[1]["device_time_us"])
-    return Session(
-        scenario=str(header.get("scenario", "")), description=str(header.get("description", "")), messages=tuple(msgs)
-    )
+    return Session(scenario=str(header.get("scenario", "")), description=str(header.get("description", "")), messages=tuple(msgs))
 
 
 def write_session(path: Path, session: Session) -> None:

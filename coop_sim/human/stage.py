@@ -114,9 +114,7 @@ class HumanStage:
             injected = foresight.inject(sel.vehicle_id, direction, t, behaviour)
             events.append(injected)
             if injected.kind == "injection":
-                self._feedback(
-                    events, {"t_s": t, "selected": sel.vehicle_id, "direction": direction.label, "reason": wire.SELECTED}
-                )
+                self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "direction": direction.label, "reason": wire.SELECTED})
             else:  # e.g. no lane on that side
                 self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": wire.REJECTED, "detail": injected.detail})
         return events

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coop_sim.human.display import Display, rotate
-from coop_sim.human.selection import DEFAULT_LOOK_HEIGHT_M, LOOK_HEIGHT_M
 from coop_sim.human.messages import ButtonPress, GazeSample, button_message, gaze_message
+from coop_sim.human.selection import DEFAULT_LOOK_HEIGHT_M, LOOK_HEIGHT_M
 from coop_sim.human.session import Session
 
 SAMPLE_RATE_HZ = 60.0

@@ -16,6 +16,7 @@ from coop_sim.planning.solver import SolveResult
 
 _OK = {"Solved", "AlmostSolved"}
 
+
 def _settings() -> clarabel.DefaultSettings:
     s = clarabel.DefaultSettings()
     s.verbose = False

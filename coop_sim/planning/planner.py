@@ -117,5 +117,3 @@ class Planner:
         tpl = self.templates[False]
         N = tpl.n_knots
         return res.x[tpl.s(0) : tpl.s(N) + 1].copy(), res.x[tpl.v(0) : tpl.v(N) + 1].copy()
-
-

@@ -43,11 +43,13 @@ class Foresight:
         tracks = {t.vehicle_id: t for t in self.tracker.step(sense(snapshot, self.sensor, self.rng))}
         self._tracks = tracks
         events = [
-            Event(
-                t_s=snapshot.t_s, kind="injection_released", vehicle_id=inj.vehicle_id, detail=f"{label(inj.direction)}: {reason}"
-            )
+            Event(t_s=snapshot.t_s, kind="injection_released", vehicle_id=inj.vehicle_id, detail=f"{label(inj.direction)}: {reason}")
             for inj, reason in self.predictor.injections.release_due(
-                snapshot.t_s, tracks, snapshot.ego, relevance_range_m=self.config.relevance_range_m, timeout_s=self.config.injection_timeout_s
+                snapshot.t_s,
+                tracks,
+                snapshot.ego,
+                relevance_range_m=self.config.relevance_range_m,
+                timeout_s=self.config.injection_timeout_s,
             )
         ]
         if before_predict is not None:

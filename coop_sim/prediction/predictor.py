@@ -58,6 +58,7 @@ from coop_sim.world.types import VehicleState
 ALTERNATIVES = BEHAVIOURS
 _DIR = BEHAVIOUR_DIRECTION
 
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class PredictionConfig:
     merge_end_motif: bool = False

@@ -7,6 +7,7 @@ Columns (:mod:`coop_sim.contracts.columns`) carry their unit in the name (``spee
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from coop_sim.contracts.columns import BELIEF_COLUMNS, COLUMN_KINDS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
@@ -21,7 +22,7 @@ class RunRecorder:
         self.ego: dict[str, list[Any]] = {c: [] for c in EGO_COLUMNS}
         self._states: list[VehicleState] = []
         self._t_of: list[float] = []
-        self._beliefs: list[dict[str, dict[str, Any]]] = []
+        self._beliefs: list[Mapping[str, Mapping[str, Any]]] = []
         """Per recorded step: vehicle_id -> belief columns (shared dicts, built by the foresight stage)."""
         self.events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS}
 
@@ -37,7 +38,7 @@ class RunRecorder:
         self.events["vehicle_id"].append(event.vehicle_id)
         self.events["detail"].append(event.detail)
 
-    def on_step(self, snapshot: WorldSnapshot, controller_record: dict[str, Any], vehicle_extra: dict[str, dict[str, Any]]) -> None:
+    def on_step(self, snapshot: WorldSnapshot, record: Mapping[str, Any], beliefs: Mapping[str, Mapping[str, Any]]) -> None:
         ego = snapshot.ego
         t = snapshot.t_s
         if ego is not None:
@@ -56,12 +57,12 @@ class RunRecorder:
                 "plan_v_end_mps": None, "plan_s_mid_m": None, "plan_d_mid_m": None, "plan_s_end_m": None, "plan_d_end_m": None,
                 "plan_s_m": None, "plan_d_m": None,
             }  # fmt: skip
-            row.update(controller_record)
+            row.update(record)
             for c in EGO_COLUMNS:
                 self.ego[c].append(row[c])
         self._states.extend(snapshot.others)
         self._t_of.extend([t] * len(snapshot.others))
-        self._beliefs.extend([vehicle_extra] * len(snapshot.others))
+        self._beliefs.extend([beliefs] * len(snapshot.others))
 
     @property
     def vehicles(self) -> dict[str, list[Any]]:

@@ -53,9 +53,7 @@ def resolve_path(name_or_path: str | Path) -> Path:
     named = scenarios_dir() / f"{name_or_path}.toml"
     if named.exists():
         return named
-    raise ScenarioError(
-        f"scenario {str(name_or_path)!r} not found: give a path to a .toml file or one of {', '.join(scenario_names())}"
-    )
+    raise ScenarioError(f"scenario {str(name_or_path)!r} not found: give a path to a .toml file or one of {', '.join(scenario_names())}")
 
 
 def load(

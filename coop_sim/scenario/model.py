@@ -34,8 +34,6 @@ TRIGGER_THRESHOLDS: dict[str, str] = {
 }
 
 
-
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class EgoSpec:
     lane: int

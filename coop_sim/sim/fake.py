@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from coop_sim.contracts.errors import BackendError
 from coop_sim.scenario.networks import NetworkInfo
@@ -38,7 +38,7 @@ class _Vehicle:
     lane_change: tuple[float, float, float] | None = None
     """(start time, from d, to d) of a lane change in progress."""
     yaw_rad: float = 0.0
-    signals: Signals = Signals()
+    signals: Signals = field(default_factory=Signals)
 
 
 def _smoothstep(tau: float) -> float:

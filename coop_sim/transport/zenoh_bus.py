@@ -191,7 +191,9 @@ class HmiBus:
         self.session = zenoh.open(config("hmi", port))
         try:
             self.scene_sub = self.session.declare_subscriber(key(session_name, wire.SCENE), lambda s: on_scene(s.payload.to_bytes()))
-            self.feedback_sub = self.session.declare_subscriber(key(session_name, wire.FEEDBACK), lambda s: on_feedback(s.payload.to_bytes()))
+            self.feedback_sub = self.session.declare_subscriber(
+                key(session_name, wire.FEEDBACK), lambda s: on_feedback(s.payload.to_bytes())
+            )
             prefix = key(session_name, "")
 
             def presence(s: zenoh.Sample) -> None:

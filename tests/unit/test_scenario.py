@@ -5,14 +5,15 @@ import tomllib
 
 import pytest
 
-from coop_sim.scenario import loader as scenario
 from coop_sim.contracts.errors import ScenarioError
+from coop_sim.paths import scenarios_dir
+from coop_sim.scenario import loader as scenario
 
 PAPER = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
 
 
 def raw(name: str = "s1_truck_overtake") -> dict:
-    return tomllib.loads((scenario.SCENARIOS_DIR / f"{name}.toml").read_text())
+    return tomllib.loads((scenarios_dir() / f"{name}.toml").read_text())
 
 
 @pytest.mark.parametrize("name", PAPER)

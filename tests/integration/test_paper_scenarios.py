@@ -6,7 +6,7 @@ import math
 import pytest
 
 from coop_sim.sim.sumo import LANE_CHANGE_DURATION_S
-from tests.conftest import events_of, first_event, read, series_at
+from tests.helpers import events_of, first_event, read, series_at
 
 
 def lateral_phase(cols: dict, vehicle_id: str, t0: float, t1: float) -> list[float]:

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from coop_sim.world import road as frames
+from coop_sim.sim import sumo_frames as frames
 from coop_sim.world.road import Corridor
 
 angles = st.floats(min_value=-720.0, max_value=720.0, allow_nan=False)

@@ -17,16 +17,16 @@ import pytest
 from PIL import Image
 
 from coop_sim.apps import headless
-from coop_sim.cosim.runs import run_mode
-from coop_sim.results.run_files import write_result
 from coop_sim.contracts.errors import RunDirError
-from coop_sim.hmi.replay import load_replay
 from coop_sim.contracts.wire import SCENE_SCHEMA
+from coop_sim.cosim.runs import run_mode
+from coop_sim.hmi.replay import load_replay
 from coop_sim.hmi.scene import ScenePublisher, validate_scene
+from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
-from tests.conftest import Process, events_of, read
+from tests.helpers import Process, events_of, read
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 GAZE_S2 = REPO / "gaze" / "s2_sports_car.gaze.jsonl"
 VIEWPORT = {"width": 1280, "height": 720}
 
@@ -221,7 +221,6 @@ def test_a_press_that_selected_nothing_says_so_and_why(tmp_path, page) -> None:
     import dataclasses
 
     from coop_sim.human.session import read_session
-
     from coop_sim.human.sources import ReplaySource
 
     session = read_session(GAZE_S2)

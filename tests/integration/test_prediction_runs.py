@@ -3,7 +3,7 @@
 import pytest
 
 from coop_sim.evaluation import prediction_quality as eval_prediction
-from tests.conftest import events_of, read
+from tests.helpers import events_of, read
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ from pathlib import Path
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def batch(out: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -46,7 +46,9 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
     assert "5 runs to do, 3 already done" in again.stdout, again.stdout
     assert pq.read_table(out / "summary.parquet").num_rows == 8
     # the report: the paper's table and the plots, from the dataset
-    rep = subprocess.run([sys.executable, "-m", "coop_sim.apps.cli", "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
+    rep = subprocess.run(
+        [sys.executable, "-m", "coop_sim.apps.cli", "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300
+    )
     assert rep.returncode == 0, rep.stderr
     page = (out / "report" / "index.html").read_text()
     assert "The paper's table" in page and "s2_sports_car" in page
@@ -58,32 +60,42 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
 
 def test_report_of_a_missing_dataset_is_a_clear_error(tmp_path) -> None:
     rep = subprocess.run(
-        [sys.executable, "-m", "coop_sim.apps.cli", "report", str(tmp_path / "nothing")], capture_output=True, text=True, cwd=REPO, timeout=60
+        [sys.executable, "-m", "coop_sim.apps.cli", "report", str(tmp_path / "nothing")],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
     )
     assert rep.returncode == 2 and "no summary.parquet" in rep.stderr
 
 
 def test_ctrl_c_stops_cleanly_and_the_batch_resumes(tmp_path) -> None:
+    """Ctrl-C while runs are in progress: the batch stops with 130, leaves no half-written run, and
+    the same command resumes. The interrupt is sent once the batch says it started, while its first
+    runs (60 s of simulation each, seconds of wall time) cannot have finished: no race with the
+    batch's own end."""
     import os
     import signal
 
+    scenario = tmp_path / "long_s2.toml"
+    text = (REPO / "scenarios" / "s2_sports_car.toml").read_text()
+    scenario.write_text(text.replace('name = "s2_sports_car"', 'name = "long_s2"').replace("duration_s = 30.0", "duration_s = 60.0"))
+    assert "duration_s = 60.0" in scenario.read_text()
     out = tmp_path / "c"
-    args = ["--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "6"]
+    args = ["--scenarios", str(scenario), "--modes", "automated", "--seeds", "4"]
     cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--out", str(out), "--jobs", "2", *args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, start_new_session=True)
     assert proc.stdout is not None
-    for line in proc.stdout:
-        if line.startswith("[1/"):
-            break
+    first = proc.stdout.readline()
+    assert "4 runs to do" in first, first
     os.killpg(proc.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
-    proc.communicate(timeout=120)
-    assert proc.returncode == 130
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err
     assert not list(out.rglob("*.tmp"))
-    runs = list(out.glob("scenario=*/mode=*/seed=*"))
-    assert runs
-    for run in runs:  # a run directory is complete or empty, never half written
+    for run in out.glob("scenario=*/mode=*/seed=*"):  # a run directory is complete or empty, never half written
         names = sorted(p.name for p in run.iterdir())
         assert names in ([], ["ego.parquet", "events.parquet", "summary.parquet", "vehicles.parquet"]), names
     again = batch(out, *args)
-    assert again.returncode == 0 and "already done" in again.stdout
-    assert pq.read_table(out / "summary.parquet").num_rows == 6
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert pq.read_table(out / "summary.parquet").num_rows == 4

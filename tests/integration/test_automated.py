@@ -11,7 +11,7 @@ from coop_sim.planning.inputs import EgoState, PlannerConfig
 from coop_sim.planning.lateral import candidates, smoothstep
 from coop_sim.scenario import loader as scenario
 from coop_sim.world.road import Corridor
-from tests.conftest import events_of, first_event, read
+from tests.helpers import events_of, first_event, read
 
 HIGHWAY = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=3000.0, has_ramp=False, lane_end_s_m={})
 

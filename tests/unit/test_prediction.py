@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from coop_sim.contracts.direction import direction_from_side
 from coop_sim.perception.tracker import SensorConfig, Track
 from coop_sim.prediction.foresight import Foresight
-from coop_sim.contracts.direction import direction_from_side
 from coop_sim.prediction.predictor import ALTERNATIVES, PredictionConfig, Predictor
 from coop_sim.world.road import Corridor
 from coop_sim.world.types import VehicleState, WorldSnapshot

@@ -5,20 +5,20 @@ import json
 import time
 
 import pytest
-from coop_sim.human.input import HumanInput
-from coop_sim.human.session import read_session
 
 from coop_sim.apps import headless
+from coop_sim.apps.bridge import bridged_source
 from coop_sim.contracts.columns import TIMING_COLUMNS
 from coop_sim.cosim.runs import run_mode
-from coop_sim.results.run_files import write_result
-from coop_sim.human.display import Display
-from coop_sim.human.sources import ReplaySource
-from coop_sim.apps.bridge import bridged_source
 from coop_sim.cosim.sessions import session_path
+from coop_sim.human.display import Display
+from coop_sim.human.input import HumanInput
+from coop_sim.human.session import read_session
+from coop_sim.human.sources import ReplaySource
+from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
 from coop_sim.transport.zenoh_bus import BridgeBus, ServiceBus
-from tests.conftest import events_of, first_event
+from tests.helpers import events_of, first_event, wait_until
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +76,8 @@ def strip_timing(run_dir) -> dict:
 def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) -> None:
     import zenoh
 
-    from coop_sim.transport.zenoh_bus import config
     from coop_sim.contracts.wire import key
+    from coop_sim.transport.zenoh_bus import config
 
     _, _, inproc = s2_runs
     sc = scenario.load("s2_sports_car")

@@ -5,12 +5,12 @@ import math
 
 import numpy as np
 import pytest
-from coop_sim.human.selection import Candidate, SelectionConfig, e_values, select
-from coop_sim.human.input import HumanInput
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coop_sim.human.display import Display
+from coop_sim.human.input import HumanInput
+from coop_sim.human.selection import Candidate, SelectionConfig, e_values, select
 
 D = Display()
 

@@ -10,19 +10,18 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from coop_sim.contracts.columns import TIMING_COLUMNS
+from coop_sim.contracts.columns import EGO_COLUMNS, TIMING_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.contracts.errors import BackendError
 from coop_sim.cosim.runs import run_mode
-from coop_sim.results.run_files import write_result
 from coop_sim.results import parquet_io
-from coop_sim.contracts.columns import EGO_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
 from coop_sim.scenario.model import Scenario
-from coop_sim.contracts.errors import BackendError
 from coop_sim.world.road import Corridor
 from coop_sim.world.types import EgoCommand, Signals, WorldSnapshot
-from tests.conftest import events_of, read
+from tests.helpers import events_of, read
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SUMMARY_CONTRACT = (
     "scenario", "variant", "mode", "seed", "status", "sim_time_s", "collisions", "peak_decel_mps2", "peak_jerk_mps3",
     "rms_jerk_mps3", "min_ttc_s", "min_thw_s", "lane_changes", "first_lane_change_t_s", "first_brake_t_s",
@@ -101,6 +100,7 @@ class DriveStraight:
 
     name = "test"
     takes_ego = True
+    reports_lane_changes = False
 
     def __init__(self, speed_mps: float, lane_change_at_s: float | None = None, nan_at_s: float | None = None) -> None:
         self.speed = speed_mps

@@ -1,0 +1,84 @@
+"""A wheel of coop-sim, installed in a fresh venv, runs from another directory: scenarios,
+networks, gaze sessions, the bridge, Zenoh configs and the HMI page all ship inside the package."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import sysconfig
+import urllib.request
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from tests.helpers import REPO, Process, wait_until
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    """A fresh venv with the wheel (no editable install, no checkout on its path). Its dependencies
+    come from the project's venv through a path file, so nothing is downloaded twice."""
+    tmp = tmp_path_factory.mktemp("wheel")
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(tmp / "dist"), str(REPO)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert build.returncode == 0, build.stderr[-3000:]
+    (wheel,) = (tmp / "dist").glob("coop_sim-*.whl")
+    venv = tmp / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    site = Path(
+        subprocess.check_output(
+            [venv / "bin" / "python", "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], text=True
+        ).strip()
+    )
+    (site / "project_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    inst = subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "--quiet", "--no-deps", str(wheel)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert inst.returncode == 0, inst.stderr[-3000:]
+    return venv
+
+
+def test_the_installed_package_is_not_the_checkout(installed, tmp_path) -> None:
+    where = subprocess.check_output(
+        [installed / "bin" / "python", "-c", "import coop_sim; print(coop_sim.__file__)"], text=True, cwd=tmp_path
+    )
+    assert str(installed) in where and str(REPO) not in where
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("transport", ["inprocess", "zenoh"])
+def test_a_cooperative_run_from_another_directory(installed, tmp_path, transport) -> None:
+    from coop_sim.apps.headless import free_port
+
+    cmd = [installed / "bin" / "coop-sim", "run", "s2_sports_car", "--mode", "cooperative", "--out", "X", "--transport", transport]
+    run = subprocess.run([*map(str, cmd), "--zenoh-port", str(free_port())], capture_output=True, text=True, cwd=tmp_path, timeout=240)
+    assert run.returncode == 0, run.stderr[-3000:]
+    events = pq.ParquetFile(tmp_path / "X" / "events.parquet").read().to_pylist()
+    assert any(e["kind"] == "injection" and e["vehicle_id"] == "sports_car" for e in events), "the recorded session was found and used"
+
+
+@pytest.mark.timeout(120)
+def test_the_installed_hmi_serves_its_page(installed, tmp_path) -> None:
+    from coop_sim.apps.headless import free_port
+
+    port = free_port()
+    (tmp_path / "run").mkdir()
+    with Process(str(installed / "bin" / "coop-sim"), "hmi", "--port", str(port), "--session", "pkg", "--zenoh-port", str(free_port()),
+                 log=tmp_path / "hmi.log") as hmi:  # fmt: skip
+        hmi.wait_for_output("HMI: http://", 60)
+
+        def get(path: str) -> tuple[int, bytes]:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=10) as r:
+                return r.status, r.read()
+
+        status, page = wait_until(lambda: get("/"), 30, "the page")
+        assert status == 200 and b'<script type="module"' in page
+        for script in [line.split('src="')[1].split('"')[0] for line in page.decode().splitlines() if 'type="module" src=' in line]:
+            assert get(script)[0] == 200, script
+        assert get("/vendor/three/three.module.js")[0] == 200
+        assert json.loads(get("/api/config")[1])["mode"] == "live"

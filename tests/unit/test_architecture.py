@@ -1,0 +1,146 @@
+"""The package's layering, read from its imports (every import statement, inside functions too).
+
+Layers, lowest first: a module may import its own layer and the ones below, never one above, and
+the module graph has no cycle. Each third-party adapter library is imported by one module.
+Run alone for the report: ``python -m pytest -q tests/unit/test_architecture.py -s``.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[2] / "coop_sim"
+
+#: The data flow, lowest layer first (the top-level modules ``paths`` and ``__init__`` are layer 0).
+LAYERS = (
+    "contracts", "world", "transport", "perception", "prediction", "planning", "human", "scenario", "control", "sim",
+    "results", "cosim", "hmi", "evaluation", "apps",
+)  # fmt: skip
+#: Third-party library -> the one module allowed to import it (numpy is the common array vocabulary).
+ADAPTERS = {
+    "libsumo": "coop_sim.sim.sumo",
+    "zenoh": "coop_sim.transport.zenoh_bus",
+    "clarabel": "coop_sim.planning.clarabel_solver",
+    "pyarrow": "coop_sim.results.parquet_io",
+    "filterpy": "coop_sim.perception.tracker",
+    "scipy": "coop_sim.planning.qp",
+    "matplotlib": "coop_sim.evaluation.report",
+    "aiohttp": "coop_sim.hmi.server",
+    "playwright": "coop_sim.apps.screenshots",
+}
+#: Pure stages: never import an adapter library, even through a lower layer's adapter module.
+PURE = ("world", "perception", "prediction", "planning", "human", "results.metrics", "results.recording")
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for p in PACKAGE.rglob("*.py"):
+        if "_data" in p.relative_to(PACKAGE).parts:
+            continue
+        parts = ("coop_sim", *p.relative_to(PACKAGE).with_suffix("").parts)
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = p
+    return out
+
+
+def imports_of(path: Path, name: str) -> set[str]:
+    """Every absolute module an import statement of the file names (``from a import b`` -> a, a.b)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                raise AssertionError(f"{name}: relative import; use absolute coop_sim.* imports")
+            assert node.module is not None
+            found.add(node.module)
+            found |= {f"{node.module}.{a.name}" for a in node.names}
+    return found
+
+
+def layer(module: str) -> int:
+    parts = module.split(".")
+    return LAYERS.index(parts[1]) + 1 if len(parts) > 1 and parts[1] in LAYERS else 0
+
+
+@pytest.fixture(scope="module")
+def graph() -> dict[str, set[str]]:
+    mods = modules()
+    return {name: {m for m in imports_of(path, name) if m in mods} for name, path in mods.items()}
+
+
+def test_every_module_is_in_a_layer() -> None:
+    stray = [m for m in modules() if m.count(".") >= 1 and layer(m) == 0 and m not in ("coop_sim.paths",)]
+    assert not stray, f"modules outside the layers {LAYERS}: {stray}"
+
+
+def test_no_upward_import(graph) -> None:
+    upward = sorted(
+        f"{m} (layer {LAYERS[layer(m) - 1] if layer(m) else 'top'}) imports {d} (layer {LAYERS[layer(d) - 1]})"
+        for m, deps in graph.items()
+        for d in deps
+        if layer(d) > layer(m)
+    )
+    print(f"\n{sum(len(d) for d in graph.values())} imports between {len(graph)} modules; upward: {len(upward)}")
+    assert not upward, "\n".join(upward)
+
+
+def test_no_import_cycle(graph) -> None:
+    state: dict[str, int] = defaultdict(int)  # 0 new, 1 on the stack, 2 done
+    stack: list[str] = []
+    cycles: list[list[str]] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for d in sorted(graph[m]):
+            if d == m or d.startswith(m + "."):
+                continue  # a package importing its own submodule
+            if state[d] == 1:
+                cycles.append([*stack[stack.index(d) :], d])
+            elif state[d] == 0:
+                visit(d)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(graph):
+        if state[m] == 0:
+            visit(m)
+    print(f"\ncycles: {len(cycles)}")
+    assert not cycles, "\n".join(" -> ".join(c) for c in cycles)
+
+
+def test_each_adapter_library_is_imported_by_one_module() -> None:
+    mods = modules()
+    users: dict[str, set[str]] = defaultdict(set)
+    for name, path in mods.items():
+        for imported in imports_of(path, name):
+            top = imported.split(".")[0]
+            if top in ADAPTERS:
+                users[top].add(name)
+    wrong = {lib: sorted(u) for lib, u in users.items() if u != {ADAPTERS[lib]}}
+    assert not wrong, f"adapter libraries imported outside their one module: {wrong}"
+
+
+def test_pure_stages_reach_no_adapter(graph) -> None:
+    """Prediction, planning, the human stage, metrics ... never load libsumo, zenoh or pyarrow, not
+    even through another module (Clarabel is reached only through the solver the planner is given)."""
+    adapters = set(ADAPTERS.values()) - {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp", "coop_sim.perception.tracker"}
+
+    def reach(m: str, seen: set[str]) -> set[str]:
+        for d in graph[m]:
+            if d not in seen:
+                seen.add(d)
+                reach(d, seen)
+        return seen
+
+    bad = {
+        m: sorted(reach(m, set()) & adapters)
+        for m in graph
+        if any(m == f"coop_sim.{p}" or m.startswith(f"coop_sim.{p}.") for p in PURE) and reach(m, set()) & adapters
+    }
+    assert not bad, bad
