@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-# the HMI page's one dependency, three.js, from the npm registry (pinned in package-lock.json)
+# the HMI page's one dependency, three.js, and ESLint for `make lint`, from the npm registry (pinned in package-lock.json)
 $(HMI_DEPS): services/hmi/package.json services/hmi/package-lock.json
 	@command -v npm >/dev/null || { echo "installing Debian's nodejs and npm (apt-get) for three.js"; $(APT) update -qq && $(APT) install -y -qq --no-install-recommends nodejs npm; } || \
 	  { echo "make: npm is missing and could not be installed with apt-get (root or sudo needed)" >&2; exit 1; }
@@ -68,10 +68,11 @@ contracts: $(STAMP) ## regenerate the HMI page's copy of the wire contract (serv
 nets: $(STAMP) ## rebuild sumo_nets/*.net.xml from their XML sources with netconvert
 	$(PY) -m coop_sim.scenario.networks
 
-lint: $(STAMP) ## ruff (lint and format check) and mypy
+lint: $(STAMP) $(HMI_DEPS) ## ruff (lint and format check), mypy, and ESLint on the HMI page's modules
 	$(VENV)/bin/ruff check coop_sim tests benchmarks gaze services
 	$(VENV)/bin/ruff format --check coop_sim tests benchmarks gaze services
 	$(VENV)/bin/mypy coop_sim
+	cd services/hmi && npx --no-install eslint js
 
 bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling, HMI frame rate and latency
 	$(PY) benchmarks/bench_loop.py

@@ -23,7 +23,7 @@ from coop_sim.hmi.replay import load_replay
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
 
-BLINK_PERIOD_S = 0.6  # as in services/hmi/hmi.js
+BLINK_PERIOD_S = 0.6  # as in services/hmi/js/state.js
 
 
 def moment(replay: dict[str, Any]) -> float:

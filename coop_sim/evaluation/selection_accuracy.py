@@ -5,7 +5,7 @@ lane next to the ego, the vehicle it follows 15-30 m ahead in the same lane (the
 under 1 degree apart at long range), and 4 more vehicles at random on the three lanes, 10-220 m
 ahead. The driver fixates the target; each of the 18 samples of the 0.3 s window (60 Hz) has
 Gaussian angular noise of the given standard deviation. Correct: the target is selected.
-``e_v`` uses the acceptance bound and runner-up margin of :class:`coop_sim.gaze.SelectionConfig`
+``e_v`` uses the acceptance bound and runner-up margin of :class:`coop_sim.human.selection.SelectionConfig`
 (so it may refuse: ambiguous / nothing near); the distance metric always picks the nearest to the ray.
 
     python -m coop_sim.evaluation.selection_accuracy [--trials 400] [--out docs/GAZE_SELECTION.md]

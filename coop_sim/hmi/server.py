@@ -201,6 +201,9 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
             return web.Response(text=error_page("This run cannot be replayed", str(replay_error)), content_type="text/html", status=status)
         return web.FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-store"})
 
+    async def style_sheet(request: web.Request) -> web.StreamResponse:
+        return web.FileResponse(WEB_DIR / "style.css")
+
     async def api_config(request: web.Request) -> web.Response:
         return web.json_response(config)
 
@@ -257,9 +260,12 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
     app.router.add_get("/api/replay", api_replay)
     app.router.add_get("/api/status", api_status)
     app.router.add_get("/ws", ws_handler)
-    app.router.add_static("/static/", WEB_DIR, show_index=False, follow_symlinks=False)
+    # only the page's own files: its modules, its style sheet and three.js (not package.json,
+    # node_modules or the lint config beside them)
+    app.router.add_static("/static/js/", WEB_DIR / "js", show_index=False, follow_symlinks=False)
+    app.router.add_get("/static/style.css", style_sheet)
     if THREE_DIR.exists():
-        app.router.add_static("/vendor/three/", THREE_DIR, show_index=False)
+        app.router.add_static("/vendor/three/", THREE_DIR, show_index=False, follow_symlinks=False)  # three.js's own build
     if replay is None:
         app.on_startup.append(start_bus)
         app.on_shutdown.append(stop_bus)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-#: First braking is the first step decelerating harder than this (DESIGN.md, summary contract).
+#: First braking is the first step decelerating harder than this (the summary column first_brake_t_s).
 BRAKE_THRESHOLD_MPS2 = 1.0
 
 

@@ -169,7 +169,7 @@ def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
             time.sleep(0.01)
         time.sleep(0.2)  # the subscriber's side of the route, too
         # junk of every kind and one good sample per round; rounds repeat until the good one is
-        # through (the first puts on a fresh route can be lost, see FACTS.md)
+        # through (the first puts on a fresh route can be lost)
         h = HumanInput(Display())
         got: list = []
         deadline = time.monotonic() + 30

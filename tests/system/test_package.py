@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 import sysconfig
+import urllib.error
 import urllib.request
 from pathlib import Path
 
@@ -80,5 +81,16 @@ def test_the_installed_hmi_serves_its_page(installed, tmp_path) -> None:
         assert status == 200 and b'<script type="module"' in page
         for script in [line.split('src="')[1].split('"')[0] for line in page.decode().splitlines() if 'type="module" src=' in line]:
             assert get(script)[0] == 200, script
-        assert get("/vendor/three/three.module.js")[0] == 200
+        for module in sorted((REPO / "services" / "hmi" / "js").glob("*.js")):  # every module the page imports
+            assert get(f"/static/js/{module.name}")[0] == 200, module.name
+        assert get("/vendor/three/three.module.js")[0] == 200 and get("/vendor/three/three.core.js")[0] == 200
         assert json.loads(get("/api/config")[1])["mode"] == "live"
+        for private in (
+            "/static/package.json",
+            "/static/node_modules/three/package.json",
+            "/static/eslint.config.js",
+            "/static/../pyproject.toml",
+        ):
+            with pytest.raises(urllib.error.HTTPError) as err:
+                get(private)
+            assert err.value.code in (403, 404), private

@@ -1,0 +1,47 @@
+// What comes into the page: the HMI service's live stream (WebSocket /ws: scenes, press feedback,
+// presence) and a recorded run (/api/replay). Each source hands what it gets to the `sink` main.js
+// gives it: sink.scene(msg) (latest wins: the frame loop draws the newest) and sink.feedback(fb).
+// A driver button on the page (keyboard or gamepad) would be one more source here, with the same sink.
+import { SCHEMAS } from "./contracts.js";
+
+export function createInputs(state, status, sink) {
+  // the live stream; reconnects a second after it is lost
+  function connectLive() {
+    const ws = new WebSocket(`ws://${location.host}/ws`);
+    ws.onopen = () => { state.wsConnected = true; status.note(state.scenesDrawn ? "" : "waiting for the co-simulation service..."); };
+    ws.onclose = () => {
+      state.wsConnected = false;
+      status.badge("cosim", "HMI service", false);
+      status.note("connection to the HMI service lost; reconnecting...");
+      setTimeout(connectLive, 1000);
+    };
+    ws.onmessage = (ev) => {
+      let msg;
+      try { msg = JSON.parse(ev.data); } catch { return; }
+      if (msg.schema === SCHEMAS.scene) {
+        state.scenesReceived += 1;
+        sink.scene(msg);
+        if (state.scenesReceived === 1) status.note("");
+        status.badge("cosim", "co-simulation", true);
+      } else if (msg.schema === SCHEMAS.feedback) {
+        sink.feedback(msg);
+      } else if (msg.schema === SCHEMAS.hmi_status) {
+        state.service = msg;
+        state.cosimOnline = msg.cosim_online;
+        status.badge("cosim", "co-simulation", msg.cosim_online);
+        if (!msg.cosim_online && !state.scenesDrawn) status.note("waiting for the co-simulation service (coop-sim serve)...");
+        if (state.scenesDrawn === 0) status.badge("bridge", "eye tracker", msg.bridge_online);
+      }
+    };
+  }
+
+  // the recorded run the service replays, or null (the page says why) when it has none
+  async function loadReplay() {
+    const res = await fetch("/api/replay");
+    const data = await res.json();
+    if (!res.ok) { status.fail(data.error || `replay not available (${res.status})`); return null; }
+    return data;
+  }
+
+  return { connectLive, loadReplay };
+}
