@@ -25,10 +25,25 @@ def fallback_accel(ego: EgoState, tracks: list[Track], corridor: Corridor, desir
 
 
 def integrate(s: float, v: float, a: float, jerk: float, dt: float) -> tuple[float, float, float]:
-    """Constant-jerk step; the speed never goes below 0 (a stopped ego stays stopped)."""
-    a1 = a + jerk * dt
-    v1 = v + a * dt + 0.5 * jerk * dt * dt
-    s1 = s + v * dt + 0.5 * a * dt * dt + jerk * dt**3 / 6.0
-    if v1 < 0.0:
-        return s + max(v, 0.0) * dt * 0.5, 0.0, 0.0
-    return s1, v1, a1
+    """Constant-jerk step; the speed never goes below 0: if it reaches 0 within the step the ego
+    stops there (and stays stopped), so it never moves backwards."""
+    v = max(v, 0.0)
+    t_stop = _first_stop(v, a, jerk, dt)
+    if t_stop is not None:
+        return s + v * t_stop + 0.5 * a * t_stop**2 + jerk * t_stop**3 / 6.0, 0.0, 0.0
+    return s + v * dt + 0.5 * a * dt * dt + jerk * dt**3 / 6.0, v + a * dt + 0.5 * jerk * dt * dt, a + jerk * dt
+
+
+def _first_stop(v: float, a: float, jerk: float, dt: float) -> float | None:
+    """The first time in [0, dt] at which v + a t + jerk t^2 / 2 reaches 0 (None: it stays positive)."""
+    if v <= 0.0:
+        return 0.0 if a < 0.0 or (a == 0.0 and jerk < 0.0) else None
+    if abs(jerk) < 1e-12:
+        return -v / a if a < 0.0 and -v / a <= dt else None
+    disc = a * a - 2.0 * jerk * v
+    if disc < 0.0:
+        return None
+    # the two roots of jerk/2 t^2 + a t + v = 0, computed without cancellation
+    q = -0.5 * (a + math.copysign(math.sqrt(disc), a))
+    roots = [r for r in (v / q if q != 0.0 else math.inf, 2.0 * q / jerk) if 0.0 <= r <= dt]
+    return min(roots) if roots else None

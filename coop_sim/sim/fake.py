@@ -73,6 +73,9 @@ class FakeBackend:
             raise BackendError("the fake simulation is already running; close() it first")
         self.running = True
         self.dt_s, self.range_m = step_length_s, world_range_m
+        # a new simulation: nothing of the previous one carries over (as with SUMO)
+        self.vehicles, self._pending, self._seen_collisions = {}, {}, set()
+        self.t_s, self.step_index, self.ego_taken, self._next_ego, self.commands = 0.0, 0, False, None, []
         ends = {lane: net.length_m for lane in range(net.main_lanes)}
         starts = dict.fromkeys(range(net.main_lanes), 0.0)
         if net.has_ramp and net.accel_lane_s_m is not None:
@@ -116,16 +119,24 @@ class FakeBackend:
     def remove(self, vehicle_id: str) -> None:
         self.vehicles.pop(vehicle_id, None)
 
+    def _vehicle(self, vehicle_id: str) -> _Vehicle:
+        v = self.vehicles.get(vehicle_id) or self._pending.get(vehicle_id)
+        if v is None:
+            raise BackendError(f"no vehicle {vehicle_id!r} in the fake simulation")
+        return v
+
     def change_lane(self, vehicle_id: str, direction: int) -> None:
         assert self.corridor is not None
-        v = self.vehicles[vehicle_id]
+        v = self._vehicle(vehicle_id)
         lane = self.corridor.lane_of_d(v.d_m)
+        if not 0 <= lane + direction < self.corridor.main_lanes:
+            return  # as SUMO: a change towards no lane is not made
         v.lane_change = (self.t_s, v.d_m, self.corridor.lane_centre_d(lane + direction))
 
     def set_desired_speed(self, vehicle_id: str, speed_mps: float) -> None:
         if not math.isfinite(speed_mps):
             raise ValueError(f"desired speed {speed_mps}: not finite")
-        self.vehicles[vehicle_id].desired_speed_mps = speed_mps
+        self._vehicle(vehicle_id).desired_speed_mps = speed_mps
 
     def take_ego(self) -> None:
         self.ego_taken = True

@@ -35,13 +35,8 @@ def test_lateral_profile_and_candidates() -> None:
 
 
 @pytest.fixture(scope="module")
-def s1(tmp_path_factory):
-    from coop_sim.results.run_files import write_result
-
-    out = tmp_path_factory.mktemp("s1")
-    result = run_mode(scenario.load("s1_truck_overtake"), "automated")
-    write_result(result, out)
-    return result, out
+def s1(nominal_runs):
+    return nominal_runs.get("s1_truck_overtake", "automated")
 
 
 def test_s1_the_ego_moves_left_before_the_cut_in_with_the_indicator_3_s_ahead(s1) -> None:
@@ -63,15 +58,15 @@ def test_s1_the_ego_moves_left_before_the_cut_in_with_the_indicator_3_s_ahead(s1
 
 
 @pytest.mark.parametrize(("name", "min_decel"), [("s2_sports_car", 2.0), ("s3_ramp_merge", 3.0)])
-def test_without_prediction_the_ego_must_brake(name: str, min_decel: float) -> None:
+def test_without_prediction_the_ego_must_brake(name: str, min_decel: float, nominal_runs) -> None:
     # the paper's premise: no motif covers the sports car (s2) or the van at the end of its lane (s3)
-    result = run_mode(scenario.load(name), "automated")
+    result, _ = nominal_runs.get(name, "automated")
     assert result.summary["peak_decel_mps2"] >= min_decel
     assert result.summary["collisions"] == 0
 
 
-def test_brake_light_mirrors_deceleration() -> None:
-    result = run_mode(scenario.load("s2_sports_car"), "automated")
+def test_brake_light_mirrors_deceleration(nominal_runs) -> None:
+    result, _ = nominal_runs.get("s2_sports_car", "automated")
     ego = result.recorder.ego
     for a, brake in zip(ego["accel_mps2"], ego["brake_light"], strict=True):
         if a < -0.6:

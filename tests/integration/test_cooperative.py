@@ -22,13 +22,10 @@ from tests.helpers import events_of, first_event, wait_until
 
 
 @pytest.fixture(scope="module")
-def s2_runs(tmp_path_factory):
-    out = tmp_path_factory.mktemp("s2")
-    sc = scenario.load("s2_sports_car")
-    coop = run_mode(sc, "cooperative")
-    auto = run_mode(sc, "automated")
-    write_result(coop, out / "coop")
-    return coop, auto, out / "coop"
+def s2_runs(nominal_runs):
+    coop, out = nominal_runs.get("s2_sports_car", "cooperative")
+    auto, _ = nominal_runs.get("s2_sports_car", "automated")
+    return coop, auto, out
 
 
 def test_s2_the_human_points_out_the_sports_car_and_the_ego_moves_away_early(s2_runs) -> None:
@@ -45,8 +42,8 @@ def test_s2_the_human_points_out_the_sports_car_and_the_ego_moves_away_early(s2_
     assert coop.summary["injection_lead_s"] > 3.0, "pressed about 4 s before the sports car pulled out"
 
 
-def test_s1_the_injection_is_redundant() -> None:
-    result = run_mode(scenario.load("s1_truck_overtake"), "cooperative")
+def test_s1_the_injection_is_redundant(nominal_runs) -> None:
+    result, _ = nominal_runs.get("s1_truck_overtake", "cooperative")
     ev = result.recorder.events
     details = [d for k, d in zip(ev["kind"], ev["detail"], strict=True) if k == "injection"]
     assert len(details) == 1 and "redundant" in details[0]
@@ -132,7 +129,7 @@ class KillBridgeAt:
 
 
 @pytest.mark.timeout(300)
-def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> None:
+def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour(nominal_runs) -> None:
     sc = scenario.load("s2_sports_car")
     with bridged_source(session_path(sc.name), "test-kill", headless.free_port()) as bridged:
         result = run_mode(sc, "cooperative", source=bridged.source, observers=(KillBridgeAt(bridged.process, 0.8),))
@@ -141,7 +138,7 @@ def test_bridge_killed_mid_run_the_run_completes_in_automated_behaviour() -> Non
     assert "bridge_offline" in kinds
     assert result.summary["sim_time_s"] == pytest.approx(30.0)
     assert "injection" not in kinds, "the press at 1.3 s never arrived: the system drove on its own"
-    auto = run_mode(sc, "automated").summary
+    auto = nominal_runs.get("s2_sports_car", "automated")[0].summary
     assert result.summary["peak_decel_mps2"] == pytest.approx(auto["peak_decel_mps2"])
 
 
@@ -164,10 +161,11 @@ def bus_pair(session: str):
 @pytest.mark.timeout(60)
 def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
     with bus_pair("test-bad") as (service, bridge):
-        deadline = time.monotonic() + 20
-        while not (bridge.gaze_pub.matching_status.matching and bridge.button_pub.matching_status.matching) and time.monotonic() < deadline:
-            time.sleep(0.01)
-        time.sleep(0.2)  # the subscriber's side of the route, too
+        wait_until(
+            lambda: bridge.gaze_pub.matching_status.matching and bridge.button_pub.matching_status.matching,
+            20,
+            "the service's subscriptions",
+        )
         # junk of every kind and one good sample per round; rounds repeat until the good one is
         # through (the first puts on a fresh route can be lost)
         h = HumanInput(Display())

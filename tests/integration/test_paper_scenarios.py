@@ -22,8 +22,8 @@ def check_lateral_phase(cols: dict, vehicle_id: str, start: float, end: float) -
     assert abs(d[-1] - d[0]) == pytest.approx(3.5, abs=0.05)
 
 
-def test_s1_car_pulls_left_when_closing_on_the_truck(run_to) -> None:
-    result, out = run_to("s1_truck_overtake")
+def test_s1_car_pulls_left_when_closing_on_the_truck(nominal_runs) -> None:
+    result, out = nominal_runs.get("s1_truck_overtake", "reactive")
     ev = events_of(out)
     veh = read(out, "vehicles")
     cut = first_event(ev, "cut_in_start", "car")
@@ -40,8 +40,8 @@ def test_s1_car_pulls_left_when_closing_on_the_truck(run_to) -> None:
     assert result.summary["collisions"] == 0
 
 
-def test_s2_sports_car_takes_the_first_acceptable_gap(run_to) -> None:
-    result, out = run_to("s2_sports_car")
+def test_s2_sports_car_takes_the_first_acceptable_gap(nominal_runs) -> None:
+    result, out = nominal_runs.get("s2_sports_car", "reactive")
     ev = events_of(out)
     veh = read(out, "vehicles")
     ego = read(out, "ego")
@@ -60,8 +60,8 @@ def test_s2_sports_car_takes_the_first_acceptable_gap(run_to) -> None:
     assert result.summary["peak_decel_mps2"] >= 2.0
 
 
-def test_s3_van_merges_before_its_lane_ends_with_the_left_lane_blocked(run_to) -> None:
-    result, out = run_to("s3_ramp_merge")
+def test_s3_van_merges_before_its_lane_ends_with_the_left_lane_blocked(nominal_runs) -> None:
+    result, out = nominal_runs.get("s3_ramp_merge", "reactive")
     ev = events_of(out)
     veh = read(out, "vehicles")
     ego = read(out, "ego")

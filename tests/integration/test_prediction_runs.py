@@ -36,8 +36,8 @@ def test_false_alarms_on_background_traffic_are_rare(quality) -> None:
     assert hits > 0, "background lane changes are predicted (at least by their lateral motion)"
 
 
-def test_tracked_estimates_beside_the_ground_truth(run_to) -> None:
-    _, out = run_to("s1_truck_overtake")
+def test_tracked_estimates_beside_the_ground_truth(nominal_runs) -> None:
+    _, out = nominal_runs.get("s1_truck_overtake", "reactive")
     veh = read(out, "vehicles")
     errors = [abs(e - s) for e, s, c in zip(veh["est_s_m"], veh["s_m"], veh["track_confirmed"], strict=True) if e is not None and c]
     assert len(errors) > 300

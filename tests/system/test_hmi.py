@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import io
 import json
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -24,7 +23,7 @@ from coop_sim.hmi.replay import load_replay
 from coop_sim.hmi.scene import ScenePublisher, validate_scene
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
-from tests.helpers import Process, events_of, read
+from tests.helpers import Process, events_of, read, wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 GAZE_S2 = REPO / "gaze" / "s2_sports_car.gaze.jsonl"
@@ -89,10 +88,8 @@ def page(browser):
 
 
 @pytest.fixture(scope="module")
-def s2_coop(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("hmi") / "s2-coop"
-    write_result(run_mode(scenario.load("s2_sports_car"), "cooperative"), out)
-    return out
+def s2_coop(nominal_runs) -> Path:
+    return nominal_runs.get("s2_sports_car", "cooperative")[1]
 
 
 # ------------------------------------------------------------------ scenes without a browser
@@ -157,7 +154,8 @@ def test_bad_run_directories_are_named_with_the_fix(tmp_path, s2_coop) -> None:
 def seek(page, t_s: float) -> None:
     page.evaluate("t => window.hmi.seek(t)", t_s)
     page.wait_for_function("t => window.hmi.state.t_s !== null && Math.abs(window.hmi.state.t_s - t) < 0.051", arg=t_s)
-    page.wait_for_timeout(150)  # a frame or two on screen
+    frames = page.evaluate("window.hmi.state.framesRendered")
+    page.wait_for_function("n => window.hmi.state.framesRendered >= n + 2", arg=frames)  # that scene on screen
 
 
 def test_replay_page_shows_the_selection_the_prediction_arrow_and_the_indicator(tmp_path, s2_coop, page) -> None:
@@ -278,21 +276,17 @@ def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:
     try:
         hmi, url = start_hmi("--session", "test-hmi-bad", "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
         with hmi:
-            deadline = time.monotonic() + 10
-            while not bus.scene_pub.matching_status.matching:
-                assert time.monotonic() < deadline, "the HMI never subscribed"
-                time.sleep(0.05)
+            wait_until(lambda: bus.scene_pub.matching_status.matching, 10, "the HMI's subscription to the scenes")
             data = one_scene()
             for payload in (b"{not json", json.dumps({"schema": "coop.scene/0"}).encode(), json.dumps(data).encode()):
                 bus.publish_scene(payload)
             bus.feedback_pub.put(b'{"schema": "coop.feedback/1"}')
-            deadline = time.monotonic() + 10
-            while True:
-                status = json.load(urllib.request.urlopen(url + "api/status"))
-                if status["scenes"] >= 1 and status["bad_scenes"] >= 2 and status["bad_feedback"] >= 1:
-                    break
-                assert time.monotonic() < deadline, status
-                time.sleep(0.05)
+
+            def counted() -> dict | None:
+                st = json.load(urllib.request.urlopen(url + "api/status"))
+                return st if st["scenes"] >= 1 and st["bad_scenes"] >= 2 and st["bad_feedback"] >= 1 else None
+
+            status = wait_until(counted, 10, "the HMI's counts of good and bad messages", poll_s=0.05)
             assert status["scenes"] == 1 and status["bad_scenes"] == 2 and status["bad_feedback"] == 1
             assert status["cosim_online"] is True
             assert hmi.proc.poll() is None
@@ -359,7 +353,7 @@ def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, pag
     )
     try:
         headless.wait_http(f"http://127.0.0.1:{http}/api/status")
-        time.sleep(1.0)
+        demo.wait_for_output("waiting up to", 60)  # the service waits for a page (and the bridge)
         status = json.load(urllib.request.urlopen(f"http://127.0.0.1:{http}/api/status"))
         assert status["scenes"] == 0, "the scenario waits for a page"
         page.goto(f"http://127.0.0.1:{http}/")

@@ -19,6 +19,7 @@ ONE_LANE = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=LANE_W, main_lanes=1, lengt
 #: (length, width) in metres, as sumo_nets/vtypes.add.xml
 SIZE = {"ego": (4.8, 1.9), "car": (4.5, 1.8), "sports_car": (4.4, 1.9), "truck": (16.5, 2.55), "van": (5.5, 2.0)}
 EGO_LENGTH_M = SIZE["ego"][0]
+NO_SIGNALS = Signals()
 
 
 def vehicle(
@@ -31,7 +32,7 @@ def vehicle(
     d: float | None = None,
     accel: float = 0.0,
     on_ramp: bool = False,
-    signals: Signals = Signals(),
+    signals: Signals = NO_SIGNALS,
 ) -> VehicleState:
     """A vehicle with its centre at road (s, d) (d defaults to the lane centre)."""
     vtype = vtype or ("ego" if vid == "ego" else "car")

@@ -1,0 +1,170 @@
+"""The human stage: recorded gaze and a button press -> the looked-at vehicle -> an injected lane change.
+
+The scene: the ego on the centre lane at 28 m/s; a car on the right lane 40 m ahead, a car on the
+left lane 60 m ahead and a car in the ego's lane 50 m ahead, all at the ego's speed. The gaze
+samples are made as the virtual driver makes them: the target's look point projected to the
+display at each sample's ego pose, so each sample's ray passes through the target.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+import pytest
+
+from coop_sim.human.display import Display
+from coop_sim.human.messages import ButtonPress, GazeSample, button_message, gaze_message
+from coop_sim.human.selection import look_height_m
+from coop_sim.human.session import Session
+from coop_sim.human.sources import ReplaySource
+from coop_sim.human.stage import HumanStage
+from coop_sim.perception.tracker import SensorConfig
+from coop_sim.prediction.foresight import Foresight
+from coop_sim.prediction.predictor import PredictionConfig
+from coop_sim.world.types import WorldSnapshot
+from tests.unit.builders import HIGHWAY, snapshot, vehicle
+
+DT = 0.1
+SPEED = 28.0
+DISPLAY = Display()
+START = {"right_car": (340.0, 0), "lead": (350.0, 1), "left_car": (360.0, 2)}
+
+
+def scene(k: int) -> WorldSnapshot:
+    t = k * DT
+    ego = vehicle("ego", 300.0 + SPEED * t, 1, SPEED)
+    others = [vehicle(vid, s + SPEED * t, lane, SPEED) for vid, (s, lane) in START.items()]
+    return snapshot(t, ego, *others, step=k)
+
+
+def look_at(target: str, press_step: int, seq0: int, valid: bool = True, samples: int = 3) -> list[tuple[str, dict[str, Any]]]:
+    """Gaze samples at the ``samples`` steps up to the press (within the 0.3 s window), then the press."""
+    msgs = []
+    for i, k in enumerate(range(press_step - samples + 1, press_step + 1)):
+        snap = scene(k)
+        v, e = snap.by_id()[target], snap.ego
+        proj = DISPLAY.project(np.array([v.x_m, v.y_m, look_height_m(v.vtype)]), e.x_m, e.y_m, e.yaw_rad)
+        assert proj is not None, f"{target} is on the screens"
+        panel, x, y = proj
+        msgs.append(("gaze", gaze_message(GazeSample(seq=seq0 + i, t_s=snap.t_s, panel=panel, x_px=x, y_px=y, valid=valid))))
+    msgs.append(("button", button_message(ButtonPress(seq=seq0, t_s=press_step * DT))))
+    return msgs
+
+
+def press_only(press_step: int, seq: int) -> list[tuple[str, dict[str, Any]]]:
+    return [("button", button_message(ButtonPress(seq=seq, t_s=press_step * DT)))]
+
+
+class RecordingSource(ReplaySource):
+    """A replayed session whose feedback is kept (what the HMI would be sent)."""
+
+    def __init__(self, session: Session) -> None:
+        super().__init__(session)
+        self.feedback: list[dict[str, Any]] = []
+
+    def publish_feedback(self, feedback: dict[str, Any]) -> None:
+        self.feedback.append(feedback)
+
+
+def run(messages: list[tuple[str, dict[str, Any]]], steps: int) -> tuple[RecordingSource, Foresight, list]:
+    """Steps 1..steps as the loop does them: drain, then on the tick the presses before the prediction."""
+    messages = sorted(messages, key=lambda m: m[1]["device_time_us"])
+    source = RecordingSource(Session(scenario="test", description="hand-made", messages=tuple(messages)))
+    stage = HumanStage(HIGHWAY, source)
+    foresight = Foresight(HIGHWAY, DT, SensorConfig(), PredictionConfig(), seed=0)
+    events = []
+    for k in range(1, steps + 1):
+        snap = scene(k)
+        stage.drain(snap)
+        _, tick_events = foresight.tick(snap, lambda tracks, snap=snap: stage.presses(snap, tracks, foresight, "keep"))
+        events += tick_events
+    return source, foresight, events
+
+
+def kinds(events) -> list[tuple[str, str]]:
+    return [(e.kind, e.vehicle_id) for e in events]
+
+
+def test_the_looked_at_vehicle_on_the_right_gets_a_lane_change_to_the_left_injected() -> None:
+    # tracks are confirmed after 3 measurements: press at step 5
+    source, foresight, events = run(look_at("right_car", 5, seq0=0), steps=6)
+    assert kinds(events) == [("button", "ego"), ("selection", "right_car"), ("injection", "right_car"), ("feedback", "right_car")]
+    assert all(e.t_s == pytest.approx(0.5) for e in events)
+    selection = events[1]
+    assert selection.detail.startswith("left;"), "right of the ego: it would change left, into the ego's lane"
+    assert "3 samples" in selection.detail
+    assert events[2].detail.startswith("left") and "redundant" not in events[2].detail
+    assert foresight.is_injected("right_car")
+    pred = foresight.last.prediction.vehicles["keep"]["right_car"]
+    assert pred.injected and pred.p_left == 1.0
+    expected = {"t_s": pytest.approx(0.5), "selected": "right_car", "direction": "left", "reason": "selected"}
+    assert source.feedback == [expected]
+    assert json.loads(events[3].detail) == expected, "the feedback event carries the message the HMI got"
+
+
+def test_a_vehicle_on_the_left_gets_a_lane_change_to_the_right() -> None:
+    source, foresight, events = run(look_at("left_car", 5, seq0=0), steps=5)
+    assert ("selection", "left_car") in kinds(events)
+    assert next(e for e in events if e.kind == "selection").detail.startswith("right;")
+    assert foresight.last.prediction.vehicles["keep"]["left_car"].p_right == 1.0
+    assert source.feedback[-1]["direction"] == "right"
+    assert not foresight.is_injected("right_car")
+
+
+def test_a_press_without_gaze_samples_selects_nothing() -> None:
+    source, foresight, events = run(press_only(5, seq=0), steps=5)
+    assert kinds(events) == [("button", "ego"), ("selection_rejected", "ego"), ("feedback", "ego")]
+    assert events[1].detail == "no valid gaze"
+    assert source.feedback == [{"t_s": pytest.approx(0.5), "selected": None, "reason": "no valid gaze"}]
+    assert not foresight.predictor.injections.active
+
+
+def test_invalid_samples_count_as_no_gaze() -> None:
+    source, _, events = run(look_at("right_car", 5, seq0=0, valid=False), steps=5)
+    assert source.feedback[-1]["reason"] == "no valid gaze"
+    assert "injection" not in [e.kind for e in events]
+
+
+def test_gaze_older_than_the_window_is_not_used() -> None:
+    # the driver looked at the car 0.5 s before pressing: outside the 0.3 s window
+    messages = [m for m in look_at("right_car", 3, seq0=0) if m[0] == "gaze"] + press_only(8, seq=0)
+    source, _, _ = run(messages, steps=8)
+    assert source.feedback[-1]["reason"] == "no valid gaze"
+
+
+def test_a_vehicle_in_the_ego_lane_has_no_lane_change_to_inject() -> None:
+    source, foresight, events = run(look_at("lead", 5, seq0=0), steps=5)
+    assert kinds(events) == [("button", "ego"), ("selection_rejected", "lead"), ("feedback", "lead")]
+    assert "in the ego's lane" in events[1].detail
+    assert source.feedback == [{"t_s": pytest.approx(0.5), "selected": "lead", "reason": "same lane"}]
+    assert not foresight.predictor.injections.active
+
+
+def test_a_press_looking_at_empty_road_selects_nothing() -> None:
+    # looking at the right verge 60 m ahead, 15 m right of lane 0: more than 10 degrees from every vehicle
+    msgs = []
+    for i, k in enumerate(range(3, 6)):
+        e = scene(k).ego
+        proj = DISPLAY.project(np.array([e.x_m + 60.0, -15.0, 0.0]), e.x_m, e.y_m, e.yaw_rad)
+        assert proj is not None
+        msgs.append(("gaze", gaze_message(GazeSample(seq=i, t_s=k * DT, panel=proj[0], x_px=proj[1], y_px=proj[2], valid=True))))
+    source, _, _ = run([*msgs, *press_only(5, seq=0)], steps=5)
+    assert source.feedback[-1]["reason"] == "nothing near the gaze"
+
+
+def test_a_second_press_on_the_same_vehicle_cancels_its_injection() -> None:
+    source, foresight, events = run([*look_at("right_car", 5, seq0=0), *look_at("right_car", 9, seq0=10)], steps=10)
+    second = [e for e in events if e.t_s == pytest.approx(0.9)]
+    assert kinds(second) == [("button", "ego"), ("selection", "right_car"), ("injection_released", "right_car"), ("feedback", "right_car")]
+    assert second[2].detail == "left: cancelled"
+    assert [f["reason"] for f in source.feedback] == ["selected", "cancelled"]
+    assert not foresight.is_injected("right_car")
+    assert not foresight.last.prediction.vehicles["keep"]["right_car"].injected
+
+
+def test_presses_on_two_vehicles_inject_both() -> None:
+    source, foresight, _ = run([*look_at("right_car", 5, seq0=0), *look_at("left_car", 9, seq0=10)], steps=10)
+    assert [f["reason"] for f in source.feedback] == ["selected", "selected"]
+    assert foresight.is_injected("right_car") and foresight.is_injected("left_car")

@@ -1,0 +1,103 @@
+"""The run recorder: ego rows with the leader's SSMs, controller columns, vehicles with beliefs, events."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from coop_sim.contracts.columns import BELIEF_COLUMNS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.results.recording import RunRecorder
+from coop_sim.world.types import Event, Signals
+from tests.unit.builders import LANE_W, snapshot, vehicle
+
+EGO = vehicle("ego", 300.0, 1, 28.0, signals=Signals(indicator_left=True))
+LEADER = vehicle("lead", 330.0, 1, 20.0)  # bumper to bumper 330 - 2.25 - (300 + 2.4) = 25.35 m ahead
+BESIDE = vehicle("beside", 310.0, 0, 30.0)
+GAP = 330.0 - 2.25 - (300.0 + 2.4)
+
+
+def belief(p_left: float) -> dict:
+    return {
+        "p_change_left": p_left, "p_change_right": 0.0, "injected": False, "est_s_m": 330.1, "est_d_m": 3.5,
+        "est_speed_mps": 20.1, "est_accel_mps2": 0.0, "est_lat_speed_mps": 0.0, "track_confirmed": True,
+    }  # fmt: skip
+
+
+def test_the_ego_row_has_the_leader_gap_and_surrogate_safety_measures() -> None:
+    rec = RunRecorder(LANE_W)
+    rec.on_step(snapshot(0.1, EGO, LEADER, BESIDE), {}, {})
+    row = {c: rec.ego[c][0] for c in EGO_COLUMNS}
+    assert row["leader_id"] == "lead", "the car on the right lane is no leader"
+    assert row["gap_m"] == pytest.approx(GAP)
+    assert row["ttc_s"] == pytest.approx(GAP / (28.0 - 20.0))
+    assert row["thw_s"] == pytest.approx(GAP / 28.0)
+    assert row["drac_mps2"] == pytest.approx(0.5 * 8.0**2 / GAP)
+    assert (row["t_s"], row["s_m"], row["lane"], row["speed_mps"]) == (0.1, 300.0, 1, 28.0)
+    assert row["indicator_left"] and not row["indicator_right"] and not row["brake_light"]
+    assert row["behaviour"] is None and row["plan_status"] is None, "a controller without a record (reactive)"
+
+
+def test_without_a_leader_the_gap_is_nan_and_nothing_is_closing() -> None:
+    rec = RunRecorder(LANE_W)
+    rec.on_step(snapshot(0.1, EGO, BESIDE, vehicle("behind", 250.0, 1, 40.0)), {}, {})
+    assert rec.ego["leader_id"] == [None]
+    assert math.isnan(rec.ego["gap_m"][0])
+    assert rec.ego["ttc_s"] == [math.inf] and rec.ego["thw_s"] == [math.inf] and rec.ego["drac_mps2"] == [0.0]
+
+
+def test_a_slower_ego_is_not_closing_on_its_leader() -> None:
+    rec = RunRecorder(LANE_W)
+    rec.on_step(snapshot(0.1, vehicle("ego", 300.0, 1, 18.0), LEADER), {}, {})
+    assert rec.ego["ttc_s"] == [math.inf] and rec.ego["drac_mps2"] == [0.0]
+    assert rec.ego["thw_s"][0] == pytest.approx(GAP / 18.0)
+
+
+def test_the_controller_record_is_merged_into_the_ego_row() -> None:
+    rec = RunRecorder(LANE_W)
+    record = {"behaviour": "left", "plan_status": "ok", "qps_solved": 2, "plan_s_m": [300.0, 314.0], "not_a_column": 1}
+    rec.on_step(snapshot(0.1, EGO, LEADER), record, {})
+    rec.on_step(snapshot(0.2, EGO, LEADER), {"plan_status": "following"}, {})
+    assert rec.ego["behaviour"] == ["left", None]
+    assert rec.ego["plan_status"] == ["ok", "following"]
+    assert rec.ego["qps_solved"] == [2, None]
+    assert rec.ego["plan_s_m"] == [[300.0, 314.0], None]
+    assert tuple(rec.ego) == EGO_COLUMNS, "only the contract's columns"
+    assert rec.ego["gap_m"][0] == pytest.approx(GAP), "the controller does not override the measured gap"
+
+
+def test_vehicle_rows_carry_the_ground_truth_and_the_beliefs_of_their_step() -> None:
+    rec = RunRecorder(LANE_W)
+    rec.on_step(snapshot(0.1, EGO, LEADER, BESIDE), {}, {"lead": belief(0.2)})
+    rec.on_step(snapshot(0.2, EGO, LEADER), {}, {"lead": belief(0.7), "beside": belief(0.1)})
+    cols = rec.vehicles
+    assert tuple(cols) == VEHICLE_COLUMNS
+    rows = [dict(zip(cols, values, strict=True)) for values in zip(*cols.values(), strict=True)]
+    assert [(r["t_s"], r["vehicle_id"]) for r in rows] == [(0.1, "beside"), (0.1, "lead"), (0.2, "lead")]
+    assert rows[0]["p_change_left"] is None and rows[0]["track_confirmed"] is None, "not tracked then: null beliefs"
+    assert rows[1]["p_change_left"] == 0.2 and rows[2]["p_change_left"] == 0.7
+    assert rows[1]["est_s_m"] == 330.1
+    assert (rows[1]["s_m"], rows[1]["lane"], rows[1]["speed_mps"], rows[1]["length_m"]) == (330.0, 1, 20.0, 4.5)
+    assert set(BELIEF_COLUMNS) <= set(rows[0])
+
+
+def test_steps_without_an_ego_record_the_vehicles_only() -> None:
+    rec = RunRecorder(LANE_W)
+    rec.on_step(snapshot(0.1, None, LEADER), {"plan_status": "ok"}, {})
+    assert rec.ego["t_s"] == []
+    assert rec.vehicles["vehicle_id"] == ["lead"]
+
+
+def test_events_are_kept_in_the_order_they_came() -> None:
+    rec = RunRecorder(LANE_W)
+    evs = [
+        Event(t_s=3.2, kind="manoeuvre", vehicle_id="car", detail="change_left on distance_to_leader <= 50"),
+        Event(t_s=3.2, kind="cut_in_start", vehicle_id="car", detail="change_left"),
+        Event(t_s=3.0, kind="injection", vehicle_id="car", detail="left (system p = 0.40)"),
+    ]
+    for e in evs:
+        rec.on_event(e)
+    assert tuple(rec.events) == EVENT_COLUMNS
+    assert rec.events["kind"] == ["manoeuvre", "cut_in_start", "injection"]
+    assert rec.events["t_s"] == [3.2, 3.2, 3.0], "as emitted, not re-sorted"
+    assert rec.events["detail"][0] == "change_left on distance_to_leader <= 50"
