@@ -26,12 +26,17 @@ VEHICLE_COLUMNS = (
 )  # fmt: skip
 #: Columns that come from the foresight stage (null where a vehicle is not tracked).
 BELIEF_COLUMNS = VEHICLE_COLUMNS[VEHICLE_COLUMNS.index("p_change_left") :]
-EVENT_COLUMNS = ("t_s", "kind", "vehicle_id", "detail")
+EVENT_COLUMNS = (
+    "t_s", "kind", "vehicle_id", "direction", "reason", "other_vehicle_id", "from_lane", "to_lane", "seq", "device_t_s",
+    "e_v", "e_runner_up", "n_samples", "p_system", "redundant", "lateral_move_t_s", "detail",
+)  # fmt: skip
 
 #: Arrow type of each column that is not float64 ("str", "int", "bool", "list" of float64).
 COLUMN_KINDS: dict[str, str] = {
     "vehicle_id": "str", "vtype": "str", "leader_id": "str", "behaviour": "str", "plan_status": "str",
     "kind": "str", "detail": "str", "lane": "int", "qps_solved": "int",
+    "direction": "str", "reason": "str", "other_vehicle_id": "str", "from_lane": "int", "to_lane": "int", "seq": "int",
+    "n_samples": "int", "redundant": "bool",
     "indicator_left": "bool", "indicator_right": "bool", "brake_light": "bool", "injected": "bool", "track_confirmed": "bool",
     "plan_s_m": "list", "plan_d_m": "list",
     "scenario": "str", "mode": "str", "status": "str", "end_reason": "str", "error": "str", "variant": "int", "seed": "int",

@@ -72,7 +72,15 @@ class AutomatedController:
             self.lane = self.lateral.to_lane
             if self._moving:
                 self._events.append(
-                    Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"lane {self.lateral.origin_lane} -> {self.lane}")
+                    Event(
+                        t_s=t,
+                        kind="lane_change_end",
+                        vehicle_id=EGO_ID,
+                        detail=f"lane {self.lateral.origin_lane} -> {self.lane}",
+                        from_lane=self.lateral.origin_lane,
+                        to_lane=self.lane,
+                        direction=label(self.lateral.direction),
+                    )
                 )
             self.lateral = None
             self._moving = False
@@ -80,7 +88,15 @@ class AutomatedController:
             # the ego's lane change starts when its planned lateral move does (not when it is first visible)
             side = label(self.lateral.direction)
             self._events.append(
-                Event(t_s=t, kind="lane_change_start", vehicle_id=EGO_ID, detail=f"{side} from lane {self.lateral.origin_lane}")
+                Event(
+                    t_s=t,
+                    kind="lane_change_start",
+                    vehicle_id=EGO_ID,
+                    detail=f"{side} from lane {self.lateral.origin_lane}",
+                    direction=side,
+                    from_lane=self.lateral.origin_lane,
+                    to_lane=self.lateral.to_lane,
+                )
             )
             self._moving = True
         if foresight is not None and math.isclose(foresight.t_s, t):
@@ -120,7 +136,13 @@ class AutomatedController:
             self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, (a_target - self.a_mps2) / self.dt_s))
             if not self.fallback:
                 self._events.append(
-                    Event(t_s=t, kind="planner_fallback", vehicle_id=EGO_ID, detail=f"all {len(tick.all)} candidates failed")
+                    Event(
+                        t_s=t,
+                        kind="planner_fallback",
+                        vehicle_id=EGO_ID,
+                        detail=f"all {len(tick.all)} candidates failed",
+                        reason="no feasible plan",
+                    )
                 )
             self.fallback = True
             status, behaviour, cost = "fallback", "keep" if self.lateral is None else self.lateral.behaviour, math.nan
@@ -135,16 +157,31 @@ class AutomatedController:
                         kind="indicator_on",
                         vehicle_id=EGO_ID,
                         detail=f"{side}: lateral move at t = {cand.lateral.move_start_t_s:.1f} s",
+                        direction=side,
+                        lateral_move_t_s=cand.lateral.move_start_t_s,
                     )
                 )
                 self.lateral = cand.lateral
             elif cand.name == "abort":
                 self._events.append(
-                    Event(t_s=t, kind="lane_change_abort", vehicle_id=EGO_ID, detail=f"back to lane {cand.lateral.origin_lane}")
+                    Event(
+                        t_s=t,
+                        kind="lane_change_abort",
+                        vehicle_id=EGO_ID,
+                        detail=f"back to lane {cand.lateral.origin_lane}",
+                        to_lane=cand.lateral.origin_lane,
+                    )
                 )
                 if self._moving:
                     self._events.append(
-                        Event(t_s=t, kind="lane_change_end", vehicle_id=EGO_ID, detail=f"aborted, back on lane {cand.lateral.origin_lane}")
+                        Event(
+                            t_s=t,
+                            kind="lane_change_end",
+                            vehicle_id=EGO_ID,
+                            detail=f"aborted, back on lane {cand.lateral.origin_lane}",
+                            to_lane=cand.lateral.origin_lane,
+                            reason="aborted",
+                        )
                     )
                 self._moving = False
                 self.lateral = cand.lateral

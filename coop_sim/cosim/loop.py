@@ -10,6 +10,7 @@ let the controller decide the ego's next move and actuate it; hand the step to t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import time
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from coop_sim import __version__
-from coop_sim.contracts.direction import BEHAVIOURS, behaviour_of, direction_from_side
+from coop_sim.contracts.direction import BEHAVIOURS, behaviour_of, direction_from_side, label
 from coop_sim.control.controllers import Controller
 from coop_sim.cosim.observers import Observer
 from coop_sim.human.sources import Source
@@ -52,11 +53,15 @@ def _scripted_injection(
     assert snapshot.ego is not None
     track = tracks.get(spec.vehicle)
     if track is None:
-        return Event(t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="not tracked")
+        return Event(t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="not tracked", reason="not tracked")
     direction = spec.direction or direction_from_side(track.lane, corridor.lane_of_d(snapshot.ego.d_m))
     if direction is None:
         return Event(
-            t_s=snapshot.t_s, kind="injection_rejected", vehicle_id=spec.vehicle, detail="in the ego's lane: no lane change to inject"
+            t_s=snapshot.t_s,
+            kind="injection_rejected",
+            vehicle_id=spec.vehicle,
+            detail="in the ego's lane: no lane change to inject",
+            reason="same lane",
         )
     return foresight.inject(spec.vehicle, direction, snapshot.t_s, behaviour)
 
@@ -124,13 +129,13 @@ def run_scenario(
                 break
             ego_hit = False
             for collider, victim in snapshot.collisions:
-                emit(Event(t_s=snapshot.t_s, kind="collision", vehicle_id=collider, detail=f"with {victim}"))
+                emit(Event(t_s=snapshot.t_s, kind="collision", vehicle_id=collider, detail=f"with {victim}", other_vehicle_id=victim))
                 ego_hit = ego_hit or EGO_ID in (collider, victim)
             for ev in lanes.update(snapshot):
                 emit(ev)
                 if ev.kind == "lane_change_end" and ev.vehicle_id in cut_ins:
                     cut_ins.discard(ev.vehicle_id)
-                    emit(Event(t_s=ev.t_s, kind="cut_in_end", vehicle_id=ev.vehicle_id, detail=ev.detail))
+                    emit(dataclasses.replace(ev, kind="cut_in_end"))
             for m in script.due(snapshot):
                 backend.change_lane(m.actor_id, m.direction)
                 if m.desired_speed_mps is not None:
@@ -141,11 +146,13 @@ def run_scenario(
                         kind="manoeuvre",
                         vehicle_id=m.actor_id,
                         detail=f"{m.action} on {m.trigger.kind} <= {m.trigger.threshold:g}",
+                        direction=label(m.direction),
+                        reason=m.trigger.kind,
                     )
                 )
                 if m.cut_in:
                     cut_ins.add(m.actor_id)
-                    emit(Event(t_s=snapshot.t_s, kind="cut_in_start", vehicle_id=m.actor_id, detail=m.action))
+                    emit(Event(t_s=snapshot.t_s, kind="cut_in_start", vehicle_id=m.actor_id, detail=m.action, direction=label(m.direction)))
             if human is not None:
                 human.drain(snapshot)
                 for ev in human.take_events():

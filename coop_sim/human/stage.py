@@ -26,6 +26,10 @@ from coop_sim.world.road import Corridor
 from coop_sim.world.types import EGO_ID, Event, WorldSnapshot
 
 
+def _finite_or_none(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
 class HumanStage:
     def __init__(self, corridor: Corridor, source: Source, display: Display | None = None, config: SelectionConfig | None = None) -> None:
         self.corridor = corridor
@@ -59,7 +63,12 @@ class HumanStage:
         """What the press got (the vehicle and direction, or why nothing): published for the HMI and
         recorded as a ``feedback`` event whose detail is the message's JSON, so a replay shows
         exactly what the live HMI showed."""
-        events.append(Event(t_s=item["t_s"], kind="feedback", vehicle_id=item.get("selected") or EGO_ID, detail=json.dumps(item)))
+        events.append(
+            Event(
+                t_s=item["t_s"], kind="feedback", vehicle_id=item.get("selected") or EGO_ID, detail=json.dumps(item),
+                reason=item["reason"], direction=item.get("direction"),
+            )
+        )  # fmt: skip
         self.source.publish_feedback(item)
 
     def _pose_at(self, t_s: float) -> tuple[float, float, float]:
@@ -74,7 +83,16 @@ class HumanStage:
         while self.input.presses:
             press = self.input.presses.popleft()
             t = snapshot.t_s
-            events.append(Event(t_s=t, kind="button", vehicle_id=EGO_ID, detail=f"seq {press.seq} at device {press.t_s:.2f} s"))
+            events.append(
+                Event(
+                    t_s=t,
+                    kind="button",
+                    vehicle_id=EGO_ID,
+                    detail=f"seq {press.seq} at device {press.t_s:.2f} s",
+                    seq=press.seq,
+                    device_t_s=press.t_s,
+                )
+            )
             samples = self.input.window(press.t_s, self.config.window_s)
             rays = [self.display.ray_world(s.panel, s.x_px, s.y_px, *self._pose_at(s.t_s)) for s in samples]
             cands = [
@@ -85,7 +103,12 @@ class HumanStage:
             ]
             sel = select(rays, cands, self.config)
             if sel.vehicle_id is None:
-                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=sel.reason))
+                events.append(
+                    Event(
+                        t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=sel.reason, reason=sel.reason,
+                        e_v=_finite_or_none(sel.e_best), e_runner_up=_finite_or_none(sel.e_second), n_samples=sel.n_samples,
+                    )
+                )  # fmt: skip
                 self._feedback(events, {"t_s": t, "selected": None, "reason": sel.reason})
                 continue
             lane = tracks[sel.vehicle_id].lane
@@ -99,11 +122,20 @@ class HumanStage:
                         kind="selection_rejected",
                         vehicle_id=sel.vehicle_id,
                         detail=f"in the ego's lane: no lane change to inject; {detail}",
+                        reason=wire.SAME_LANE,
+                        e_v=_finite_or_none(sel.e_best),
+                        e_runner_up=_finite_or_none(sel.e_second),
+                        n_samples=sel.n_samples,
                     )
                 )
                 self._feedback(events, {"t_s": t, "selected": sel.vehicle_id, "reason": wire.SAME_LANE})
                 continue
-            events.append(Event(t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{direction.label}; {detail}"))
+            events.append(
+                Event(
+                    t_s=t, kind="selection", vehicle_id=sel.vehicle_id, detail=f"{direction.label}; {detail}", direction=direction.label,
+                    e_v=_finite_or_none(sel.e_best), e_runner_up=_finite_or_none(sel.e_second), n_samples=sel.n_samples,
+                )
+            )  # fmt: skip
             if foresight.is_injected(sel.vehicle_id):
                 # a second press on the same vehicle cancels its injection
                 cancelled = foresight.cancel(sel.vehicle_id, t)

@@ -43,7 +43,14 @@ class Foresight:
         tracks = {t.vehicle_id: t for t in self.tracker.step(sense(snapshot, self.sensor, self.rng))}
         self._tracks = tracks
         events = [
-            Event(t_s=snapshot.t_s, kind="injection_released", vehicle_id=inj.vehicle_id, detail=f"{label(inj.direction)}: {reason}")
+            Event(
+                t_s=snapshot.t_s,
+                kind="injection_released",
+                vehicle_id=inj.vehicle_id,
+                detail=f"{label(inj.direction)}: {reason}",
+                direction=label(inj.direction),
+                reason=reason,
+            )
             for inj, reason in self.predictor.injections.release_due(
                 snapshot.t_s,
                 tracks,
@@ -68,7 +75,7 @@ class Foresight:
             raise ValueError(f"ego_behaviour must be one of {ALTERNATIVES}")
         track = self._tracks.get(vehicle_id)
         if track is None:
-            return Event(t_s=t_s, kind="injection_rejected", vehicle_id=vehicle_id, detail="not tracked")
+            return Event(t_s=t_s, kind="injection_rejected", vehicle_id=vehicle_id, detail="not tracked", reason="not tracked")
         target = track.lane + direction
         if not (0 <= target < self.corridor.main_lanes):
             return Event(
@@ -76,13 +83,18 @@ class Foresight:
                 kind="injection_rejected",
                 vehicle_id=vehicle_id,
                 detail=f"no lane to the {label(direction)} of lane {track.lane}",
+                reason="no lane on that side",
+                direction=label(direction),
             )
         own = self.last.prediction.vehicles[ego_behaviour].get(vehicle_id) if self.last else None
         p_own = 0.0 if own is None or own.injected else (own.p_left if direction == 1 else own.p_right)
         redundant = p_own >= self.config.display_threshold
         self.predictor.injections.inject(vehicle_id, direction, t_s, track.lane, redundant)
         detail = label(direction) + (f" redundant (system p = {p_own:.2f})" if redundant else f" (system p = {p_own:.2f})")
-        return Event(t_s=t_s, kind="injection", vehicle_id=vehicle_id, detail=detail)
+        return Event(
+            t_s=t_s, kind="injection", vehicle_id=vehicle_id, detail=detail, direction=label(direction), p_system=p_own, redundant=redundant,
+            from_lane=track.lane, to_lane=target,
+        )  # fmt: skip
 
     def is_injected(self, vehicle_id: str) -> bool:
         """Whether the driver's injection on ``vehicle_id`` is active."""
@@ -92,7 +104,10 @@ class Foresight:
         inj = self.predictor.injections.cancel(vehicle_id)
         if inj is None:
             return None
-        return Event(t_s=t_s, kind="injection_released", vehicle_id=vehicle_id, detail=f"{label(inj.direction)}: cancelled")
+        return Event(
+            t_s=t_s, kind="injection_released", vehicle_id=vehicle_id, detail=f"{label(inj.direction)}: cancelled",
+            direction=label(inj.direction), reason="cancelled",
+        )  # fmt: skip
 
     def vehicle_columns(self, ego_behaviour: str) -> dict[str, dict[str, Any]]:
         """Per vehicle: the beliefs recorded in vehicles.parquet (for the ego's current behaviour)."""

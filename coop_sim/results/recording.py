@@ -33,10 +33,8 @@ class RunRecorder:
         pass
 
     def on_event(self, event: Event) -> None:
-        self.events["t_s"].append(event.t_s)
-        self.events["kind"].append(event.kind)
-        self.events["vehicle_id"].append(event.vehicle_id)
-        self.events["detail"].append(event.detail)
+        for c in EVENT_COLUMNS:
+            self.events[c].append(getattr(event, c))
 
     def on_step(self, snapshot: WorldSnapshot, record: Mapping[str, Any], beliefs: Mapping[str, Mapping[str, Any]]) -> None:
         ego = snapshot.ego

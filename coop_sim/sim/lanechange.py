@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from coop_sim.contracts.direction import label
 from coop_sim.world.road import Corridor
 from coop_sim.world.types import Event, WorldSnapshot
 
@@ -52,13 +53,25 @@ class LaneChangeDetector:
                     st.changing, st.direction = True, 1 if offset > 0 else -1
                     side = "left" if offset > 0 else "right"
                     events.append(
-                        Event(t_s=snapshot.t_s, kind="lane_change_start", vehicle_id=v.vehicle_id, detail=f"{side} from lane {st.lane}")
+                        Event(
+                            t_s=snapshot.t_s,
+                            kind="lane_change_start",
+                            vehicle_id=v.vehicle_id,
+                            detail=f"{side} from lane {st.lane}",
+                            direction=side,
+                            from_lane=st.lane,
+                        )
                     )
                 continue
             nearest = self._corridor.lane_of_d(v.d_m)
             if abs(v.d_m - self._corridor.lane_centre_d(nearest)) < END_OFFSET_M:
                 detail = f"lane {st.lane} -> {nearest}" if nearest != st.lane else f"aborted, back on lane {st.lane}"
-                events.append(Event(t_s=snapshot.t_s, kind="lane_change_end", vehicle_id=v.vehicle_id, detail=detail))
+                events.append(
+                    Event(
+                        t_s=snapshot.t_s, kind="lane_change_end", vehicle_id=v.vehicle_id, detail=detail, from_lane=st.lane, to_lane=nearest,
+                        direction=label(st.direction) if nearest != st.lane else None, reason=None if nearest != st.lane else "aborted",
+                    )
+                )  # fmt: skip
                 st.lane, st.changing, st.direction = nearest, False, 0
         for gone in set(self._states) - seen:
             del self._states[gone]

@@ -92,12 +92,37 @@ class EgoCommand:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Event:
-    """A discrete event of a run (``events.parquet``)."""
+    """A discrete event of a run (``events.parquet``): typed fields for what its kind carries (None
+    where it carries nothing), ``detail`` as readable text for the rest."""
 
     t_s: float
     kind: str
     vehicle_id: str
     detail: str = ""
+    direction: str | None = None
+    """"left" or "right": of a lane change, a selection, an injection."""
+    reason: str | None = None
+    """Why: a press's feedback reason, an injection's release, a rejection."""
+    other_vehicle_id: str | None = None
+    """The other vehicle: a collision's partner."""
+    from_lane: int | None = None
+    to_lane: int | None = None
+    seq: int | None = None
+    """A button press's sequence number at its source."""
+    device_t_s: float | None = None
+    """A button press's time on its device's clock."""
+    e_v: float | None = None
+    """A selection's e_v = sin(alpha) of the selected vehicle (Eq. 1) ..."""
+    e_runner_up: float | None = None
+    """... and of the runner-up."""
+    n_samples: int | None = None
+    """Gaze samples a selection used."""
+    p_system: float | None = None
+    """An injection: the system's own probability of that lane change when the driver pressed."""
+    redundant: bool | None = None
+    """An injection the system already predicted (p_system at or above the display threshold)."""
+    lateral_move_t_s: float | None = None
+    """indicator_on: when the lateral move starts."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
