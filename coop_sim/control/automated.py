@@ -50,6 +50,7 @@ class AutomatedController:
         self.lateral: LateralPlan | None = None
         self.fallback = False
         self._alternatives_due_t_s = -math.inf
+        self._injected: frozenset[str] = frozenset()
         self._moving = False
 
     def drain_events(self) -> list[Event]:
@@ -104,6 +105,8 @@ class AutomatedController:
         else:
             self._record = {**self._record, "plan_status": "following", "solve_time_ms": 0.0, "plan_time_ms": 0.0, "qps_solved": 0}
         s, v, a = integrate(ego.s_m, self.v_mps, self.a_mps2, self.jerk_mps3, self.dt_s)
+        # the brake light follows the step's mean deceleration (what the speed does over the step)
+        mean_accel = (v - self.v_mps) / self.dt_s
         self.v_mps, self.a_mps2 = v, a
         t_next = t + self.dt_s
         if self.lateral is None:
@@ -113,7 +116,9 @@ class AutomatedController:
         x, y = self.corridor.to_world(s, d)
         yaw = math.atan2(d_rate, max(v, 0.1))
         direction = self.lateral.direction if self.lateral is not None and t_next < self.lateral.end_t_s else 0
-        signals = Signals(indicator_left=direction > 0, indicator_right=direction < 0, brake_light=a < self.config.brake_light_mps2)
+        signals = Signals(
+            indicator_left=direction > 0, indicator_right=direction < 0, brake_light=mean_accel < self.config.brake_light_mps2
+        )
         return EgoCommand(x_m=x, y_m=y, yaw_rad=yaw, speed_mps=v, signals=signals)
 
     def _tick(self, snapshot: WorldSnapshot, foresight: ForesightOutput) -> None:
@@ -124,7 +129,10 @@ class AutomatedController:
             t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t)
         )
         tracks = list(foresight.tracks.values())
-        alternatives = t >= self._alternatives_due_t_s - 1e-9 or self.fallback
+        injected = frozenset(vid for preds in foresight.prediction.vehicles.values() for vid, p in preds.items() if p.injected)
+        # the alternatives are replanned on their period, and at once when the driver's input changed
+        alternatives = t >= self._alternatives_due_t_s - 1e-9 or self.fallback or injected != self._injected
+        self._injected = injected
         t0 = time.perf_counter()
         tick = self.planner.plan(state, self.lateral, foresight.prediction, tracks, alternatives=alternatives)
         plan_ms = (time.perf_counter() - t0) * 1e3

@@ -114,7 +114,7 @@ def run_scenario(
         if controller.takes_ego:
             backend.take_ego()
         lanes = LaneChangeDetector(corridor, skip=frozenset({EGO_ID}) if controller.reports_lane_changes else frozenset())
-        script = ScriptRunner(scenario.manoeuvres, corridor)
+        script = ScriptRunner(scenario.manoeuvres, corridor, {a.actor_id: a.desired_speed_mps for a in scenario.actors})
         cut_ins: set[str] = set()
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
         pending_injections = sorted(scenario.injections, key=lambda i: i.at_s)

@@ -39,9 +39,9 @@ def generate_session(scenario: Scenario, backend: Backend) -> Session:
 
 
 def session_for(scenario: Scenario, make_backend: Callable[[], Backend]) -> Session:
-    """The committed session for the nominal scenario, else a generated one (a reference run on a
-    backend from ``make_backend``)."""
+    """The committed session for the nominal scenario as its file has it, else (a variant, or
+    ``--set`` overrides) a generated one (a reference run on a backend from ``make_backend``)."""
     path = session_path(scenario.name)
-    if scenario.variant == 0 and path.exists():
+    if scenario.variant == 0 and not scenario.overrides and path.exists():
         return read_session(path)
     return generate_session(scenario, make_backend())

@@ -12,8 +12,10 @@ SUMO step); a test checks the batch against filterpy's filter step by step.
 
 Lifecycle: a track is *confirmed* after ``confirm_hits`` accepted measurements, *coasts* (predicts
 only) through dropouts up to ``coast_s``, and is deleted after that. A non-finite measurement, a
-physically absurd one, or one outside the innovation gate is rejected and counted, never used; a
-vehicle that keeps reappearing far from its track (teleport) gets a new track.
+physically absurd one, or one outside the innovation gate is rejected and counted, never used,
+unless it fits the gate with the larger process noise of a manoeuvre (``manoeuvre_jerk_noise_mps3``:
+a vehicle braking hard and re-accelerating is followed, not gated out); a vehicle that keeps
+reappearing far from its track (teleport) gets a new track.
 """
 
 from __future__ import annotations
@@ -52,9 +54,20 @@ class SensorConfig:
     """Process noise: standard deviation of the longitudinal jerk (white-noise jerk model)."""
     lateral_accel_noise_mps2: float = 0.5
     """Process noise: standard deviation of the lateral acceleration."""
+    manoeuvre_jerk_noise_mps3: float = 15.0
+    """Process noise of a manoeuvre: a measurement outside the gate is tried again with this much
+    longitudinal jerk noise (a braking or re-acceleration of 0 -> 4.5 m/s^2 in 0.3 s is 15 m/s^3)
+    before it is rejected, so a real manoeuvre is followed rather than gated out."""
 
     def __post_init__(self) -> None:
-        for name in ("front_range_m", "rear_range_m", "coast_s", "jerk_noise_mps3", "lateral_accel_noise_mps2"):
+        for name in (
+            "front_range_m",
+            "rear_range_m",
+            "coast_s",
+            "jerk_noise_mps3",
+            "lateral_accel_noise_mps2",
+            "manoeuvre_jerk_noise_mps3",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"sensor.{name} must be a positive number (got {value})")
@@ -163,6 +176,8 @@ class TrackerStats:
     rejected_non_finite: int = 0
     rejected_absurd: int = 0
     rejected_gate: int = 0
+    manoeuvres: int = 0
+    """Measurements outside the normal gate accepted with the manoeuvre noise."""
     restarts: int = 0
     deleted: int = 0
 
@@ -174,6 +189,10 @@ class Tracker:
         self.config = config
         self.dt_s = dt_s
         self.F, self.Q, self.H, self.R = model_matrices(dt_s, config)
+        # the extra process noise of a manoeuvre (longitudinal jerk, and lateral acceleration of a lane change)
+        self.Q_manoeuvre = np.zeros((5, 5))
+        self.Q_manoeuvre[:3, :3] = Q_discrete_white_noise(dim=3, dt=dt_s, var=config.manoeuvre_jerk_noise_mps3**2)
+        self.Q_manoeuvre[3:, 3:] = Q_discrete_white_noise(dim=2, dt=dt_s, var=(4 * config.lateral_accel_noise_mps2) ** 2)
         self._lane_of_d = lane_of_d
         self.ids: list[str] = []
         self.x = np.zeros((0, 5))
@@ -221,6 +240,16 @@ class Tracker:
             S_inv = np.linalg.inv(S)
             d2 = np.einsum("ni,nij,nj->n", y, S_inv, y)
             ok = d2 <= GATE_CHI2
+            if not ok.all():
+                # outside the gate: a manoeuvre (the model's jerk noise too small for it) or an outlier;
+                # retried with the manoeuvre noise, kept if it fits that (the track follows the manoeuvre)
+                P = P.copy()
+                P[~ok] = P[~ok] + self.Q_manoeuvre
+                S = H @ P @ H.T + R
+                S_inv = np.linalg.inv(S)
+                d2 = np.einsum("ni,nij,nj->n", y, S_inv, y)
+                self.stats.manoeuvres += int(np.count_nonzero(~ok & (d2 <= GATE_CHI2)))
+                ok = d2 <= GATE_CHI2
             K = P @ H.T @ S_inv
             x_new = x + np.einsum("nij,nj->ni", K, y)
             I_KH = np.eye(5) - K @ H

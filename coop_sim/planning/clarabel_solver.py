@@ -11,7 +11,7 @@ import time
 import clarabel
 import numpy as np
 
-from coop_sim.planning.qp import QPInstance
+from coop_sim.planning.qp import QPInstance, TreeInstance
 from coop_sim.planning.solver import SolveResult
 
 _OK = {"Solved", "AlmostSolved"}
@@ -26,11 +26,10 @@ def _settings() -> clarabel.DefaultSettings:
 _SETTINGS = _settings()
 
 
-def solve(qp: QPInstance) -> SolveResult:
-    t = qp.template
+def solve(qp: QPInstance | TreeInstance) -> SolveResult:
     t0 = time.perf_counter()
-    cones = [clarabel.ZeroConeT(t.n_eq), clarabel.NonnegativeConeT(t.n_ineq)]
-    solver = clarabel.DefaultSolver(t.P, qp.q, t.A, qp.b, cones, _SETTINGS)
+    cones = [clarabel.ZeroConeT(qp.n_eq), clarabel.NonnegativeConeT(qp.n_ineq)]
+    solver = clarabel.DefaultSolver(qp.P, qp.q, qp.A, qp.b, cones, _SETTINGS)
     sol = solver.solve()
     status = str(sol.status).split(".")[-1]
     ok = status in _OK
@@ -42,5 +41,5 @@ def solve(qp: QPInstance) -> SolveResult:
 class ClarabelSolver:
     """:func:`solve` as a :class:`~coop_sim.planning.solver.Solver`."""
 
-    def solve(self, qp: QPInstance) -> SolveResult:
+    def solve(self, qp: QPInstance | TreeInstance) -> SolveResult:
         return solve(qp)

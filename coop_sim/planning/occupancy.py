@@ -3,6 +3,7 @@ the bounds they put on the ego's position for one lateral plan and scene composi
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -20,36 +21,104 @@ OCCUPY_BOTH_S = 0.8
 OTHER_LANE_CHANGE_S = 3.0
 #: Time headway the target-lane follower needs behind the ego when the ego moves in front of it.
 FOLLOWER_HEADWAY_S = 0.6
-#: Other vehicles are predicted with their estimated acceleration for this long, then at constant
-#: speed (a constant-acceleration model is only good for a short time; a car braking behind a truck
-#: keeps braking for a while, one accelerating away keeps going).
-CONSTANT_ACCEL_S = 2.0
+#: Other vehicles are predicted with their estimated acceleration decaying with this time constant
+#: (a momentary braking blip is not held for seconds; a car braking behind a truck still loses
+#: ``a * ACCEL_DECAY_S`` of speed), bounded to ``PREDICTED_ACCEL_MPS2``, never reversing.
+ACCEL_DECAY_S = 1.5
+PREDICTED_ACCEL_MPS2 = (-6.0, 3.0)
 
 
 def predict_positions(s_m: float, v_mps: float, a_mps2: float, times: np.ndarray) -> np.ndarray:
-    """Constant acceleration for ``CONSTANT_ACCEL_S`` (never reversing), constant speed after."""
+    """Positions at ``times`` with the acceleration decaying as ``a exp(-t / ACCEL_DECAY_S)``
+    (bounded), never reversing: a stopping vehicle stays where it stops."""
     v = max(v_mps, 0.0)
-    t_a = CONSTANT_ACCEL_S if a_mps2 >= 0.0 else min(CONSTANT_ACCEL_S, v / -a_mps2 if a_mps2 < 0 else CONSTANT_ACCEL_S)
-    ta = np.minimum(times, t_a)
-    v_after = v + a_mps2 * t_a
-    return s_m + v * ta + 0.5 * a_mps2 * ta * ta + v_after * (times - ta)
+    a = min(max(a_mps2, PREDICTED_ACCEL_MPS2[0]), PREDICTED_ACCEL_MPS2[1])
+    tau = ACCEL_DECAY_S
+    t = times
+    if a < 0.0 and v + a * tau < 0.0:  # stops at t_stop, where v + a tau (1 - exp(-t/tau)) = 0
+        t_stop = -tau * math.log(1.0 + v / (a * tau))
+        t = np.minimum(times, t_stop)
+    return s_m + v * t + a * tau * (t - tau * (1.0 - np.exp(-t / tau)))
+
+
+#: The gap a predicted follower keeps behind its leader: the closing motif's desired headway and
+#: standstill gap (Treiber & Kesting 2013: T = 1.0-1.5 s, s0 = 2 m).
+FOLLOW_HEADWAY_S = 1.2
+FOLLOW_STANDSTILL_M = 2.0
+#: The ego's width (m) for the lateral overlap (``sumo_nets/vtypes.add.xml``: 1.9 m).
+EGO_WIDTH_M = 1.9
+#: Crossing times an injected vehicle that is not moving sideways yet is planned for: spread evenly
+#: over its merge window, from the earliest it can cross (a lateral move starting now) to the latest.
+WINDOW_BRANCHES = 3
+#: Lateral speed (m/s) above which a vehicle counts as moving towards the line.
+MOVING_LAT_SPEED_MPS = 0.3
+#: Lateral clearance (m) between the ego's side and another vehicle's below which the two overlap
+#: (they occupy the same stretch of road across): the ego must keep behind a leader it overlaps.
+LATERAL_CLEARANCE_M = 0.5
+
+
+def _smoothstep(tau: np.ndarray) -> np.ndarray:
+    t = np.clip(tau, 0.0, 1.0)
+    return t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
 
 
 class Occupancy:
     """Predicted positions and lane occupancy of the tracked vehicles over the horizon's knots."""
 
-    def __init__(self, t0_s: float, ego: EgoState, tracks: list[Track], times: np.ndarray, corridor: Corridor) -> None:
+    def __init__(
+        self, t0_s: float, ego: EgoState, tracks: list[Track], times: np.ndarray, corridor: Corridor, standstill_gap_m: float = 0.0
+    ) -> None:
         self.times = times[1:]  # knots 1..N, relative
         self.corridor = corridor
         self.ego = ego
+        self.standstill_gap_m = standstill_gap_m
         self.tracks = [t for t in tracks if t.confirmed and not math.isnan(t.s_m)]
         self.pos = {t.vehicle_id: predict_positions(t.s_m, t.speed_mps, t.accel_mps2, self.times) for t in self.tracks}
         self.by_id = {t.vehicle_id: t for t in self.tracks}
-        self._cache: dict[tuple[str, int], tuple[int, int, np.ndarray, np.ndarray]] = {}
+        self._follow_leaders()
+        self._cache: dict[tuple[str, int, float | None], tuple[int, int, np.ndarray, np.ndarray]] = {}
 
-    def lanes_of(self, tr: Track, direction: int) -> tuple[int, int, np.ndarray, np.ndarray]:
-        """(origin lane, target lane, mask in origin, mask in target) over the knots."""
-        key = (tr.vehicle_id, direction)
+    def _follow_leaders(self) -> None:
+        """A vehicle cannot drive through the one ahead of it in its lane: its predicted positions are
+        capped at its leader's, less the gap a driver keeps (``FOLLOW_HEADWAY_S`` at the leader's speed
+        and a standstill gap, or the gap it has if that is less), front to back so a queue slows as one. A car closing on a slow truck is
+        so predicted to slow to the truck's speed (and, if it cuts in, to be that slow: the cautious
+        assumption for the ego)."""
+        by_lane: dict[int, list[Track]] = {}
+        for t in self.tracks:
+            by_lane.setdefault(t.lane, []).append(t)
+        for lane_tracks in by_lane.values():
+            lane_tracks.sort(key=lambda t: -t.s_m)
+            for lead, tr in itertools.pairwise(lane_tracks):
+                half = 0.5 * (lead.length_m + tr.length_m)
+                desired = FOLLOW_STANDSTILL_M + FOLLOW_HEADWAY_S * max(lead.speed_mps, 0.0)
+                # one already closer than it would like keeps its gap (it follows, it does not stop)
+                keep = min(desired, max(lead.s_m - tr.s_m - half, FOLLOW_STANDSTILL_M))
+                capped = np.minimum(self.pos[tr.vehicle_id], self.pos[lead.vehicle_id] - half - keep)
+                # never backwards: a vehicle already too close holds its place rather than reversing
+                self.pos[tr.vehicle_id] = np.maximum.accumulate(np.maximum(capped, tr.s_m))
+
+    def moving_towards(self, tr: Track, direction: int) -> bool:
+        return tr.lat_speed_mps * direction > MOVING_LAT_SPEED_MPS
+
+    def merge_window(self, tr: Track, direction: int) -> tuple[float, ...]:
+        """Crossing times (relative) to plan for when ``tr`` is said to change lanes but is not seen
+        moving yet: from the earliest (a lateral move starting now: half of it to the line) to the
+        latest (its lane's end, less half a move, or the horizon's end), ``WINDOW_BRANCHES`` of them."""
+        early = 0.5 * OTHER_LANE_CHANGE_S
+        late = float(self.times[-1])
+        end = self.corridor.lane_end_s_m.get(tr.lane)
+        if end is not None and end < self.corridor.length_m - 1.0:
+            late = min(late, (end - tr.front_s_m) / max(tr.speed_mps, 1.0) - 0.5 * OTHER_LANE_CHANGE_S)
+        late = max(late, early)
+        if late - early < 1e-6:
+            return (early,)
+        return tuple(float(t) for t in np.linspace(early, late, WINDOW_BRANCHES))
+
+    def lanes_of(self, tr: Track, direction: int, t_cross_s: float | None = None) -> tuple[int, int, np.ndarray, np.ndarray]:
+        """(origin lane, target lane, mask in origin, mask in target) over the knots; ``t_cross_s``
+        (relative) overrides the predicted crossing time of a vehicle not moving yet."""
+        key = (tr.vehicle_id, direction, t_cross_s)
         hit = self._cache.get(key)
         if hit is not None:
             return hit
@@ -61,35 +130,72 @@ class Occupancy:
             target = lane + direction
             line_d = self.corridor.lane_centre_d(lane) + 0.5 * direction * self.corridor.lane_width_m
             lat = tr.lat_speed_mps * direction
-            if lat > 0.3:  # already moving: time to the line at the current lateral speed
+            if lat > MOVING_LAT_SPEED_MPS:  # already moving: time to the line at the current lateral speed
                 t_cross = max((line_d - tr.d_m) * direction, 0.0) / lat
+            elif t_cross_s is not None:
+                t_cross = t_cross_s
             else:
                 t_cross = 0.5 * OTHER_LANE_CHANGE_S
             out = (lane, target, self.times < t_cross + OCCUPY_BOTH_S, self.times >= t_cross - OCCUPY_BOTH_S)
         self._cache[key] = out
         return out
 
-    def bounds(self, lateral: LateralPlan, composition: Composition, t0_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Leader (upper) and follower (lower) bounds on the ego's centre at knots 1..N."""
+    def lateral_path(self, tr: Track, direction: int, t_cross_s: float | None = None) -> np.ndarray:
+        """The vehicle's predicted lateral position ``d`` at knots 1..N: where it is for a vehicle
+        keeping its lane; for a changer already moving, at its lateral speed until the target lane's
+        centre; for one not moving yet, a lateral move of ``OTHER_LANE_CHANGE_S`` centred on its
+        crossing time (``t_cross_s``, default: starting now)."""
+        if direction == 0:
+            return np.full(len(self.times), tr.d_m)
+        target_d = self.corridor.lane_centre_d(tr.lane + direction)
+        lat = tr.lat_speed_mps * direction
+        if lat > MOVING_LAT_SPEED_MPS:
+            return tr.d_m + direction * np.minimum(lat * self.times, abs(target_d - tr.d_m))
+        t_cross = 0.5 * OTHER_LANE_CHANGE_S if t_cross_s is None else t_cross_s
+        start = t_cross - 0.5 * OTHER_LANE_CHANGE_S
+        return tr.d_m + (target_d - tr.d_m) * _smoothstep((self.times - start) / OTHER_LANE_CHANGE_S)
+
+    def bounds(
+        self, lateral: LateralPlan, composition: Composition, t0_s: float, crossings: dict[str, float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Leader (upper: safety, and comfort) and follower (lower) bounds on the ego's centre at knots 1..N.
+
+        ``crossings``: vehicle id -> crossing time (relative) of injected vehicles not moving yet. Such
+        a vehicle is let in (the ego keeps behind it from its crossing on) when it will be ahead of the
+        ego, or beside it, at its crossing time; one clearly behind the ego then merges behind it.
+        """
         ego = self.ego
         abs_t = t0_s + self.times
-        ego_lane = np.array([lateral.lane_at(t) for t in abs_t])
+        ego_d = np.array([lateral.d_at(t, self.corridor) for t in abs_t])
+        ego_half_width = 0.5 * EGO_WIDTH_M
         upper = np.full(len(self.times), np.inf)
+        comfort = np.full(len(self.times), np.inf)
         lower = np.full(len(self.times), -np.inf)
         changers = composition.changers()
+        crossings = crossings or {}
         follower_lane = lateral.to_lane if lateral.kind == "change" and lateral.to_lane != lateral.origin_lane else None
         intruding = abs_t >= lateral.move_start_t_s
         for tr in self.tracks:
-            o_lane, t_lane, in_o, in_t = self.lanes_of(tr, changers.get(tr.vehicle_id, 0))
-            occ_ego = (in_o & (ego_lane == o_lane)) | (in_t & (ego_lane == t_lane))
+            t_cross = crossings.get(tr.vehicle_id)
+            direction = changers.get(tr.vehicle_id, 0)
+            o_lane, t_lane, in_o, in_t = self.lanes_of(tr, direction, t_cross)
+            # overlapping across: the ego's and the vehicle's sides closer than the clearance
+            d_veh = self.lateral_path(tr, direction, t_cross)
+            occ_ego = np.abs(ego_d - d_veh) < ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M
             half = 0.5 * (tr.length_m + ego.length_m)
-            if tr.s_m > ego.s_m:
+            lead = tr.s_m > ego.s_m
+            if not lead and t_cross is not None:
+                k = min(int(np.searchsorted(self.times, t_cross)), len(self.times) - 1)
+                lead = self.pos[tr.vehicle_id][k] > ego.s_m + max(ego.v_mps, 0.0) * self.times[k] - half
+            if lead:
                 if occ_ego.any():
-                    bound = self.pos[tr.vehicle_id] - half
+                    bound = self.pos[tr.vehicle_id] - half - self.standstill_gap_m
                     upper = np.where(occ_ego, np.minimum(upper, bound), upper)
+                    if t_cross is None:  # a hypothetical crossing time is kept safe, not comfortable
+                        comfort = np.where(occ_ego, np.minimum(comfort, bound), comfort)
             elif follower_lane is not None:
                 occ_f = intruding & ((in_o & (o_lane == follower_lane)) | (in_t & (t_lane == follower_lane)))
                 if occ_f.any():
                     bound = self.pos[tr.vehicle_id] + half + FOLLOWER_HEADWAY_S * max(tr.speed_mps, 0.0)
                     lower = np.where(occ_f, np.maximum(lower, bound), lower)
-        return upper, lower
+        return upper, comfort, lower

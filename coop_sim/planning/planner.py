@@ -12,6 +12,7 @@ only before the ego crosses the lane line.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,10 +21,10 @@ from coop_sim.perception.tracker import Track
 from coop_sim.planning.inputs import EgoState, PlannerConfig
 from coop_sim.planning.lateral import Candidate, LateralPlan, candidates
 from coop_sim.planning.occupancy import Occupancy
-from coop_sim.planning.qp import QPLimits, QPTemplate, build, consistent_initial_accel
+from coop_sim.planning.qp import QPInstance, QPLimits, QPTemplate, TreeInstance, TreeTemplate, build, build_tree, consistent_initial_accel
 from coop_sim.planning.selection import FAILED_COST, CandidateResult, select_behaviour
 from coop_sim.planning.solver import Solver, SolveResult
-from coop_sim.prediction.predictor import Prediction
+from coop_sim.prediction.predictor import Composition, Prediction
 from coop_sim.world.road import Corridor
 
 
@@ -52,6 +53,7 @@ class Planner:
         self.templates = {f: QPTemplate(config.horizon_knots, config.knot_dt_s, with_follower=f) for f in (False, True)}
         for tpl in self.templates.values():  # build the fixed matrices once, before the first tick
             _ = tpl.P, tpl.A
+        self._trees: dict[tuple[bool, int], TreeTemplate] = {}
 
     @property
     def limits(self) -> QPLimits:
@@ -61,45 +63,102 @@ class Planner:
     def plan(
         self, ego: EgoState, current: LateralPlan | None, prediction: Prediction, tracks: list[Track], alternatives: bool = True
     ) -> TickPlan:
-        """Plan this tick; ``alternatives=False`` replans only the committed behaviour."""
+        """Plan this tick; ``alternatives=False`` replans only the committed behaviour.
+
+        Each candidate is one optimisation over its compositions: a contingency plan whose first
+        interval is shared (what is executed) and whose branches, one per composition (and, for an
+        injected vehicle not moving yet, one per crossing time of its merge window), are each kept
+        safe, their costs weighted by probability. A candidate with one branch is the plain QP.
+        """
         cfg = self.config
         times = self.templates[False].times()
-        occ = Occupancy(ego.t_s, ego, tracks, times, self.corridor)
-        cache: dict[bytes, SolveResult] = {}
+        occ = Occupancy(ego.t_s, ego, tracks, times, self.corridor, self.limits.standstill_gap_m)
+        cache: dict[bytes, tuple[SolveResult, tuple[SolveResult, ...]]] = {}
         solve_ms = 0.0
         results = []
         options = candidates(ego, current, self.corridor, cfg)
         if not alternatives:
             options = options[:1]  # keep / continue: what the ego is doing
+        v0 = max(ego.v_mps, 0.0)
         for cand in options:
-            comps = prediction.compositions[cand.lateral.behaviour]
-            pairs = []
-            expected = 0.0
-            for comp in comps:
-                upper, lower = occ.bounds(cand.lateral, comp, ego.t_s)
-                tpl = self.templates[bool(np.isfinite(lower).any())]
-                v0 = max(ego.v_mps, 0.0)
-                qp = build(tpl, s0_m=ego.s_m, v0_mps=v0, a0_mps2=consistent_initial_accel(v0, ego.a_mps2, tpl), v_ref_mps=self.desired_speed_mps,
-                           leader_bound_m=upper, follower_bound_m=lower)  # fmt: skip
-                key = qp.key() + bytes([tpl.with_follower])
-                res = cache.get(key)
-                if res is None:
-                    res = cache[key] = self.solver.solve(qp)
-                    solve_ms += res.solve_time_ms
-                pairs.append((comp, res))
-                expected += comp.probability * (res.cost if res.ok else FAILED_COST)
-            expected += self._behaviour_cost(cand)
-            results.append(CandidateResult(candidate=cand, expected_cost=expected, results=tuple(pairs), ok=any(r.ok for _, r in pairs)))
+            behaviour = cand.lateral.behaviour
+            branches = self._branches(prediction, behaviour, occ)
+            bounds = [occ.bounds(cand.lateral, comp, ego.t_s, crossing) for _, comp, crossing in branches]
+            tpl = self.templates[any(bool(np.isfinite(lower).any()) for _, _, lower in bounds)]
+            a0 = consistent_initial_accel(v0, ego.a_mps2, tpl)
+            singles = [
+                build(
+                    tpl,
+                    s0_m=ego.s_m,
+                    v0_mps=v0,
+                    a0_mps2=a0,
+                    v_ref_mps=self.desired_speed_mps,
+                    leader_bound_m=upper,
+                    follower_bound_m=lower,
+                    comfort_bound_m=comfort,
+                )
+                for upper, comfort, lower in bounds
+            ]
+            if len(singles) == 1:
+                qp: QPInstance | TreeInstance = singles[0]
+            else:
+                qp = build_tree(self._tree(tpl, len(singles)), singles, np.array([w for w, _, _ in branches]))
+            key = qp.key() + bytes([tpl.with_follower, len(singles)])
+            hit = cache.get(key)
+            if hit is None:
+                res = self.solver.solve(qp)
+                solve_ms += res.solve_time_ms
+                hit = cache[key] = (res, self._split(qp, res))
+            res, per_branch = hit
+            pairs = tuple((comp, r) for (_, comp, _), r in zip(branches, per_branch, strict=True))
+            expected = (res.cost if res.ok else FAILED_COST) + self._behaviour_cost(cand)
+            results.append(CandidateResult(candidate=cand, expected_cost=expected, results=pairs, ok=res.ok))
         chosen = select_behaviour(results, self.config.hysteresis)
         jerk, s_plan, v_plan = 0.0, np.full(len(times), ego.s_m), np.full(len(times), ego.v_mps)
         if chosen is not None:
-            tpl_ok = [(c, r) for c, r in chosen.results if r.ok]
-            total = sum(c.probability for c, _ in tpl_ok)
-            jerk = sum(c.probability * self._first_jerk(r, ego) for c, r in tpl_ok) / total
-            best = max(tpl_ok, key=lambda cr: cr[0].probability)[1]
+            # the shared first interval is the same in every branch: what is executed
+            first = chosen.results[0][1]
+            jerk = self._first_jerk(first, ego)
+            best = max(chosen.results, key=lambda cr: cr[0].probability)[1]
             s_plan, v_plan = self._profile(best)
         return TickPlan(chosen=chosen, all=tuple(results), qps_solved=len(cache), solve_time_ms=solve_ms,
                         jerk_first_mps3=jerk, times_s=times, s_plan_m=s_plan, v_plan_mps=v_plan)  # fmt: skip
+
+    def _branches(self, prediction: Prediction, behaviour: str, occ: Occupancy) -> list[tuple[float, Composition, dict[str, float]]]:
+        """(weight, composition, crossing times) of the branches of a candidate: its compositions, an
+        injected changer not moving yet spread over its merge window."""
+        preds = prediction.vehicles.get(behaviour, {})
+        out: list[tuple[float, Composition, dict[str, float]]] = []
+        for comp in prediction.compositions[behaviour]:
+            windows = {
+                vid: occ.merge_window(occ.by_id[vid], d)
+                for vid, d in comp.changers().items()
+                if vid in occ.by_id and (p := preds.get(vid)) is not None and p.injected and not occ.moving_towards(occ.by_id[vid], d)
+            }
+            if not windows:
+                out.append((comp.probability, comp, {}))
+                continue
+            combos = list(itertools.product(*windows.values()))
+            for times in combos:
+                out.append((comp.probability / len(combos), comp, dict(zip(windows, times, strict=True))))
+        return out
+
+    def _tree(self, base: QPTemplate, n: int) -> TreeTemplate:
+        key = (base.with_follower, n)
+        if key not in self._trees:
+            self._trees[key] = TreeTemplate(base, n, n_shared=1)
+        return self._trees[key]
+
+    def _split(self, qp: QPInstance | TreeInstance, res: SolveResult) -> tuple[SolveResult, ...]:
+        """Per-branch results of a solve (the whole solve for a plain QP)."""
+        if isinstance(qp, QPInstance):
+            return (res,)
+        out = []
+        for k, br in enumerate(qp.branches):
+            x = qp.branch_x(res.x, k) if res.ok else np.zeros(br.template.n_vars)
+            cost = float(0.5 * x @ (br.P @ x) + br.q @ x + br.constant) if res.ok else float("inf")
+            out.append(SolveResult(res.status, res.ok, x, cost, res.iterations, 0.0))
+        return tuple(out)
 
     def _behaviour_cost(self, cand: Candidate) -> float:
         cfg = self.config

@@ -213,9 +213,127 @@ class QPInstance:
     constant: float
     """Cost terms independent of x (so that objective + constant is the true cost, >= 0)."""
 
+    @property
+    def P(self) -> sparse.csc_matrix:
+        return self.template.P
+
+    @property
+    def A(self) -> sparse.csc_matrix:
+        return self.template.A
+
+    @property
+    def n_eq(self) -> int:
+        return self.template.n_eq
+
+    @property
+    def n_ineq(self) -> int:
+        return self.template.n_ineq
+
     def key(self) -> bytes:
         """Identical problems have identical keys (solved once per tick)."""
         return self.q.tobytes() + self.b.tobytes()
+
+
+@dataclass(frozen=True)
+class TreeTemplate:
+    """The fixed part of a contingency QP: ``n_branches`` copies of ``base`` whose first
+    ``n_shared`` intervals are one and the same trajectory (the part executed before the branches'
+    futures can be told apart), each branch with its own bounds after that."""
+
+    base: QPTemplate
+    n_branches: int
+    n_shared: int = 1
+
+    def offset(self, branch: int) -> int:
+        return branch * self.base.n_vars
+
+    @property
+    def n_vars(self) -> int:
+        return self.n_branches * self.base.n_vars
+
+    @property
+    def n_coupling(self) -> int:
+        return 3 * self.n_shared * (self.n_branches - 1)
+
+    @property
+    def n_eq(self) -> int:
+        return self.n_branches * self.base.n_eq + self.n_coupling
+
+    @property
+    def n_ineq(self) -> int:
+        return self.n_branches * self.base.n_ineq
+
+    @cached_property
+    def A(self) -> sparse.csc_matrix:
+        """Every branch's equality rows, then the coupling rows (knots 1..n_shared of every branch
+        equal to branch 0's), then every branch's inequality rows (Clarabel: zero cone first)."""
+        base, B = self.base, self.n_branches
+        A0 = base.A.tocsr()
+        eq, ineq = A0[: base.n_eq], A0[base.n_eq :]
+        blocks_eq = sparse.block_diag([eq] * B, format="csr")
+        blocks_ineq = sparse.block_diag([ineq] * B, format="csr")
+        rows, cols, vals = [], [], []
+        r = 0
+        for b in range(1, B):
+            for i in range(1, self.n_shared + 1):
+                for idx in (base.s(i), base.v(i), base.a(i)):
+                    rows += [r, r]
+                    cols += [self.offset(b) + idx, idx]
+                    vals += [1.0, -1.0]
+                    r += 1
+        coupling = sparse.csr_matrix((vals, (rows, cols)), shape=(self.n_coupling, self.n_vars))
+        return sparse.vstack([blocks_eq, coupling, blocks_ineq], format="csc")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TreeInstance:
+    """A contingency QP: each branch's cost weighted by its probability, every branch's bounds hard
+    (up to the heavily weighted safety slack), one shared first segment."""
+
+    template: TreeTemplate
+    weights: np.ndarray
+    P: sparse.csc_matrix
+    q: np.ndarray
+    b: np.ndarray
+    constant: float
+    branches: tuple[QPInstance, ...]
+
+    @property
+    def A(self) -> sparse.csc_matrix:
+        return self.template.A
+
+    @property
+    def n_eq(self) -> int:
+        return self.template.n_eq
+
+    @property
+    def n_ineq(self) -> int:
+        return self.template.n_ineq
+
+    def key(self) -> bytes:
+        return self.weights.tobytes() + self.q.tobytes() + self.b.tobytes()
+
+    def branch_x(self, x: np.ndarray, branch: int) -> np.ndarray:
+        """The variables of one branch (indexed as in the base template)."""
+        n = self.template.base.n_vars
+        return x[branch * n : (branch + 1) * n]
+
+
+def build_tree(template: TreeTemplate, branches: list[QPInstance], weights: np.ndarray) -> TreeInstance:
+    """Stack single-branch instances (same initial state, each with its bounds) into one contingency QP."""
+    if len(branches) != template.n_branches or weights.shape != (template.n_branches,):
+        raise ValueError(f"a tree of {template.n_branches} branches needs as many instances and weights")
+    if not (np.isfinite(weights).all() and (weights > 0).all()):
+        raise ValueError("branch weights must be positive and finite")
+    w = weights / weights.sum()
+    base = template.base
+    P = sparse.kron(sparse.diags(w), base.P, format="csc")
+    q = np.concatenate([wi * br.q for wi, br in zip(w, branches, strict=True)])
+    b_eq = np.concatenate([br.b[: base.n_eq] for br in branches])
+    b_ineq = np.concatenate([br.b[base.n_eq :] for br in branches])
+    b = np.concatenate([b_eq, np.zeros(template.n_coupling), b_ineq])
+    constant = float(sum(wi * br.constant for wi, br in zip(w, branches, strict=True)))
+    return TreeInstance(template=template, weights=w, P=P, q=q, b=b, constant=constant, branches=tuple(branches))
 
 
 def consistent_initial_accel(v0_mps: float, a0_mps2: float, template: QPTemplate) -> float:
@@ -234,11 +352,14 @@ def build(
     v_ref_mps: float,
     leader_bound_m: np.ndarray,
     follower_bound_m: np.ndarray,
+    comfort_bound_m: np.ndarray | None = None,
 ) -> QPInstance:
     """The QP for an initial state, a reference speed and per-knot bounds (length N, knots 1..N).
 
     ``leader_bound_m[i]``: the furthest the ego's centre may be (before the time-headway term) at
-    knot i+1 (+inf: no leader); ``follower_bound_m[i]``: the least it must be (-inf: no follower).
+    knot i+1 (+inf: no leader); ``follower_bound_m[i]``: the least it must be (-inf: no follower);
+    ``comfort_bound_m``: the leader bound of the comfort (desired headway) rows, if not the same
+    (a hypothetical cut-in of a contingency branch is kept safe, not at a comfortable headway).
     """
     N = template.n_knots
     for name, value in (("s0_m", s0_m), ("v0_mps", v0_mps), ("a0_mps2", a0_mps2), ("v_ref_mps", v_ref_mps)):
@@ -246,6 +367,8 @@ def build(
             raise ValueError(f"QP {name} = {value}: not finite")
     if leader_bound_m.shape != (N,) or follower_bound_m.shape != (N,):
         raise ValueError(f"bounds must have shape ({N},)")
+    if comfort_bound_m is not None and (comfort_bound_m.shape != (N,) or np.isnan(comfort_bound_m).any()):
+        raise ValueError(f"the comfort bound must have shape ({N},) without NaN")
     if np.isnan(leader_bound_m).any() or np.isnan(follower_bound_m).any():
         raise ValueError("QP bounds contain NaN")
     w = template.weights
@@ -253,7 +376,7 @@ def build(
     b[0:3] = (s0_m, v0_mps, a0_mps2)
     safe, comf, foll = template.bound_rows
     b[safe] = leader_bound_m
-    b[comf] = leader_bound_m
+    b[comf] = leader_bound_m if comfort_bound_m is None else comfort_bound_m
     if foll is not None:
         b[foll] = -follower_bound_m
     elif np.isfinite(follower_bound_m).any():

@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from coop_sim.planning.qp import QPInstance
+from coop_sim.planning.qp import QPInstance, TreeInstance
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,4 +27,4 @@ class SolveResult:
 
 
 class Solver(Protocol):
-    def solve(self, qp: QPInstance) -> SolveResult: ...
+    def solve(self, qp: QPInstance | TreeInstance) -> SolveResult: ...

@@ -32,6 +32,9 @@ LATERAL_WIDTH = 0.12
 #: ... unless it crossed into its lane from that side within this time and has not yet stopped
 #: moving sideways (it is settling onto the centre: a lateral move of 3 s is half done at the line).
 SETTLING_S = 2.5
+#: ... and it has settled once its lateral speed is below this: 0.1 m/s leaves the lateral motif at
+#: about 3 % (below ``min_change_probability``); at 0.2 m/s a residual settling drift still gave 8 %.
+SETTLED_LAT_SPEED_MPS = 0.1
 # --- gap acceptance. Critical gaps estimated for motorway lane changes are around 1 s for the
 # lead gap and somewhat more for the lag gap (Toledo, Koutsopoulos & Ben-Akiva 2003; Ahmed 1999);
 # the aggressive cut-ins this tool studies accept less, so the thresholds are permissive.

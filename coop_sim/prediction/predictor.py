@@ -43,6 +43,7 @@ from coop_sim.prediction.motifs import (
     LATERAL_WIDTH,
     MERGE_T_END_S,
     MERGE_T_WIDTH,
+    SETTLED_LAT_SPEED_MPS,
     SETTLING_S,
     Agent,
     around,
@@ -141,7 +142,7 @@ class Predictor:
         if entry is None:
             return 0
         direction, t_entry = entry
-        if t_s - t_entry > SETTLING_S or tr.lat_speed_mps * direction < 0.2:
+        if t_s - t_entry > SETTLING_S or tr.lat_speed_mps * direction < SETTLED_LAT_SPEED_MPS:
             del self._entered[tr.vehicle_id]
             return 0
         return direction

@@ -98,10 +98,12 @@ def from_dict(
         key, value = parse_override(text)
         set_path(raw, key, value, f"{origin} (--set {key})")
     raw["seed"] = run_seed
-    return _validate(raw, origin, run_seed, variant_values, file_sha256)
+    return _validate(raw, origin, run_seed, variant_values, file_sha256, tuple(overrides))
 
 
-def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[str, Any], sha: str) -> Scenario:
+def _validate(
+    raw: dict[str, Any], origin: str, seed: int, variant_values: dict[str, Any], sha: str, overrides: tuple[str, ...] = ()
+) -> Scenario:
     top = Table(raw, "", origin)
     name = top.string("name")
     description = top.string("description", "")
@@ -184,6 +186,7 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
         injections=injections,
         driver=driver,
         variant_values=variant_values,
+        overrides=overrides,
         resolved=json.loads(json.dumps(raw)),
         file_sha256=sha,
     )

@@ -24,7 +24,8 @@ VTYPE_DIMENSIONS_M: dict[str, tuple[float, float]] = {
 }
 ACTOR_TYPES = ("car", "sports_car", "truck", "van")
 ACTIONS = ("change_left", "change_right")
-#: Trigger kind -> its threshold parameter (the trigger fires when the measure is at or below it).
+#: Trigger kind -> its threshold parameter (``time`` fires when the time reaches it, the others when
+#: their measure is at or below it; see :meth:`Trigger.fires`).
 TRIGGER_THRESHOLDS: dict[str, str] = {
     "time": "at_s",
     "gap_to_ego": "max_gap_m",
@@ -66,6 +67,13 @@ class Trigger:
     threshold: float
     """Value of the kind's threshold parameter (see ``TRIGGER_THRESHOLDS``)."""
     not_before_s: float
+
+    def fires(self, measure: float) -> bool:
+        """``time`` fires once the simulation time reaches ``at_s``; every other kind once its
+        measure (a distance, a gap, a time to collision) is at or below its threshold."""
+        if self.kind == "time":
+            return measure >= self.threshold - 1e-9
+        return measure <= self.threshold
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -129,6 +137,8 @@ class Scenario:
     driver: DriverSpec | None
     """The virtual driver of cooperative runs (``[driver]``), if any."""
     variant_values: dict[str, Any]
+    overrides: tuple[str, ...] = ()
+    """The ``--set key=value`` overrides applied (a committed gaze session belongs to the file as it is)."""
     resolved: dict[str, Any]
     """The raw scenario after variants and overrides (what was run), JSON-serialisable."""
     file_sha256: str

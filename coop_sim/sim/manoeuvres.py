@@ -1,7 +1,10 @@
 """Scripted actor manoeuvres: triggers evaluated on the ground truth each step (pure logic).
 
-A trigger fires once, the first step its measure is at or below its threshold (and not before
-``not_before_s``). The loop then commands the lane change.
+A trigger fires once (and not before ``not_before_s``): ``time`` when the simulation time reaches
+``at_s``; the others the first step their measure is at or below the threshold. ``ttc_to_leader``
+is the gap to the leader over the closing speed the actor *wants* (its desired speed minus the
+leader's speed): SUMO's following model slows a vehicle as it approaches its leader, so its actual
+time to collision grows and would never fall below a threshold. The loop commands the lane change.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ from coop_sim.world.ssm import leader_of
 from coop_sim.world.types import VehicleState, WorldSnapshot
 
 
-def trigger_measure(m: ManoeuvreSpec, actor: VehicleState, snapshot: WorldSnapshot, corridor: Corridor) -> float:
+def trigger_measure(
+    m: ManoeuvreSpec, actor: VehicleState, snapshot: WorldSnapshot, corridor: Corridor, desired_speed_mps: float | None = None
+) -> float:
     """The value compared with the trigger's threshold (inf when it does not exist now)."""
     kind = m.trigger.kind
     if kind == "time":
@@ -29,7 +34,12 @@ def trigger_measure(m: ManoeuvreSpec, actor: VehicleState, snapshot: WorldSnapsh
         leader = leader_of(actor, everyone, corridor.lane_width_m)
         if leader is None:
             return math.inf
-        return leader.ttc_s if kind == "ttc_to_leader" else leader.gap_m
+        if kind == "distance_to_leader":
+            return leader.gap_m
+        lead = snapshot.by_id()[leader.leader_id]
+        wanted = max(actor.speed_mps, desired_speed_mps if desired_speed_mps is not None else actor.speed_mps)
+        closing = wanted - lead.speed_mps
+        return leader.gap_m / closing if closing > 1e-6 else math.inf
     if kind == "distance_to_lane_end":
         end = corridor.lane_end_s_m.get(actor.lane)
         return math.inf if end is None else end - actor.front_s_m
@@ -39,9 +49,14 @@ def trigger_measure(m: ManoeuvreSpec, actor: VehicleState, snapshot: WorldSnapsh
 class ScriptRunner:
     """Which manoeuvres fire at this step; each fires at most once."""
 
-    def __init__(self, manoeuvres: tuple[ManoeuvreSpec, ...], corridor: Corridor) -> None:
+    def __init__(
+        self, manoeuvres: tuple[ManoeuvreSpec, ...], corridor: Corridor, desired_speeds_mps: dict[str, float] | None = None
+    ) -> None:
+        """``desired_speeds_mps``: each actor's desired speed (the ``ttc_to_leader`` measure uses it;
+        a manoeuvre that sets a new one updates it)."""
         self._pending = list(manoeuvres)
         self._corridor = corridor
+        self._desired = dict(desired_speeds_mps or {})
 
     def due(self, snapshot: WorldSnapshot) -> list[ManoeuvreSpec]:
         vehicles = snapshot.by_id()
@@ -50,8 +65,10 @@ class ScriptRunner:
             actor = vehicles.get(m.actor_id)
             if actor is None or actor.on_ramp or snapshot.t_s < m.trigger.not_before_s:
                 continue
-            if trigger_measure(m, actor, snapshot, self._corridor) <= m.trigger.threshold:
+            if m.trigger.fires(trigger_measure(m, actor, snapshot, self._corridor, self._desired.get(m.actor_id))):
                 fired.append(m)
         for m in fired:
             self._pending.remove(m)
+            if m.desired_speed_mps is not None:
+                self._desired[m.actor_id] = m.desired_speed_mps
         return fired

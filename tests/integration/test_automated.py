@@ -92,6 +92,18 @@ def test_no_collision_across_variants(name: str) -> None:
 BASELINE: dict[str, dict] = {}
 
 
+def following_thw(result) -> float:
+    """The least time headway to a leader the ego overlaps across (NaN: never behind anyone)."""
+    ego, veh = result.recorder.ego, result.recorder.vehicles
+    where = {(round(t, 3), v): (d, w) for t, v, d, w in zip(veh["t_s"], veh["vehicle_id"], veh["d_m"], veh["width_m"], strict=True)}
+    thw = [
+        h
+        for t, lead, h, d in zip(ego["t_s"], ego["leader_id"], ego["thw_s"], ego["d_m"], strict=True)
+        if lead is not None and (lw := where.get((round(t, 3), lead))) is not None and abs(lw[0] - d) < 0.5 * (lw[1] + 1.9)
+    ]
+    return min(thw) if thw else math.nan
+
+
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     name=st.sampled_from(["s2_sports_car", "s3_ramp_merge"]),
@@ -100,15 +112,20 @@ BASELINE: dict[str, dict] = {}
     at_s=st.floats(0.5, 12.0),
 )
 def test_human_input_cannot_make_the_car_unsafe(name, actor, direction, at_s) -> None:
-    """Random injections (any vehicle, direction, time): no collision, no worse headway than automated."""
+    """Random injections (any vehicle, direction, time): no collision, no worse headway than automated.
+
+    The headway counts only leaders the ego overlaps across (two vehicles changing lanes side by
+    side, one into the lane the other leaves, are not following each other, though the lane-based
+    ``min_thw_s`` of the summary counts them)."""
     sc = scenario.load(name)
     vehicle = sc.actors[actor].actor_id
     if name not in BASELINE:
-        BASELINE[name] = run_mode(sc, "automated").summary
-    inj = run_mode(
+        BASELINE[name] = following_thw(run_mode(sc, "automated"))
+    result = run_mode(
         scenario.load(name, overrides=[f'injections=[{{vehicle = "{vehicle}", at_s = {at_s:.2f}, direction = "{direction}"}}]']),
         "automated",
-    ).summary
-    assert inj["collisions"] == 0
+    )
+    assert result.summary["collisions"] == 0
+    thw = following_thw(result)
     # NaN: never behind anyone (e.g. the ego moved to a free lane)
-    assert math.isnan(inj["min_thw_s"]) or inj["min_thw_s"] >= min(BASELINE[name]["min_thw_s"], 0.5) - 0.05
+    assert math.isnan(thw) or thw >= min(BASELINE[name], 0.5) - 0.05

@@ -1,7 +1,6 @@
 """The paper's scripted manoeuvres happen in real libsumo runs (reactive mode), in metres and seconds."""
 
 import itertools
-import math
 
 import pytest
 
@@ -78,4 +77,5 @@ def test_s3_van_merges_before_its_lane_ends_with_the_left_lane_blocked(nominal_r
     assert 0.0 < van["s_m"] - ego["s_m"][i] < 80.0, "the van merges in front of the ego"
     check_lateral_phase(veh, "van", first_event(ev, "lane_change_start", "van")["t_s"], end["t_s"])
     assert result.summary["peak_decel_mps2"] >= 2.0
-    assert math.isfinite(result.summary["min_ttc_s"])
+    after = [lead for t, lead in zip(ego["t_s"], ego["leader_id"], strict=True) if t >= end["t_s"]]
+    assert after and after[0] == "van", "once merged, the van is the ego's leader: it entered the gap just ahead of the ego"

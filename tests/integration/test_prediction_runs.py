@@ -24,9 +24,12 @@ def test_s2_and_s3_are_not_predicted_before_the_cut_in(quality, family) -> None:
         assert 0 < r.before_crossing_s < 2.0, "the lateral motion is seen before the lane line is crossed"
 
 
-def test_merge_end_motif_predicts_s3(quality) -> None:
+def test_merge_end_motif_predicts_s3_before_the_van_crosses(quality) -> None:
+    # the optional merge-end motif fires in the van's last seconds before its lane ends; the van of s3
+    # merges early (about 130 m before the end), so it is foreseen before its line crossing, not
+    # before it starts to move
     for r in quality["lead"]["s3_ramp_merge + merge-end motif"]:
-        assert r.before_cut_in_s >= 1.5, r
+        assert r.before_crossing_s >= 0.5, r
 
 
 def test_false_alarms_on_background_traffic_are_rare(quality) -> None:

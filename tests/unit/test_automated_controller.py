@@ -116,7 +116,8 @@ def test_a_slow_car_ahead_makes_it_brake_and_change_lanes_with_the_indicator_on_
     indicating = np.array([c.signals.indicator_left if side == "left" else c.signals.indicator_right for c in commands])
     # the command of step t is where the ego is at t + dt
     assert np.array_equal(indicating, (t + DT > on - 1e-9) & (t + DT < end - 1e-9))
-    accel = end_accels(commands)
+    # the brake light shows the step's mean deceleration (what the speed does over the step)
+    accel = np.diff([SC.ego.speed_mps, *(c.speed_mps for c in commands)]) / DT
     braking = np.array([c.signals.brake_light for c in commands])
     clear = np.abs(accel + 0.5) > 1e-6
     assert np.array_equal(braking[clear], (accel < -0.5)[clear]), "brake light while decelerating harder than 0.5 m/s^2"

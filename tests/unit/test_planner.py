@@ -152,11 +152,6 @@ def test_a_lane_change_past_the_line_can_only_be_continued() -> None:
     assert tick.chosen is not None and tick.chosen.candidate.lateral is current
 
 
-@pytest.mark.xfail(
-    reason="coop_sim/planning/occupancy.py:88 gives the leader bound as rear minus half the ego length only; "
-    "QPLimits.standstill_gap_m (qp.py:62) is never used although qp.py's docstring (l. 14-15) says U_i includes it",
-    strict=True,
-)
 def test_the_plan_towards_a_stopped_car_keeps_the_standstill_gap() -> None:
     p = planner(ONE_LANE)
     ego = ego_state(lane=0, v=10.0)

@@ -128,11 +128,6 @@ def test_several_manoeuvres_fire_independently() -> None:
     assert runner.due(snapshot(5.0, ego, car, step=50)) == [second]
 
 
-@pytest.mark.xfail(
-    reason="coop_sim/sim/manoeuvres.py:20-21 returns t_s as the time trigger's measure, and a trigger fires when its "
-    "measure is at or below the threshold (at_s): a time trigger fires at the first step, not at at_s",
-    strict=True,
-)
 def test_a_time_trigger_fires_at_its_time() -> None:
     raw = {
         "name": "timed", "network": "highway3", "duration_s": 10.0,
@@ -148,3 +143,15 @@ def test_a_time_trigger_fires_at_its_time() -> None:
         if runner.due(snap):
             fired.append(snap.t_s)
     assert fired == [pytest.approx(5.0)]
+
+
+def test_a_ttc_trigger_uses_the_speed_the_actor_wants() -> None:
+    """SUMO slows a follower as it nears its leader, so its actual TTC grows; the trigger's measure
+    is the gap over the closing speed the actor wants, which falls as the gap does."""
+    m = spec("ttc_to_leader", 4.0)
+    runner = ScriptRunner((m,), HIGHWAY, {"car": 30.0})
+    # the car already slowed to its leader's 22 m/s: its actual TTC is infinite
+    far = snapshot(1.0, vehicle("ego", 100.0, 1, 27.0), vehicle("car", 300.0, 0, 22.0), vehicle("truck", 360.0, 0, 22.0, "truck"))
+    assert runner.due(far) == [], "a gap of about 50 m at a wanted closing speed of 8 m/s is about 6 s"
+    near = snapshot(1.1, vehicle("ego", 100.0, 1, 27.0), vehicle("car", 320.0, 0, 22.0), vehicle("truck", 360.0, 0, 22.0, "truck"))
+    assert runner.due(near) == [m], "about 30 m at 8 m/s: under 4 s"
