@@ -121,7 +121,7 @@ def test_a_slow_car_ahead_makes_it_brake_and_change_lanes_with_the_indicator_on_
     braking = np.array([c.signals.brake_light for c in commands])
     clear = np.abs(accel + 0.5) > 1e-6
     assert np.array_equal(braking[clear], (accel < -0.5)[clear]), "brake light while decelerating harder than 0.5 m/s^2"
-    assert braking[:10].all(), "it brakes at once (the move starts only after 3 s)"
+    assert braking[1:10].all(), "it brakes at once (the move starts only after 3 s; the first step ramps up under the jerk limit)"
     for k, c in enumerate(commands, start=1):
         s, d = HIGHWAY.to_road(c.x_m, c.y_m)
         if abs(d - LANE_W) < 0.5 * (1.9 + 1.8):  # overlapping lane 1 laterally
