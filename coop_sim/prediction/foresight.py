@@ -35,6 +35,8 @@ class Foresight:
         self.rng = np.random.default_rng([seed, 0x5E])
         self.last: ForesightOutput | None = None
         self._tracks: dict[str, Track] = {}
+        self._now: Prediction | None = None
+        """This tick's prediction before the driver's input of the tick (redundancy is judged on it)."""
 
     def tick(self, snapshot: WorldSnapshot, before_predict=None) -> tuple[ForesightOutput, list[Event]]:  # type: ignore[no-untyped-def]
         """Sense, track, release injections that ended, (``before_predict(tracks)``: apply the
@@ -57,19 +59,25 @@ class Foresight:
                 snapshot.ego,
                 relevance_range_m=self.config.relevance_range_m,
                 timeout_s=self.config.injection_timeout_s,
+                release_when_contradicted=self.config.release_when_contradicted,
             )
         ]
-        if before_predict is not None:
-            events += before_predict(tracks)
+        # this tick's own prediction first: a press is redundant against what the system predicts now
         prediction = self.predictor.predict(snapshot.t_s, snapshot.ego, list(tracks.values()))
+        self._now = prediction
+        if before_predict is not None:
+            before = dict(self.predictor.injections.active)
+            events += before_predict(tracks)
+            if self.predictor.injections.active != before:  # the driver's input changed it: predict again
+                prediction = self.predictor.predict(snapshot.t_s, snapshot.ego, list(tracks.values()))
         self.last = ForesightOutput(t_s=snapshot.t_s, tracks=tracks, prediction=prediction)
         return self.last, events
 
     def inject(self, vehicle_id: str, direction: int, t_s: float, ego_behaviour: str = "keep") -> Event:
         """The driver says ``vehicle_id`` will change lanes in ``direction`` (+1 left, -1 right).
 
-        Takes effect with the next prediction. Redundant when the system's latest prediction (what the
-        driver sees) already has that change at or above the display threshold.
+        Takes effect in this tick's prediction. Redundant when the system's own prediction of this
+        tick already has that change at or above the display threshold.
         """
         if ego_behaviour not in ALTERNATIVES:
             raise ValueError(f"ego_behaviour must be one of {ALTERNATIVES}")
@@ -86,7 +94,8 @@ class Foresight:
                 reason="no lane on that side",
                 direction=label(direction),
             )
-        own = self.last.prediction.vehicles[ego_behaviour].get(vehicle_id) if self.last else None
+        current = self._now if self._now is not None else (self.last.prediction if self.last else None)
+        own = current.vehicles[ego_behaviour].get(vehicle_id) if current else None
         p_own = 0.0 if own is None or own.injected else (own.p_left if direction == 1 else own.p_right)
         redundant = p_own >= self.config.display_threshold
         self.predictor.injections.inject(vehicle_id, direction, t_s, track.lane, redundant)

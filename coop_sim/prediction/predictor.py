@@ -37,7 +37,7 @@ from typing import NamedTuple
 
 from coop_sim.contracts.direction import BEHAVIOUR_DIRECTION, BEHAVIOURS
 from coop_sim.perception.tracker import Track
-from coop_sim.prediction.injections import Injections
+from coop_sim.prediction.injections import Injection, Injections
 from coop_sim.prediction.motifs import (
     LATERAL_SPEED_MPS,
     LATERAL_WIDTH,
@@ -71,14 +71,17 @@ class PredictionConfig:
     max_compositions: int = 4
     min_change_probability: float = 0.05
     """Vehicles whose lane change is less likely than this are assumed to keep their lane."""
-    injection_timeout_s: float = 10.0
+    injection_timeout_s: float | None = None
+    """Release an injection after this long (None: no timeout; it holds until done or irrelevant)."""
+    release_when_contradicted: bool = False
+    """Release an injection when the vehicle is seen moving the other way."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.display_threshold <= 1.0:
             raise ValueError(f"prediction.display_threshold must be in (0, 1] (got {self.display_threshold})")
         if self.max_compositions < 1 or self.max_composition_vehicles < 0:
             raise ValueError("prediction.max_compositions must be >= 1 and max_composition_vehicles >= 0")
-        if not self.injection_timeout_s > 0:
+        if self.injection_timeout_s is not None and not self.injection_timeout_s > 0:
             raise ValueError(f"prediction.injection_timeout_s must be > 0 (got {self.injection_timeout_s})")
 
 
@@ -157,12 +160,6 @@ class Predictor:
         ego_agents = {alt: Agent("ego", ego_lane + _DIR[alt], ego.s_m, ego.length_m, ego.speed_mps) for alt in ALTERNATIVES}
         per_alt: dict[str, dict[str, VehiclePrediction]] = {alt: {} for alt in ALTERNATIVES}
         for tr in confirmed:
-            inj = self.injections.active.get(tr.vehicle_id)
-            if inj is not None:
-                forced = VehiclePrediction(tr.vehicle_id, 1.0 if inj.direction == 1 else 0.0, 1.0 if inj.direction == -1 else 0.0, True)
-                for alt in ALTERNATIVES:
-                    per_alt[alt][tr.vehicle_id] = forced
-                continue
             # a vehicle that has just crossed into this lane keeps moving the same way while it settles
             # onto the lane centre: that is the end of its change, not a new one
             settling = self._settling_direction(tr, t_s)
@@ -191,9 +188,25 @@ class Predictor:
                 if pred is None:
                     pred = done[key] = self._vehicle(tr, lead, lf, rg, merge, lat_left, lat_right)
                 per_alt[alt][tr.vehicle_id] = pred
+            inj = self.injections.active.get(tr.vehicle_id)
+            if inj is not None:
+                for alt in ALTERNATIVES:
+                    per_alt[alt][tr.vehicle_id] = self._injected(per_alt[alt][tr.vehicle_id], inj, tr, cfg.min_change_probability)
         near = {t.vehicle_id for t in confirmed if abs(t.s_m - ego.s_m) <= cfg.relevance_range_m}
         compositions = {alt: self._compositions(per_alt[alt], near) for alt in ALTERNATIVES}
         return Prediction(t_s=t_s, vehicles=per_alt, compositions=compositions)
+
+    @staticmethod
+    def _injected(own: VehiclePrediction, inj: Injection, tr: Track, min_p: float) -> VehiclePrediction:
+        """The driver's injection on top of the system's own prediction: the injected change gets
+        P = 1 (none once the vehicle is in the target lane, settling: no second change), the other
+        direction keeps the system's own probability (where it is at least ``min_p``, as for any
+        vehicle), so an injection adds a possibility (a branch of the plan) and never removes one the
+        prediction imposes."""
+        towards = 0.0 if Injections.arrived(inj, tr) else 1.0
+        if inj.direction == 1:
+            return VehiclePrediction(tr.vehicle_id, towards, own.p_right if own.p_right >= min_p else 0.0, True)
+        return VehiclePrediction(tr.vehicle_id, own.p_left if own.p_left >= min_p else 0.0, towards, True)
 
     @staticmethod
     def _vehicle(

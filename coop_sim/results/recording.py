@@ -14,6 +14,7 @@ from coop_sim.contracts.columns import BELIEF_COLUMNS, COLUMN_KINDS, EGO_COLUMNS
 from coop_sim.world.ssm import leader_of
 from coop_sim.world.types import Event, VehicleState, WorldSnapshot
 
+
 class RunRecorder:
     """Observer that keeps every step of a run in column lists."""
 

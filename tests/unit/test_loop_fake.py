@@ -112,10 +112,9 @@ def test_a_scripted_injection_is_applied_on_its_tick_and_released_when_the_chang
     assert series_at(result.recorder.vehicles, "car", 1.0)["injected"] is True, "in the prediction of the same tick"
     released = first_event(events, "injection_released", "car")
     assert released["detail"] == "left: done"
-    # done once the car's centre is over the line into lane 1 (half way through its 3 s move)
-    start = first_event(events, "lane_change_start", "car")["t_s"]
+    # done once the car has finished its lane change: in lane 1 and settled there
     end = first_event(events, "lane_change_end", "car")["t_s"]
-    assert start < released["t_s"] < end
+    assert end - 0.5 <= released["t_s"] <= end + 1.5
     assert result.summary["interventions"] == 1
 
 

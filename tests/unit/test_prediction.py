@@ -149,16 +149,22 @@ def test_injection_holds_until_the_change_is_done() -> None:
     for alt in ALTERNATIVES:
         p = out.prediction.vehicles[alt]["sc"]
         assert (p.p_left, p.p_right, p.injected) == (1.0, 0.0, True)
-    # it changes lanes over 3 s; the injection is released once it crosses into lane 1 (half way)
+    # it changes lanes over 3 s; in lane 1 (past half way) the injection predicts no second change,
+    # and it is released once the vehicle has settled there (its lateral speed near zero)
     d = 0.0
-    reasons = []
-    while not reasons and t < 6.0:
+    reasons: list[str] = []
+    arrived = []
+    while not reasons and t < 8.0:
         t += 0.1
         d = min(3.5, d + 3.5 / 30)
-        _, released = fs.tick(scene(t, d))
+        out, released = fs.tick(scene(t, d))
         reasons = [r.detail for r in released]
+        p = out.prediction.vehicles["keep"]["sc"]
+        if not reasons and d > 1.75 + 0.3:
+            arrived.append((p.p_left, p.injected))
+    assert arrived and all(a == (0.0, True) for a in arrived), "held while it settles, with no second change predicted"
     assert reasons == ["left: done"]
-    assert t == pytest.approx(0.5 + 1.5, abs=0.25)
+    assert 0.5 + 3.0 <= t <= 0.5 + 3.0 + 1.5, "released after its lateral move ended, once settled"
 
 
 @pytest.mark.parametrize(("timeout_s", "reason", "after_s"), [(30.0, "left: overtaken", 8.8), (4.0, "left: timeout", 4.0)])
@@ -225,9 +231,29 @@ def test_a_wrong_injection_cannot_hide_a_real_cut_in() -> None:
         fs2.tick(snap(0.1 * k, 3.5))
     assert fs2.inject("x", 1, 0.3).detail.startswith("left")
     released, d, k = [], 3.5, 4
+    while d > 2.2:  # moving right at 1.2 m/s, still in lane 1
+        d -= 0.12
+        out, more = fs2.tick(snap(0.1 * k, d))
+        released += more
+        k += 1
+    # as the paper has it the injection holds; the system's own prediction of the other way stays:
+    # an injection adds a branch, it never removes one the prediction imposes
+    assert released == []
+    assert out.prediction.vehicles["keep"]["x"].p_right > 0.5 and out.prediction.vehicles["keep"]["x"].injected
+
+
+def test_with_the_option_a_contradicted_injection_is_released() -> None:
+    """Why one would want ``release_when_contradicted``: the driver said left, the vehicle moves right;
+    released, the HMI stops showing the driver's (wrong) selection and the plan stops hedging it."""
+    fs = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(release_when_contradicted=True), seed=0)
+    snap = lambda t, d: snapshot(t, ego_at(250.0 + 28.0 * t, 0, 28.0), vehicle("x", 320.0 + 25.0 * t, d, 25.0))  # noqa: E731
+    for k in range(4):
+        fs.tick(snap(0.1 * k, 3.5))
+    assert fs.inject("x", 1, 0.3).detail.startswith("left")
+    released, d, k = [], 3.5, 4
     while not released and k < 30:
         d -= 0.12
-        out, released = fs2.tick(snap(0.1 * k, d))
+        out, released = fs.tick(snap(0.1 * k, d))
         k += 1
     assert [r.detail for r in released] == ["left: contradicted"]
     assert out.prediction.vehicles["keep"]["x"].p_right > 0.5 and not out.prediction.vehicles["keep"]["x"].injected
