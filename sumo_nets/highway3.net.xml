@@ -1,31 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-13T20:06:24.835282+00:00 by Eclipse SUMO netconvert 1.28.0
-<netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
-
-    <input>
-        <node-files value="/work/main/sumo_nets/highway3.nod.xml"/>
-        <edge-files value="/work/main/sumo_nets/highway3.edg.xml"/>
-    </input>
-
-    <output>
-        <output-file value="/work/main/sumo_nets/highway3.net.xml"/>
-    </output>
-
-    <processing>
-        <offset.disable-normalization value="true"/>
-    </processing>
-
-    <junctions>
-        <no-turnarounds value="true"/>
-    </junctions>
-
-    <report>
-        <no-warnings value="true"/>
-    </report>
-
-</netconvertConfiguration>
--->
+<!-- highway3.net.xml: built by make nets (python -m coop_sim.scenario.networks) from highway3.nod.xml, highway3.edg.xml with netconvert options offset.disable-normalization no-turnarounds -->
 
 <net version="1.20" junctionCornerDetail="5" limitTurnSpeed="5.50" xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/net_file.xsd">
 

@@ -1,82 +1,246 @@
 """``coop-sim batch``: scenarios x modes x seeds in worker processes (one libsumo each), resumable.
 
-Results form a hive-partitioned dataset ``OUT/scenario=/mode=/seed=/`` with a combined
-``OUT/summary.parquet``. A run already done (status "ok") is not redone; a failed one is recorded
-with its error and retried next time.
+Results: one hive-partitioned dataset per table, ``OUT/summary/``, ``OUT/ego/``, ``OUT/vehicles/``,
+``OUT/events/`` (each ``scenario=/mode=/seed=/<table>.parquet``), SUMO's own outputs in
+``OUT/sumo/`` if asked, the combined summary ``OUT/runs.parquet`` (:mod:`coop_sim.results.run_files`).
+
+A run is done when its summary (written last) says "ok" and it ran the same scenario file (same
+hash); done runs are skipped, failed ones retried. The workers are processes the batch owns:
+
+- a worker that dies (a crash in SUMO, SIGSEGV, the OOM killer) records its run as failed with the
+  reason; a fresh worker takes the next run;
+- Ctrl-C (SIGINT) or SIGTERM stops the batch at once: the workers are killed, finished runs are
+  kept, a run in progress leaves no visible file (and is redone next time);
+- a worker dies with the batch process, even when that is killed with SIGKILL (Linux
+  ``PR_SET_PDEATHSIG``), and never waits on a pipe nobody writes.
 """
 
 from __future__ import annotations
 
+import ctypes
+import multiprocessing as mp
+import os
+import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections import deque
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from coop_sim import __version__
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import ScenarioError
-from coop_sim.results import parquet_io
-from coop_sim.results.run_files import write_failed
+from coop_sim.results.run_files import BatchLayout, RunKey, variant_parameters
 from coop_sim.scenario import loader
 
+_PR_SET_PDEATHSIG = 1
 
-def batch_job(job: tuple[str, str, str, int, str]) -> tuple[str, str, int, str, dict[str, Any] | None, str]:
-    """One run of a batch, in a worker process (one libsumo per process)."""
-    from coop_sim.apps.runner import run_one
 
-    source, name, mode, seed, out = job
+def _die_with(parent_pid: int) -> None:
+    """Have the kernel kill this process when its parent dies (Linux); exit now if it already has."""
     try:
-        return name, mode, seed, "ok", run_one(source, mode, Path(out), seed, []), ""
-    except Exception as exc:  # a failed run is recorded and the batch goes on
-        error = f"{type(exc).__name__}: {exc}"
-        write_failed(Path(out), name, mode, seed, error)
-        return name, mode, seed, "failed", None, error
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # not Linux: the pipe's EOF still ends an idle worker
+    if os.getppid() != parent_pid:
+        os._exit(1)
 
 
-def run_batch(scenarios: list[str], modes: list[str], seeds: int, out: Path, jobs: int, force: bool = False) -> int:
+def _params(source: str, seed: int) -> dict[str, Any]:
+    try:
+        return variant_parameters(loader.load(source, seed=seed))
+    except Exception:
+        return {}
+
+
+def worker_main(conn: Connection, parent_pid: int, root: str, sumo_outputs: tuple[str, ...]) -> None:
+    """A worker process: runs the jobs it receives until told to stop (None) or the pipe closes."""
+    _die_with(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the batch decides what a Ctrl-C does
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    from coop_sim.apps.runner import run_in_batch
+
+    layout = BatchLayout(Path(root))
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        source, key = job
+        try:
+            summary = run_in_batch(source, key, layout, sumo_outputs)
+            conn.send(("ok", key, float(summary["peak_decel_mps2"]), ""))
+        except Exception as exc:  # a failed run is recorded and the batch goes on
+            error = f"{type(exc).__name__}: {exc}"
+            layout.write_failed(key, error, _params(source, key.seed))
+            conn.send(("failed", key, None, error))
+
+
+@dataclass
+class _Worker:
+    proc: Any
+    conn: Connection
+    job: tuple[str, RunKey] | None = None
+
+
+def _death_reason(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"WorkerDied: the worker process was killed by {name} during this run; a fresh worker went on with the batch"
+    return f"WorkerDied: the worker process exited with code {exitcode} during this run; a fresh worker went on with the batch"
+
+
+class _Pool:
+    """Worker processes started with ``spawn`` (no inherited pipes), one job at a time each."""
+
+    def __init__(self, size: int, root: Path, sumo_outputs: tuple[str, ...]) -> None:
+        self.ctx = mp.get_context("spawn")
+        self.size = size
+        self.args = (os.getpid(), str(root), sumo_outputs)
+        self.workers: list[_Worker] = []
+
+    def start(self) -> _Worker:
+        parent_end, child_end = self.ctx.Pipe()
+        proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")
+        # the child starts with SIGINT blocked (inherited mask): a Ctrl-C during its start-up
+        # cannot interrupt it half-way; the batch alone reacts and stops the workers
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        child_end.close()
+        w = _Worker(proc, parent_end)
+        self.workers.append(w)
+        return w
+
+    def stop(self, now: bool) -> None:
+        for w in self.workers:
+            if now:
+                w.proc.kill()
+            else:
+                try:
+                    w.conn.send(None)
+                except OSError:
+                    w.proc.kill()
+        for w in self.workers:
+            w.proc.join(timeout=10)
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join()
+            w.conn.close()
+        self.workers = []
+
+
+def plan(scenarios: list[str], modes: list[str], seeds: int, jobs: int) -> list[tuple[str, str, str]]:
+    """Check the arguments and load each scenario once: (source, name, sha256) per scenario."""
+    if seeds < 1:
+        raise ScenarioError(f"--seeds {seeds}: give at least 1 (seeds 0..N-1; 0 is the nominal scenario)")
+    if jobs < 1:
+        raise ScenarioError(f"--jobs {jobs}: give at least 1 worker process")
+    if not scenarios:
+        raise ScenarioError("--scenarios: no scenario given; e.g. --scenarios s1_truck_overtake,s2_sports_car")
+    if not modes:
+        raise ScenarioError(f"--modes: no mode given; use any of {', '.join(MODES)}")
     for m in modes:
         if m not in MODES:
             raise ScenarioError(f"--modes: unknown mode {m!r}; use any of {', '.join(MODES)}")
     # fail early on a bad scenario, before any worker starts; a scenario is known by its name
     # (given by name or by path, it is one partition value)
-    names: dict[str, str] = {}
+    out: list[tuple[str, str, str]] = []
     for s in scenarios:
-        name = loader.load(s).name
-        if name in names.values():
-            raise ScenarioError(f"--scenarios: {s!r} is scenario {name!r} again; give each scenario once")
-        names[s] = name
-    todo, skipped = [], 0
-    for s, name in names.items():
+        sc = loader.load(s)
+        if any(name == sc.name for _, name, _ in out):
+            raise ScenarioError(f"--scenarios: {s!r} is scenario {sc.name!r} again; give each scenario once")
+        out.append((s, sc.name, sc.file_sha256))
+    return out
+
+
+def run_batch(
+    scenarios: list[str], modes: list[str], seeds: int, out: Path, jobs: int, force: bool = False, sumo_outputs: tuple[str, ...] = ()
+) -> int:
+    layout = BatchLayout(out)
+    todo: list[tuple[str, RunKey]] = []
+    skipped = 0
+    for source, name, sha in plan(scenarios, modes, seeds, jobs):
         for m in modes:
             for seed in range(seeds):
-                run_dir = out / f"scenario={name}" / f"mode={m}" / f"seed={seed}"
-                done = run_dir / "summary.parquet"
-                if done.exists() and not force and parquet_io.first_value(done, "status") == "ok":
-                    skipped += 1  # resumable: a completed run is not redone (a failed one is retried)
+                key = RunKey(name, m, seed)
+                if not force and layout.done(key, sha):
+                    skipped += 1  # resumable: a completed run is not redone (a failed or stale one is)
                     continue
-                todo.append((s, name, m, seed, str(run_dir)))
+                todo.append((source, key))
+    jobs = min(jobs, max(len(todo), 1))
     print(f"batch: {len(todo)} runs to do, {skipped} already done, {jobs} worker process(es) -> {out}/", flush=True)
     t0 = time.perf_counter()
-    failed = 0
-    pool: ProcessPoolExecutor | None = None
+    failed = finished = 0
+    queue = deque(todo)
+    pool = _Pool(jobs, out, sumo_outputs)
+
+    def report(key: RunKey, status: str, peak: float | None, error: str) -> None:
+        nonlocal failed, finished
+        finished += 1
+        failed += status != "ok"
+        elapsed = time.perf_counter() - t0
+        eta = elapsed / finished * (len(todo) - finished)
+        what = f"peak decel {peak:.2f} m/s^2" if status == "ok" and peak is not None else f"FAILED: {error}"
+        print(f"[{finished}/{len(todo)}] {key.scenario} {key.mode} seed {key.seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)", flush=True)
+
+    def assign(w: _Worker) -> None:
+        w.job = queue.popleft() if queue else None
+        if w.job is not None:
+            layout.clear(w.job[1])  # what an interrupted attempt left
+            w.conn.send(w.job)
+
+    interrupted = False
     try:
-        pool = ProcessPoolExecutor(max_workers=jobs)
-        futures = [pool.submit(batch_job, job) for job in todo]
-        for i, fut in enumerate(as_completed(futures), 1):
-            name, mode, seed, status, summary, error = fut.result()
-            elapsed = time.perf_counter() - t0
-            eta = elapsed / i * (len(todo) - i)
-            what = f"peak decel {summary['peak_decel_mps2']:.2f} m/s^2" if summary else f"FAILED: {error}"
-            failed += status == "failed"
-            print(f"[{i}/{len(todo)}] {name} {mode} seed {seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)", flush=True)
+        for _ in range(jobs if todo else 0):
+            assign(pool.start())
+        while any(w.job is not None for w in pool.workers):
+            busy = [w for w in pool.workers if w.job is not None]
+            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
+            for w in busy:
+                if w.conn in ready or w.conn.poll():
+                    try:
+                        status, key, peak, error = w.conn.recv()
+                    except (EOFError, OSError):
+                        pass  # the worker died: its sentinel says how, below
+                    else:
+                        report(key, status, peak, error)
+                        assign(w)
+                        continue
+                if w.proc.sentinel in ready or not w.proc.is_alive():
+                    w.proc.join()
+                    assert w.job is not None
+                    source, key = w.job
+                    error = _death_reason(w.proc.exitcode)
+                    layout.write_failed(key, error, _params(source, key.seed))
+                    report(key, "failed", None, error)
+                    w.conn.close()
+                    pool.workers.remove(w)
+                    if queue:
+                        assign(pool.start())
     except KeyboardInterrupt:
-        print("batch: interrupted; finished runs are kept, run the same command again to resume", file=sys.stderr, flush=True)
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
-        return 130
+        interrupted = True
     finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-    rows = parquet_io.combine(sorted(out.glob("scenario=*/mode=*/seed=*/summary.parquet")), out / "summary.parquet")
-    print(f"results: {out}/ (hive-partitioned scenario=/mode=/seed=), {rows} runs in {out}/summary.parquet, {failed} failed")
+        pool.stop(now=interrupted or sys.exc_info()[0] is not None)
+    rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
+    if interrupted:
+        print(
+            f"batch: interrupted; {finished} finished runs are kept ({rows} in {layout.combined}), run the same command again to resume",
+            file=sys.stderr,
+            flush=True,
+        )
+        return 130
+    print(
+        f"results: {out}/summary/, ego/, vehicles/, events/ (hive-partitioned scenario=/mode=/seed=), {rows} runs in {layout.combined}, {failed} failed"
+    )
     return 1 if failed else 0

@@ -4,7 +4,8 @@ coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
 coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
 coop-sim report DATASET | sweep ... | make-gaze
 coop-sim serve [SCENARIO] --session S --zenoh-port P [--repeat]   (live co-simulation service)
-coop-sim hmi --port H [--replay RUN_DIR]                           (the driver HMI web service)
+coop-sim hmi --port H [--replay RUN_DIR|BATCH_OUT]                 (the driver HMI web service; a batch: a run picker)
+coop-sim export-sumocfg SCENARIO --out DIR                         (the scenario for sumo-gui)
 
 Importing this module is cheap: each command imports what it needs when it runs, so ``coop-sim hmi``
 and ``coop-sim report`` never load SUMO.
@@ -20,12 +21,14 @@ from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import CoopSimError, ScenarioError
 
 PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
+SUMO_OUTPUT_HELP = "also write SUMO's own outputs (any of fcd, ssm, lanechange; the SSM device on the ego) into the run's sumo/ folder"
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from coop_sim.apps.runner import run_one
 
-    summary = run_one(args.scenario, args.mode, Path(args.out), args.seed, args.set or [], args.transport, args.zenoh_port)
+    outputs = _sumo_outputs(args.sumo_output)
+    summary = run_one(args.scenario, args.mode, Path(args.out), args.seed, args.set or [], args.transport, args.zenoh_port, outputs)
     print(
         f"{args.scenario} [{args.mode}]: {summary['sim_time_s']:.1f} s simulated, peak decel "
         f"{summary['peak_decel_mps2']:.2f} m/s^2, collisions {summary['collisions']}, "
@@ -34,12 +37,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sumo_outputs(text: str | None) -> tuple[str, ...]:
+    if not text:
+        return ()
+    from coop_sim.sim.sumo_files import parse_outputs
+
+    return parse_outputs(text)
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
+    import signal
+
     from coop_sim.apps.batch import run_batch
 
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the batch as Ctrl-C does
     scenarios = [s for s in args.scenarios.split(",") if s]
     modes = [m for m in args.modes.split(",") if m]
-    return run_batch(scenarios, modes, args.seeds, Path(args.out), args.jobs, args.force)
+    return run_batch(scenarios, modes, args.seeds, Path(args.out), args.jobs, args.force, _sumo_outputs(args.sumo_output))
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from coop_sim.apps.export import export_sumocfg
+
+    cfg = export_sumocfg(args.scenario, Path(args.out), seed=args.seed, overrides=args.set or [])
+    print(f"{cfg}: open it with `sumo-gui -c {cfg}`")
+    return 0
 
 
 def cmd_make_gaze(args: argparse.Namespace) -> int:
@@ -60,9 +82,11 @@ def cmd_make_gaze(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from coop_sim.evaluation.report import write_report
 
+    from coop_sim.contracts.columns import COMBINED_SUMMARY
+
     dataset = Path(args.dataset)
-    if not (dataset / "summary.parquet").exists():
-        raise ScenarioError(f"{dataset}: no summary.parquet; run `coop-sim batch --out {dataset}` first")
+    if not (dataset / COMBINED_SUMMARY).exists():
+        raise ScenarioError(f"{dataset}: no {COMBINED_SUMMARY} (not a batch's output); run `coop-sim batch --out {dataset}` first")
     print(f"report: {write_report(dataset)}")
     return 0
 
@@ -112,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="cooperative mode: replay the gaze session in this process, or through the bridge process over Zenoh (lockstep)",
     )
     r.add_argument("--zenoh-port", type=int, default=7447, help="loopback port of the co-simulation service's Zenoh peer")
+    r.add_argument("--sumo-output", default=None, metavar="fcd,ssm,lanechange", help=SUMO_OUTPUT_HELP)
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("batch", help="run scenarios x modes x seeds")
     b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
@@ -120,7 +145,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True)
     b.add_argument("--jobs", type=int, default=2, help="worker processes (one libsumo each)")
     b.add_argument("--force", action="store_true", help="redo runs that are already done")
+    b.add_argument("--sumo-output", default=None, metavar="fcd,ssm,lanechange", help=SUMO_OUTPUT_HELP + " (OUT/sumo/scenario=/mode=/seed=/)")
     b.set_defaults(func=cmd_batch)
+    ex = sub.add_parser("export-sumocfg", help="write a scenario as a .sumocfg with its network, vehicle types and routes (sumo-gui opens it)")
+    ex.add_argument("scenario")
+    ex.add_argument("--out", required=True, help="output directory")
+    ex.add_argument("--seed", type=int, default=None)
+    ex.add_argument("--set", action="append", metavar="KEY=VALUE")
+    ex.set_defaults(func=cmd_export)
     rp = sub.add_parser("report", help="HTML report of a batch dataset (DATASET/report/index.html)")
     rp.add_argument("dataset")
     rp.set_defaults(func=cmd_report)
@@ -155,7 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
     h = sub.add_parser("hmi", help="the driver HMI in the browser: live over Zenoh, or --replay RUN_DIR")
     h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
-    h.add_argument("--replay", default=None, metavar="RUN_DIR", help="replay a finished run (its Parquet files) instead of live")
+    h.add_argument(
+        "--replay", default=None, metavar="RUN_DIR|OUT", help="replay a finished run (its Parquet files), or pick one of a batch's runs, instead of live"
+    )
     h.add_argument("--session", default="demo", help="live: Zenoh session name")
     h.add_argument("--zenoh-port", type=int, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")
     h.set_defaults(func=cmd_hmi)

@@ -66,7 +66,5 @@ def summarise(ego: dict[str, list[Any]], events: dict[str, list[Any]], step_leng
         "interventions": _count(events, "injection"),
         # how long before the (first) cut-in the driver's (first) injection came; NaN without either
         "injection_lead_s": cut_ins[0] - _first_time(events, "injection") if cut_ins else math.nan,
-        "interventions_redundant": sum(
-            1 for k, d in zip(events["kind"], events["detail"], strict=True) if k == "injection" and "redundant" in d
-        ),
+        "interventions_redundant": sum(1 for k, r in zip(events["kind"], events["redundant"], strict=True) if k == "injection" and r),
     }

@@ -1,8 +1,10 @@
 """Parquet writing and reading: the only module of coop-sim that imports pyarrow.
 
 Units go into each field's metadata (derived from the column name's suffix), the run's resolved
-scenario and versions into the file metadata. Every file is written as ``NAME.parquet.tmp`` and
-renamed, so readers (and ``*.parquet`` globs) never see a half-written file.
+scenario and versions into the file metadata. Every file is first written as a hidden
+``.NAME.parquet.tmp`` (skipped by pyarrow datasets as hidden, and by ``*.parquet`` globs in DuckDB
+and Polars) and renamed only when all files of the group are complete, in the order given: the
+caller puts the file that marks the group done (a run's summary) last.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from coop_sim.contracts.columns import unit_of
@@ -33,50 +36,116 @@ def table(columns: Mapping[str, Sequence[Any]], kinds: Mapping[str, str], metada
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
 
 
-def write_tables(out_dir: Path, tables: Mapping[str, pa.Table]) -> dict[str, Path]:
-    """Write ``{name: table}`` as ``out_dir/name.parquet``, all or nothing.
+def tmp_path(path: Path) -> Path:
+    """The hidden temporary name a file is written under before it is renamed into place."""
+    return path.with_name(f".{path.name}.tmp")
 
-    All files are first written to ``*.parquet.tmp``; only when every one is complete are they
-    renamed into place. On any error the temporary files are removed and nothing new is visible.
+
+def write_files(files: Sequence[tuple[Path, pa.Table]]) -> list[Path]:
+    """Write ``(path, table)`` pairs, all or nothing, renamed into place in the order given.
+
+    Every file is first written completely under :func:`tmp_path`; only then are they renamed, in
+    order. On any error the temporary files are removed and no new file is visible. A process
+    killed during the renames leaves a prefix of the files in place: put the file that marks the
+    group complete last.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp_paths: dict[str, Path] = {}
+    tmps: list[tuple[Path, Path]] = []
     try:
-        for name, tab in tables.items():
-            tmp = out_dir / f"{name}.parquet.tmp"
-            tmp_paths[name] = tmp
+        for path, tab in files:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = tmp_path(path)
+            tmps.append((tmp, path))
             pq.write_table(tab, tmp, compression="zstd")
-        final = {}
-        for name, tmp in tmp_paths.items():
-            final[name] = out_dir / f"{name}.parquet"
-            os.replace(tmp, final[name])
-        return final
+        for tmp, path in tmps:
+            os.replace(tmp, path)
+        return [path for _, path in tmps]
     finally:
-        for tmp in tmp_paths.values():
+        for tmp, _ in tmps:
             tmp.unlink(missing_ok=True)
 
 
+def write_tables(out_dir: Path, tables: Mapping[str, pa.Table]) -> dict[str, Path]:
+    """Write ``{name: table}`` as ``out_dir/name.parquet`` (:func:`write_files`, in the mapping's order)."""
+    paths = write_files([(out_dir / f"{name}.parquet", tab) for name, tab in tables.items()])
+    return dict(zip(tables, paths, strict=True))
+
+
 def read_table(path: Path) -> pa.Table:
-    return pq.read_table(path)
+    """One file (no hive-partition inference from the directories above it)."""
+    return pq.ParquetFile(path).read()
 
 
 def pyarrow_version() -> str:
     return str(pa.__version__)
 
 
-def combine(paths: Sequence[Path], out_file: Path) -> int:
-    """Concatenate tables (e.g. every run's summary.parquet) into ``out_file`` (atomically); rows."""
-    tables = [pq.ParquetFile(p).read() for p in paths]  # not read_table: it would infer hive partitions
+def read_dataset(root: Path, columns: Sequence[str] | None = None, filters: Mapping[str, Any] | None = None) -> dict[str, list[Any]]:
+    """A hive-partitioned dataset (``root/key=value/.../*.parquet``) as columns, the partition keys
+    included; ``filters`` keeps rows whose column equals the value."""
+    dataset = ds.dataset(root, format="parquet", partitioning="hive")
+    expr = None
+    for k, v in (filters or {}).items():
+        term = ds.field(k) == v
+        expr = term if expr is None else expr & term
+    return dataset.to_table(columns=list(columns) if columns else None, filter=expr).to_pydict()
+
+
+def unify(paths: Sequence[Path]) -> int:
+    """Give every file the same schema (the union of their columns, in first-seen order, missing
+    columns null); rewrites only the files that differ, each atomically. Returns how many."""
+    schemas = {p: pq.read_schema(p) for p in paths}
+    fields: dict[str, pa.Field] = {}
+    for schema in schemas.values():
+        for f in schema:
+            if f.name not in fields:
+                fields[f.name] = f.remove_metadata() if f.type == pa.null() else f
+            elif fields[f.name].type == pa.null() and f.type != pa.null():
+                fields[f.name] = f
+            elif f.type not in (fields[f.name].type, pa.null()):
+                fields[f.name] = pa.field(f.name, pa.string())  # two types: text (rare, e.g. a choice variant)
+    target = [fields[n] for n in fields]
+    rewritten = 0
+    for p, schema in schemas.items():
+        if [(f.name, f.type) for f in schema] == [(f.name, f.type) for f in target]:
+            continue
+        tab = pq.ParquetFile(p).read()
+        cols = []
+        for f in target:
+            if f.name in tab.column_names:
+                col = tab.column(f.name)
+                cols.append(col if col.type == f.type else col.cast(f.type))
+            else:
+                cols.append(pa.nulls(tab.num_rows, f.type))
+        out = pa.Table.from_arrays(cols, schema=pa.schema(target, metadata=schema.metadata))
+        write_files([(p, out)])
+        rewritten += 1
+    return rewritten
+
+
+def combine(paths: Sequence[Path], out_file: Path, partitions: Sequence[Mapping[str, Any]], metadata: Mapping[str, Any]) -> int:
+    """One file of the rows of ``paths`` (e.g. every run's summary), each file's ``partitions``
+    values prepended as columns, with its own file ``metadata`` (atomically); returns the rows."""
+    tables = []
+    for p, part in zip(paths, partitions, strict=True):
+        tab = pq.ParquetFile(p).read()  # not read_table: it would infer hive partitions
+        for i, (k, v) in enumerate(part.items()):
+            if k not in tab.column_names:
+                tab = tab.add_column(i, pa.field(k, pa.int64() if isinstance(v, int) else pa.string()), [[v] * tab.num_rows])
+        tables.append(tab.replace_schema_metadata(None))
     if not tables:
         return 0
     tab = pa.concat_tables(tables, promote_options="permissive")
-    write_tables(out_file.parent, {out_file.name.removesuffix(".parquet"): tab})
+    meta = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
+    write_files([(out_file, tab.replace_schema_metadata(meta))])
     return tab.num_rows
 
 
 def first_value(path: Path, column: str) -> Any:
-    """The first value of a column of a (small) Parquet file, e.g. a run summary's status."""
-    return pq.ParquetFile(path).read(columns=[column]).column(0)[0].as_py()
+    """The first value of a column of a (small) Parquet file, e.g. a run summary's status (None if absent)."""
+    pf = pq.ParquetFile(path)
+    if column not in pf.schema_arrow.names:
+        return None
+    return pf.read(columns=[column]).column(0)[0].as_py()
 
 
 def read_columns(path: Path, columns: Sequence[str] | None = None) -> dict[str, list[Any]]:
@@ -100,4 +169,4 @@ def read_metadata(path: Path) -> dict[str, Any]:
 def write_rows(out_file: Path, rows: Sequence[Mapping[str, Any]], kinds: Mapping[str, str], metadata: Mapping[str, Any]) -> None:
     """Rows of dicts with the same keys as one Parquet file (atomically)."""
     cols = {k: [r[k] for r in rows] for k in rows[0]} if rows else {}
-    write_tables(out_file.parent, {out_file.name.removesuffix(".parquet"): table(cols, kinds, metadata)})
+    write_files([(out_file, table(cols, kinds, metadata))])

@@ -14,6 +14,7 @@ from coop_sim.contracts.columns import BELIEF_COLUMNS, COLUMN_KINDS, EGO_COLUMNS
 from coop_sim.world.ssm import leader_of
 from coop_sim.world.types import Event, VehicleState, WorldSnapshot
 
+
 class RunRecorder:
     """Observer that keeps every step of a run in column lists."""
 
@@ -22,9 +23,13 @@ class RunRecorder:
         self.ego: dict[str, list[Any]] = {c: [] for c in EGO_COLUMNS}
         self._states: list[VehicleState] = []
         self._t_of: list[float] = []
+        self._step_of: list[int] = []
+        self._step_at: dict[float, int] = {}
+        """t_s -> step of every recorded step (events carry the time; their step is looked up)."""
+        self._dt: float | None = None
         self._beliefs: list[Mapping[str, Mapping[str, Any]]] = []
         """Per recorded step: vehicle_id -> belief columns (shared dicts, built by the foresight stage)."""
-        self.events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS}
+        self._events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS if c != "step"}
 
     def on_start(self, scenario: Any, mode: str, corridor: Any) -> None:
         pass
@@ -33,16 +38,31 @@ class RunRecorder:
         pass
 
     def on_event(self, event: Event) -> None:
-        for c in EVENT_COLUMNS:
-            self.events[c].append(getattr(event, c))
+        for c, values in self._events.items():
+            values.append(getattr(event, c))
+
+    def _step_of_t(self, t_s: float) -> int | None:
+        step = self._step_at.get(t_s)
+        if step is None and self._dt:
+            step = round(t_s / self._dt)
+        return step
+
+    @property
+    def events(self) -> dict[str, list[Any]]:
+        """events.parquet columns in the order they came; ``step`` is the step of the event's time."""
+        cols = {"step": [self._step_of_t(t) for t in self._events["t_s"]], **self._events}
+        return {c: cols[c] for c in EVENT_COLUMNS}
 
     def on_step(self, snapshot: WorldSnapshot, record: Mapping[str, Any], beliefs: Mapping[str, Mapping[str, Any]]) -> None:
         ego = snapshot.ego
         t = snapshot.t_s
+        self._step_at[t] = snapshot.step
+        if self._dt is None and snapshot.step > 0:
+            self._dt = t / snapshot.step
         if ego is not None:
             lead = leader_of(ego, snapshot.others, self.lane_width_m)
             row = {
-                "t_s": t, "x_m": ego.x_m, "y_m": ego.y_m, "yaw_rad": ego.yaw_rad, "s_m": ego.s_m, "d_m": ego.d_m,
+                "step": snapshot.step, "t_s": t, "x_m": ego.x_m, "y_m": ego.y_m, "yaw_rad": ego.yaw_rad, "s_m": ego.s_m, "d_m": ego.d_m,
                 "lane": ego.lane, "speed_mps": ego.speed_mps, "accel_mps2": ego.accel_mps2,
                 "indicator_left": ego.signals.indicator_left, "indicator_right": ego.signals.indicator_right,
                 "brake_light": ego.signals.brake_light,
@@ -60,6 +80,7 @@ class RunRecorder:
                 self.ego[c].append(row[c])
         self._states.extend(snapshot.others)
         self._t_of.extend([t] * len(snapshot.others))
+        self._step_of.extend([snapshot.step] * len(snapshot.others))
         self._beliefs.extend([beliefs] * len(snapshot.others))
 
     @property
@@ -70,6 +91,7 @@ class RunRecorder:
         empty: dict[str, Any] = {}
         beliefs = [b.get(v.vehicle_id, empty) for b, v in zip(self._beliefs, states, strict=True)]
         cols: dict[str, list[Any]] = {
+            "step": list(self._step_of),
             "t_s": list(t_of),
             "vehicle_id": [v.vehicle_id for v in states],
             "vtype": [v.vtype for v in states],

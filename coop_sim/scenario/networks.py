@@ -76,27 +76,50 @@ def netconvert_binary() -> str:
     return found
 
 
+def header(info: NetworkInfo) -> str:
+    """The header comment of a committed net file: how it is built, with no time stamp or absolute path."""
+    sources = ", ".join(path.name for _, path in info.sources())
+    options = " ".join(o.removeprefix("--") for o in NETCONVERT_OPTIONS)  # no "--" inside an XML comment
+    return f"<!-- {info.name}.net.xml: built by make nets (python -m coop_sim.scenario.networks) from {sources} with netconvert options {options} -->"
+
+
 def build(info: NetworkInfo, out_file: Path) -> None:
-    """Run netconvert on the network's sources, writing ``out_file``."""
+    """Run netconvert on the network's sources, writing ``out_file`` with a reproducible header."""
     cmd = [netconvert_binary()]
     for flag, path in info.sources():
         cmd += [flag, str(path)]
-    cmd += [*NETCONVERT_OPTIONS, "--output-file", str(out_file), "--no-warnings"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    tmp = out_file.with_name(f".{out_file.name}.tmp")
+    cmd += [*NETCONVERT_OPTIONS, "--output-file", str(tmp), "--no-warnings"]
+    try:
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        text = _HEADER.sub(header(info), tmp.read_text(), count=1)
+        tmp.write_text(text)
+        tmp.replace(out_file)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 _HEADER = re.compile(r"<!-- generated on .*?-->", re.DOTALL)
 
 
 def comparable(net_xml: str) -> str:
-    """The net file without netconvert's header comment (which carries a time stamp and paths)."""
-    return _HEADER.sub("", net_xml, count=1)
+    """The net file without its header comment (netconvert's carries a time stamp and paths)."""
+    return re.sub(r"<!-- .*?-->", "", net_xml, count=1, flags=re.DOTALL)
 
 
 def main() -> None:
+    """Rebuild every network; a file whose content did not change is left untouched (git stays clean)."""
+    import tempfile
+
     for info in NETWORKS.values():
-        build(info, info.net_file)
-        print(f"built {info.net_file}: {info.description}")
+        with tempfile.TemporaryDirectory() as tmp:
+            fresh = Path(tmp) / info.net_file.name
+            build(info, fresh)
+            if info.net_file.exists() and fresh.read_bytes() == info.net_file.read_bytes():
+                print(f"{info.net_file}: up to date")
+                continue
+            shutil.copyfile(fresh, info.net_file)
+            print(f"built {info.net_file}: {info.description}")
 
 
 if __name__ == "__main__":

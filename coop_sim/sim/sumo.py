@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 with warnings.catch_warnings():
@@ -21,6 +23,7 @@ with warnings.catch_warnings():
 from coop_sim.contracts.errors import BackendError
 from coop_sim.scenario.networks import VTYPES_FILE, NetworkInfo
 from coop_sim.sim import sumo_frames as frames
+from coop_sim.sim.sumo_files import output_options
 from coop_sim.world.road import Corridor
 from coop_sim.world.types import EGO_ID, EgoCommand, Signals, VehicleState, WorldSnapshot
 
@@ -82,9 +85,14 @@ def _finite(name: str, value: float) -> float:
 
 class SumoBackend:
     """libsumo in this process (a :class:`~coop_sim.sim.backend.Backend`). Use as a context manager
-    or call ``close()``."""
+    or call ``close()``.
 
-    def __init__(self) -> None:
+    ``outputs`` ({"fcd" | "ssm" | "lanechange": file}) makes SUMO write its own standard outputs
+    (:mod:`coop_sim.sim.sumo_files`; the SSM device on the ego); SUMO completes them at ``close()``.
+    """
+
+    def __init__(self, outputs: Mapping[str, Path] | None = None) -> None:
+        self.outputs = dict(outputs or {})
         self.corridor: Corridor | None = None
         self._running = False
         self._dims: dict[str, tuple[float, float, str]] = {}
@@ -117,6 +125,7 @@ class SumoBackend:
             "--no-step-log", "true",
             "--no-warnings", "true",
             "--duration-log.disable", "true",
+            *output_options(self.outputs),
         ]  # fmt: skip
         libsumo.start(cmd)
         self._running = True

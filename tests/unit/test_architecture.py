@@ -31,6 +31,7 @@ ADAPTERS = {
     "matplotlib": "coop_sim.evaluation.report",
     "aiohttp": "coop_sim.hmi.server",
     "playwright": "coop_sim.apps.screenshots",
+    "sumolib": "coop_sim.sim.sumo_files",
 }
 #: Pure stages: never import an adapter library, even through a lower layer's adapter module.
 PURE = ("world", "perception", "prediction", "planning", "human", "results.metrics", "results.recording")

@@ -27,7 +27,14 @@ def ego_series(accel: list[float], v0: float = 30.0, ttc=None, thw=None, drac=No
 
 
 def events(*rows: tuple[float, str, str, str]) -> dict[str, list]:
-    return {"t_s": [r[0] for r in rows], "kind": [r[1] for r in rows], "vehicle_id": [r[2] for r in rows], "detail": [r[3] for r in rows]}
+    """Event columns; an injection is redundant when its detail says so (the typed column, as the loop writes it)."""
+    return {
+        "t_s": [r[0] for r in rows],
+        "kind": [r[1] for r in rows],
+        "vehicle_id": [r[2] for r in rows],
+        "detail": [r[3] for r in rows],
+        "redundant": [("redundant" in r[3]) if r[1] == "injection" else None for r in rows],
+    }
 
 
 NO_EVENTS = events()

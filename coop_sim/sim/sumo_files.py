@@ -1,0 +1,108 @@
+"""SUMO's own files: reading them with sumolib (the only module that imports it), and the options
+that make SUMO write its standard outputs.
+
+- vehicle types (``sumo_nets/vtypes.add.xml``): :func:`vtype_dimensions`;
+- SUMO's outputs of a run (``--sumo-output fcd,ssm,lanechange``): :func:`output_options` gives the
+  command-line options, the SSM device on the ego only; :func:`ssm_min_ttc` reads the SSM file;
+- a network's lanes for the ``.sumocfg`` export (:func:`read_net`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import sumolib
+
+from coop_sim.world.types import EGO_ID
+
+#: SUMO's standard outputs a run can write, and each one's file name in the run's ``sumo/`` folder.
+SUMO_OUTPUTS: dict[str, str] = {"fcd": "fcd.xml", "ssm": "ssm.xml", "lanechange": "lanechange.xml"}
+
+#: The SSM device's measures and thresholds (SUMO's defaults: TTC < 3 s, DRAC > 3 m/s^2, PET < 2 s)
+#: and its search range (m): a conflict is logged while a measure passes its threshold.
+SSM_MEASURES = ("TTC", "DRAC", "PET")
+SSM_THRESHOLDS = (3.0, 3.0, 2.0)
+SSM_RANGE_M = 100.0
+
+
+def parse_outputs(text: str) -> tuple[str, ...]:
+    """``fcd,ssm`` -> ("fcd", "ssm"); an unknown name raises ValueError naming the choices."""
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    bad = [n for n in names if n not in SUMO_OUTPUTS]
+    if bad or not names:
+        raise ValueError(f"--sumo-output {text!r}: unknown output {', '.join(bad) or '(none)'}; use any of {','.join(SUMO_OUTPUTS)}")
+    return names
+
+
+def output_options(outputs: Mapping[str, Path]) -> list[str]:
+    """SUMO command-line options writing ``{output name: file}``."""
+    opts: list[str] = []
+    for name, path in outputs.items():
+        if name == "fcd":
+            opts += ["--fcd-output", str(path), "--fcd-output.acceleration", "true"]
+        elif name == "lanechange":
+            opts += ["--lanechange-output", str(path)]
+        elif name == "ssm":
+            opts += [
+                "--device.ssm.explicit", EGO_ID,
+                "--device.ssm.file", str(path),
+                "--device.ssm.measures", " ".join(SSM_MEASURES),
+                "--device.ssm.thresholds", " ".join(f"{t:g}" for t in SSM_THRESHOLDS),
+                "--device.ssm.range", f"{SSM_RANGE_M:g}",
+                "--device.ssm.trajectories", "true",
+            ]  # fmt: skip
+        else:
+            raise ValueError(f"unknown SUMO output {name!r}; use any of {', '.join(SUMO_OUTPUTS)}")
+    return opts
+
+
+def vtype_dimensions(vtypes_file: Path) -> dict[str, tuple[float, float]]:
+    """(length, width) in metres of every ``<vType>`` of an additional file."""
+    return {str(t.id): (float(t.length), float(t.width)) for t in sumolib.xml.parse(str(vtypes_file), "vType")}
+
+
+def ssm_conflicts(ssm_file: Path) -> list[dict[str, Any]]:
+    """The conflicts of an SSM output: ego, foe, begin/end time and the minimum TTC (s, with its time)."""
+    out = []
+    for c in sumolib.xml.parse(str(ssm_file), "conflict"):
+        row: dict[str, Any] = {"ego": c.ego, "foe": c.foe, "begin_s": float(c.begin), "end_s": float(c.end)}
+        for m in c.getChild("minTTC") if c.hasChild("minTTC") else []:
+            value = float(m.value) if m.value not in (None, "NA") else math.inf
+            row |= {"min_ttc_s": value, "min_ttc_t_s": float(m.time) if m.time not in (None, "NA") else math.nan}
+        out.append(row)
+    return out
+
+
+def ssm_min_ttc(ssm_file: Path, vehicle_id: str = EGO_ID) -> float:
+    """The smallest TTC SUMO's SSM device logged for ``vehicle_id`` as the ego of a conflict (inf if none)."""
+    values = [c.get("min_ttc_s", math.inf) for c in ssm_conflicts(ssm_file) if c["ego"] == vehicle_id]
+    return min(values, default=math.inf)
+
+
+def ssm_ttc_series(ssm_file: Path, vehicle_id: str = EGO_ID) -> list[tuple[float, float, str]]:
+    """(time, TTC, foe) of every step SUMO's SSM device computed a TTC for ``vehicle_id`` (the
+    trajectories of its conflicts)."""
+    out: list[tuple[float, float, str]] = []
+    for c in sumolib.xml.parse(str(ssm_file), "conflict"):
+        if c.ego != vehicle_id or not c.hasChild("TTCSpan"):
+            continue
+        times = _floats(c.getChild("timeSpan")[0].values)
+        ttcs = _floats(c.getChild("TTCSpan")[0].values)
+        out += [(t, v, str(c.foe)) for t, v in zip(times, ttcs, strict=False) if math.isfinite(v)]
+    return sorted(out)
+
+
+def _floats(text: str) -> list[float]:
+    return [float(x) if x != "NA" else math.nan for x in text.split()]
+
+
+def read_net(net_file: Path) -> Any:
+    """The network as a ``sumolib.net.Net`` (edges, lanes, shapes)."""
+    return sumolib.net.readNet(str(net_file))
+
+
+def lane_ids(net: Any) -> Iterable[str]:
+    return [lane.getID() for edge in net.getEdges() for lane in edge.getLanes()]
