@@ -1,9 +1,12 @@
-"""The HTML report of a batch dataset: the paper's table and plots (matplotlib PNGs).
+"""The HTML report of a batch: the paper's table, paired differences, aligned time series, the runs.
 
-    coop-sim report DATASET      (run by make run / make batch)
+    coop-sim report OUT      (run by make run / make batch)
 
-Reads ``DATASET/summary.parquet`` and the runs' ``ego.parquet`` / ``events.parquet``; writes
-``DATASET/report/index.html`` with PNGs beside it (written to temporary names and renamed).
+Reads the batch's combined summary ``OUT/runs.parquet`` and the ``OUT/ego/`` and ``OUT/events/``
+datasets; writes ``OUT/report/index.html`` with PNGs beside it (written to temporary names and
+renamed). Statistics (:mod:`coop_sim.evaluation.tables`): numpy's linear quantiles, n shown,
+percentile-bootstrap intervals of paired differences. One colour per mode in every plot. The
+numbers are those the recipes of ``docs/ANALYSIS.md`` print.
 """
 
 from __future__ import annotations
@@ -11,98 +14,216 @@ from __future__ import annotations
 import html
 import math
 import os
+from collections import defaultdict
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-from coop_sim.evaluation.tables import median_iqr
+from coop_sim.contracts.columns import COMBINED_SUMMARY, MODES, RUN_TABLES
+from coop_sim.evaluation.tables import BOOTSTRAP, BOOTSTRAP_SEED, PairedDifference, bootstrap_mean, median_iqr, quartiles
 from coop_sim.results import parquet_io
+from coop_sim.results.run_files import BatchLayout, RunKey
 
-MODES = ("reactive", "automated", "cooperative")
-COLOURS = {"reactive": "#888888", "automated": "#1f77b4", "cooperative": "#d62728"}
+COLOURS = {"reactive": "#7f7f7f", "automated": "#1f77b4", "cooperative": "#d62728"}
+#: The aligned time series: this window around the actor's cut_in_start (s).
+WINDOW_S = (-6.0, 10.0)
+#: Event marks on the aligned series: kind (and vehicle) -> label, matplotlib marker.
+MARKS = {
+    "button": ("driver's press", "v"),
+    "injection": ("injection", "D"),
+    "lane_change_start": ("ego lane-change start", "s"),
+}
+#: Paired differences shown: (minuend, subtrahend) modes.
+PAIRS = (("cooperative", "automated"), ("automated", "reactive"))
+HMI_URL = "http://127.0.0.1:8080/"
 
 
-def paper_table(summary: dict[str, list[Any]]) -> list[dict[str, str]]:
-    """Per scenario: median [IQR] peak deceleration per mode, share of runs whose lane change
-    precedes the cut-in per mode, share of redundant injections (cooperative)."""
-    rows = []
-    ok = [i for i, st in enumerate(summary["status"]) if st == "ok"]
-    for sc in sorted({summary["scenario"][i] for i in ok}):
-        row = {"scenario": sc}
-        for mode in MODES:
-            idx = [i for i in ok if summary["scenario"][i] == sc and summary["mode"][i] == mode]
-            if not idx:
-                continue
-            row[f"peak decel {mode}"] = median_iqr([summary["peak_decel_mps2"][i] for i in idx])
-            lc = [summary["lane_change_minus_cut_in_s"][i] for i in idx]
-            before = sum(1 for v in lc if v is not None and math.isfinite(v) and v < 0)
-            row[f"LC before cut-in {mode}"] = f"{before}/{len(idx)}"
-            if mode == "cooperative":
-                inj = sum(summary["interventions"][i] for i in idx)
-                red = sum(summary["interventions_redundant"][i] for i in idx)
-                row["redundant injections"] = f"{red}/{inj}" if inj else "-"
-        rows.append(row)
-    return rows
+def load_runs(dataset: Path) -> dict[str, list[Any]]:
+    return parquet_io.read_columns(dataset / COMBINED_SUMMARY)
+
+
+def _ok(runs: dict[str, list[Any]]) -> list[int]:
+    return [i for i, s in enumerate(runs["status"]) if s == "ok"]
+
+
+def peak_decel_by_mode(runs: dict[str, list[Any]], column: str = "peak_decel_mps2") -> dict[tuple[str, str], tuple[float, float, float, int]]:
+    """(scenario, mode) -> (Q1, median, Q3, n) of a summary column over the finished runs' seeds."""
+    groups: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for i in _ok(runs):
+        groups[(runs["scenario"][i], runs["mode"][i])].append(runs[column][i])
+    return {k: quartiles(v) for k, v in sorted(groups.items())}
+
+
+def paired_differences(
+    runs: dict[str, list[Any]], a: str = "cooperative", b: str = "automated", column: str = "peak_decel_mps2"
+) -> dict[str, PairedDifference]:
+    """Per scenario: ``column`` of mode ``a`` minus mode ``b`` for each seed both finished, the mean
+    and its bootstrap 95 % interval."""
+    by: dict[tuple[str, str, int], float] = {}
+    for i in _ok(runs):
+        by[(runs["scenario"][i], runs["mode"][i], runs["seed"][i])] = runs[column][i]
+    out = {}
+    for sc in sorted({k[0] for k in by}):
+        seeds = sorted(s for (scn, m, s) in by if scn == sc and m == a and (sc, b, s) in by)
+        if seeds:
+            out[sc] = bootstrap_mean([by[(sc, a, s)] - by[(sc, b, s)] for s in seeds])
+    return out
+
+
+@dataclass
+class AlignedRun:
+    seed: int
+    t_rel_s: np.ndarray
+    accel_mps2: np.ndarray
+    speed_mps: np.ndarray
+    marks: dict[str, list[float]] = field(default_factory=dict)
+    """mark kind -> times relative to the cut-in (s)."""
+
+
+def aligned_runs(dataset: Path, scenario: str, mode: str, keys: list[RunKey]) -> tuple[list[AlignedRun], bool]:
+    """The ego's series of each finished seed, time relative to the first ``cut_in_start`` (by
+    integer step); (runs, aligned) with aligned False when the scenario has no cut-in (t = 0)."""
+    layout = BatchLayout(dataset)
+    out = []
+    aligned = True
+    for key in keys:
+        if key.scenario != scenario or key.mode != mode or not layout.done(key):
+            continue
+        ego = parquet_io.read_columns(layout.path("ego", key), ["step", "t_s", "speed_mps", "accel_mps2"])
+        ev = parquet_io.read_columns(layout.path("events", key), ["step", "t_s", "kind", "vehicle_id"])
+        steps = np.asarray(ego["step"], dtype=int)
+        if len(steps) < 2:
+            continue
+        dt = (ego["t_s"][-1] - ego["t_s"][0]) / (steps[-1] - steps[0])
+        cut = next((s for s, k in zip(ev["step"], ev["kind"], strict=True) if k == "cut_in_start"), None)
+        if cut is None:
+            aligned, cut = False, 0
+        marks: dict[str, list[float]] = defaultdict(list)
+        for s, k, v in zip(ev["step"], ev["kind"], ev["vehicle_id"], strict=True):
+            if k in MARKS and (k != "lane_change_start" or v == "ego"):
+                marks[k].append((s - cut) * dt)
+        out.append(
+            AlignedRun(key.seed, (steps - cut) * dt, np.asarray(ego["accel_mps2"], float), np.asarray(ego["speed_mps"], float), dict(marks))
+        )
+    return out, aligned
+
+
+def _band(runs: list[AlignedRun], attr: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Median and quartiles across seeds at each relative time all seeds have (linear quantiles)."""
+    grids = [np.round(r.t_rel_s, 6) for r in runs]
+    common = sorted(set(grids[0]).intersection(*map(set, grids[1:])))
+    t = np.array(common)
+    values = np.array([getattr(r, attr)[np.searchsorted(g, t)] for r, g in zip(runs, grids, strict=True)])
+    q1, med, q3 = np.quantile(values, [0.25, 0.5, 0.75], axis=0, method="linear")
+    return t, med, q1, q3
 
 
 def _save(fig: Any, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f".{path.name}.tmp")
     fig.savefig(tmp, format="png", dpi=90, bbox_inches="tight")
     plt.close(fig)
     os.replace(tmp, path)
 
 
-def plot_runs(dataset: Path, scenario: str, out: Path) -> bool:
-    """Ego speed and acceleration over time, one line per mode (seed 0: the paper's test drive)."""
-    fig, (ax_v, ax_a) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+def plot_aligned(dataset: Path, scenario: str, keys: list[RunKey], out: Path) -> bool:
+    """Acceleration and speed of the ego, every seed a faint line, the median and IQR band, per mode,
+    aligned at the actor's cut_in_start; marks for the press, injection and ego lane-change start."""
+    fig, (ax_a, ax_v) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     drawn = False
+    aligned_all = True
+    counts = {}
     for mode in MODES:
-        run = dataset / f"scenario={scenario}" / f"mode={mode}" / "seed=0"
-        if not (run / "ego.parquet").exists():
+        runs, aligned = aligned_runs(dataset, scenario, mode, keys)
+        if not runs:
             continue
-        ego = parquet_io.read_columns(run / "ego.parquet", ["t_s", "speed_mps", "accel_mps2"])
-        ax_v.plot(ego["t_s"], ego["speed_mps"], label=mode, color=COLOURS[mode])
-        ax_a.plot(ego["t_s"], ego["accel_mps2"], label=mode, color=COLOURS[mode])
-        ev = parquet_io.read_columns(run / "events.parquet")
-        for t, k in zip(ev["t_s"], ev["kind"], strict=True):
-            if k == "cut_in_start":
-                for ax in (ax_v, ax_a):
-                    ax.axvline(t, color="black", lw=0.6, ls="--")
+        aligned_all &= aligned
+        counts[mode] = len(runs)
+        colour = COLOURS[mode]
+        for r in runs:
+            keep = (r.t_rel_s >= WINDOW_S[0]) & (r.t_rel_s <= WINDOW_S[1])
+            ax_a.plot(r.t_rel_s[keep], r.accel_mps2[keep], color=colour, lw=0.7, alpha=0.3)
+            ax_v.plot(r.t_rel_s[keep], r.speed_mps[keep], color=colour, lw=0.7, alpha=0.3)
+            for kind, times in r.marks.items():
+                for tm in times:
+                    if WINDOW_S[0] <= tm <= WINDOW_S[1]:
+                        idx = int(np.argmin(np.abs(r.t_rel_s - tm)))
+                        ax_a.plot(tm, r.accel_mps2[idx], marker=MARKS[kind][1], color=colour, ms=6, mec="black", mew=0.5, ls="none")
+        for ax, attr in ((ax_a, "accel_mps2"), (ax_v, "speed_mps")):
+            t, med, q1, q3 = _band(runs, attr)
+            keep = (t >= WINDOW_S[0]) & (t <= WINDOW_S[1])
+            ax.plot(t[keep], med[keep], color=colour, lw=2.0)
+            if len(runs) > 1:
+                ax.fill_between(t[keep], q1[keep], q3[keep], color=colour, alpha=0.2, lw=0)
         drawn = True
     if not drawn:
         plt.close(fig)
         return False
-    ax_v.set_ylabel("speed (m/s)")
+    for ax in (ax_a, ax_v):
+        ax.axvline(0.0, color="black", lw=0.8, ls="--")
+        ax.grid(alpha=0.3)
     ax_a.set_ylabel("acceleration (m/s^2)")
-    ax_a.set_xlabel("t (s)   (dashed: cut_in_start)")
-    ax_v.legend(loc="lower left")
-    ax_v.set_title(f"{scenario}: the ego, nominal scenario")
+    ax_v.set_ylabel("speed (m/s)")
+    ax_v.set_xlabel("t - cut_in_start (s)" if aligned_all else "t (s)   (no cut_in_start in this scenario)")
+    handles: list[Any] = [Line2D([], [], color=COLOURS[m], lw=2, label=f"{m} (n = {n})") for m, n in counts.items()]
+    handles.append(Patch(color="grey", alpha=0.3, label="median and IQR band; faint: each seed"))
+    handles += [Line2D([], [], marker=mk, color="white", mec="black", mfc="grey", ls="none", label=lab) for lab, mk in MARKS.values()]
+    if aligned_all:
+        handles.append(Line2D([], [], color="black", lw=0.8, ls="--", label="actor's cut_in_start"))
+    ax_a.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    ax_a.set_title(f"{scenario}: the ego around the cut-in, every seed")
     _save(fig, out)
     return True
 
 
-def plot_distributions(summary: dict[str, list[Any]], out: Path) -> None:
-    scenarios = sorted(set(summary["scenario"]))
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4 * len(scenarios), 3.5), squeeze=False)
+def plot_distributions(runs: dict[str, list[Any]], out: Path) -> None:
+    """Peak deceleration per scenario and mode: a box per mode (linear quartiles) and every seed as a dot."""
+    scenarios = sorted({runs["scenario"][i] for i in _ok(runs)}) or ["-"]
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(4 * len(scenarios), 3.8), squeeze=False)
     for ax, sc in zip(axes[0], scenarios, strict=True):
-        data, labels = [], []
-        for mode in MODES:
-            v = [
-                summary["peak_decel_mps2"][i]
-                for i in range(len(summary["scenario"]))
-                if summary["scenario"][i] == sc and summary["mode"][i] == mode and summary["status"][i] == "ok"
-            ]
-            if v:
-                data.append(v)
-                labels.append(mode)
-        if data:
-            ax.boxplot(data, tick_labels=labels)
-        ax.set_title(sc)
+        for j, mode in enumerate(MODES):
+            v = [runs["peak_decel_mps2"][i] for i in _ok(runs) if runs["scenario"][i] == sc and runs["mode"][i] == mode]
+            if not v:
+                continue
+            q1, med, q3, n = quartiles(v)
+            ax.bar(j, q3 - q1, bottom=q1, width=0.6, color=COLOURS[mode], alpha=0.35)
+            ax.plot([j - 0.3, j + 0.3], [med, med], color=COLOURS[mode], lw=2)
+            ax.plot(np.full(len(v), j) + np.linspace(-0.12, 0.12, len(v)), v, "o", color=COLOURS[mode], ms=4)
+            ax.text(j, ax.get_ylim()[1], f"n = {n}", ha="center", va="bottom", fontsize=8)
+        ax.set_xticks(range(len(MODES)), MODES)
+        ax.set_title(sc, pad=14)
         ax.set_ylabel("peak deceleration (m/s^2)")
+    _save(fig, out)
+
+
+def plot_paired(diffs: dict[tuple[str, str], dict[str, PairedDifference]], out: Path) -> None:
+    """Per scenario, each seed's difference (dots) and the mean with its bootstrap 95 % interval."""
+    scenarios = sorted({sc for d in diffs.values() for sc in d})
+    fig, ax = plt.subplots(figsize=(max(5, 2.2 * len(scenarios)), 3.8))
+    for j, sc in enumerate(scenarios):
+        for k, ((a, b), d) in enumerate(diffs.items()):
+            if sc not in d:
+                continue
+            pd = d[sc]
+            x = j + (k - (len(diffs) - 1) / 2) * 0.3
+            ax.plot(np.full(pd.n, x) + np.linspace(-0.05, 0.05, pd.n), pd.differences, "o", color=COLOURS[a], alpha=0.4, ms=4)
+            ax.errorbar(x, pd.mean, yerr=[[pd.mean - pd.low], [pd.high - pd.mean]], fmt="s", color=COLOURS[a], mec="black", capsize=4)
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_xticks(range(len(scenarios)), scenarios)
+    ax.set_ylabel("difference of peak deceleration (m/s^2)")
+    ax.legend(
+        handles=[Line2D([], [], marker="s", color=COLOURS[a], mec="black", label=f"{a} - {b}: mean, 95 % CI") for a, b in diffs],
+        fontsize=8,
+        loc="best",
+    )
+    ax.set_title("Paired by seed (negative: less braking)")
     _save(fig, out)
 
 
@@ -121,14 +242,79 @@ def plot_sweep(sweep: dict[str, list[Any]], out: Path) -> None:
     _save(fig, out)
 
 
+def _fmt(v: Any, digits: int = 2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{digits}f}" if isinstance(v, float) else str(v)
+
+
+def runs_table(dataset: Path, runs: dict[str, list[Any]]) -> str:
+    """Every run: its outcome, links to its files and how to replay it in the HMI."""
+    layout = BatchLayout(dataset)
+    head = "<tr><th>scenario</th><th>mode</th><th>seed</th><th>status</th><th>peak decel (m/s^2)</th><th>min TTC (s)</th><th>injection lead (s)</th><th>files</th><th>replay</th></tr>"
+    rows = []
+    order = sorted(range(len(runs["status"])), key=lambda i: (runs["scenario"][i], MODES.index(runs["mode"][i]) if runs["mode"][i] in MODES else 9, runs["seed"][i]))
+    for i in order:
+        key = RunKey(runs["scenario"][i], runs["mode"][i], int(runs["seed"][i]))
+        links = " ".join(
+            f'<a href="../{html.escape(layout.path(t, key).relative_to(dataset).as_posix())}">{t}</a>'
+            for t in RUN_TABLES
+            if layout.path(t, key).exists()
+        )
+        sumo = layout.sumo_dir(key)
+        if sumo.is_dir():
+            links += " " + " ".join(f'<a href="../{html.escape(p.relative_to(dataset).as_posix())}">{p.stem}</a>' for p in sorted(sumo.glob("*.xml")))
+        status = runs["status"][i]
+        if status == "ok":
+            url = f"{HMI_URL}?run={key.label()}"
+            replay = f'<code>coop-sim hmi --replay {html.escape(str(dataset))}</code>, then <a href="{html.escape(url)}">{html.escape(url)}</a>'
+        else:
+            replay = html.escape(str(runs.get("error", [""] * len(order))[i] or ""))
+        style = "" if status == "ok" else " style='background:#fdd'"
+        rows.append(
+            f"<tr{style}><td>{html.escape(key.scenario)}</td><td style='color:{COLOURS.get(key.mode, '#000')}'>{html.escape(key.mode)}</td><td>{key.seed}</td><td>{html.escape(status)}</td>"
+            f"<td>{_fmt(runs['peak_decel_mps2'][i])}</td><td>{_fmt(runs['min_ttc_s'][i])}</td><td>{_fmt(runs['injection_lead_s'][i])}</td><td>{links}</td><td>{replay}</td></tr>"
+        )
+    return f"<table border=1 cellpadding=3 style='border-collapse:collapse;font-size:90%'>{head}{''.join(rows)}</table>"
+
+
+def paper_table(runs: dict[str, list[Any]]) -> list[dict[str, str]]:
+    """Per scenario: median [IQR] (n) peak deceleration per mode, runs whose ego lane change
+    precedes the cut-in per mode, redundant injections (cooperative)."""
+    rows = []
+    ok = _ok(runs)
+    for sc in sorted({runs["scenario"][i] for i in ok}):
+        row = {"scenario": sc}
+        for mode in MODES:
+            idx = [i for i in ok if runs["scenario"][i] == sc and runs["mode"][i] == mode]
+            if not idx:
+                continue
+            row[f"peak decel {mode}"] = median_iqr([runs["peak_decel_mps2"][i] for i in idx], show_n=True)
+            lc = [runs["lane_change_minus_cut_in_s"][i] for i in idx]
+            before = sum(1 for v in lc if v is not None and math.isfinite(v) and v < 0)
+            row[f"LC before cut-in {mode}"] = f"{before}/{len(idx)}"
+            if mode == "cooperative":
+                inj = sum(runs["interventions"][i] for i in idx)
+                red = sum(runs["interventions_redundant"][i] for i in idx)
+                row["redundant injections"] = f"{red}/{inj}" if inj else "-"
+        rows.append(row)
+    return rows
+
+
 def write_report(dataset: Path) -> Path:
-    summary = parquet_io.read_columns(dataset / "summary.parquet")
+    runs = load_runs(dataset)
+    keys = BatchLayout(dataset).keys()
     out = dataset / "report"
     out.mkdir(parents=True, exist_ok=True)
-    parts = [f"<h1>coop-sim report: {html.escape(str(dataset))}</h1>"]
-    n_failed = sum(1 for s in summary["status"] if s != "ok")
-    parts.append(f"<p>{len(summary['status'])} runs, {n_failed} failed.</p>")
-    table = paper_table(summary)
+    n_failed = sum(1 for s in runs["status"] if s != "ok")
+    parts = [
+        f"<h1>coop-sim report: {html.escape(str(dataset))}</h1>",
+        f"<p>{len(runs['status'])} runs, {n_failed} failed. Quantiles: numpy's linear method (the default of numpy, pandas, "
+        "Polars and DuckDB's quantile_cont); n = seeds per cell. Intervals: percentile bootstrap of the mean of the per-seed "
+        f"differences ({BOOTSTRAP['n_resamples']} resamples, seed {BOOTSTRAP_SEED}, scipy.stats.bootstrap). "
+        "Colours: " + ", ".join(f"<span style='color:{COLOURS[m]}'>{m}</span>" for m in MODES) + ".</p>",
+    ]
+    table = paper_table(runs)
     if table:
         present = {k for r in table for k in r}
         order = [f"peak decel {m}" for m in MODES] + [f"LC before cut-in {m}" for m in MODES] + ["redundant injections"]
@@ -136,30 +322,42 @@ def write_report(dataset: Path) -> Path:
         head = "".join(f"<th>{html.escape(c)}</th>" for c in ["scenario", *cols])
         body = "".join("<tr>" + "".join(f"<td>{html.escape(r.get(c, '-'))}</td>" for c in ["scenario", *cols]) + "</tr>" for r in table)
         parts.append(
-            "<h2>The paper's table</h2><p>Peak deceleration (m/s^2): median [IQR] over seeds; lane change before the cut-in: runs whose ego lane change starts before the actor's cut_in_start.</p>"
+            "<h2>The paper's table</h2><p>Peak deceleration (m/s^2): median [Q1, Q3] (n) over seeds; lane change before the cut-in: runs whose ego lane change starts before the actor's cut_in_start.</p>"
         )
-        parts.append(f"<table border=1 cellpadding=4><tr>{head}</tr>{body}</table>")
-    plot_distributions(summary, out / "peak_decel.png")
-    parts.append('<h2>Peak deceleration per scenario and mode</h2><img src="peak_decel.png">')
-    parts.append("<h2>The test drives (nominal scenarios)</h2>")
-    for sc in sorted(set(summary["scenario"])):
-        if plot_runs(dataset, sc, out / f"{sc}.png"):
-            parts.append(f'<img src="{html.escape(sc)}.png"><br>')
+        parts.append(f"<table border=1 cellpadding=4>{'<tr>' + head + '</tr>'}{body}</table>")
+    diffs = {(a, b): paired_differences(runs, a, b) for a, b in PAIRS}
+    diffs = {k: v for k, v in diffs.items() if v}
+    if diffs:
+        parts.append("<h2>Paired differences of peak deceleration (by seed)</h2><table border=1 cellpadding=4><tr><th>scenario</th>")
+        parts.append("".join(f"<th>{a} - {b} (m/s^2): mean [95 % CI] (n)</th>" for a, b in diffs) + "</tr>")
+        for sc in sorted({sc for d in diffs.values() for sc in d}):
+            parts.append(f"<tr><td>{html.escape(sc)}</td>" + "".join(f"<td>{d[sc].text() if sc in d else '-'}</td>" for d in diffs.values()) + "</tr>")
+        parts.append("</table>")
+        plot_paired(diffs, out / "paired.png")
+        parts.append('<img src="paired.png" alt="paired differences">')
+    plot_distributions(runs, out / "peak_decel.png")
+    parts.append('<h2>Peak deceleration per scenario and mode</h2><img src="peak_decel.png" alt="peak deceleration">')
+    parts.append("<h2>The ego around the cut-in (every seed)</h2>")
+    for sc in sorted(set(runs["scenario"])):
+        if plot_aligned(dataset, sc, keys, out / f"{sc}.png"):
+            parts.append(f'<img src="{html.escape(sc)}.png" alt="{html.escape(sc)}"><br>')
     if (dataset / "sweep.parquet").exists():
         sweep = parquet_io.read_columns(dataset / "sweep.parquet")
         plot_sweep(sweep, out / "sweep.png")
-        parts.append('<h2>Intervention timing</h2><img src="sweep.png">')
+        parts.append('<h2>Intervention timing</h2><img src="sweep.png" alt="sweep">')
     failed = [
-        (summary["scenario"][i], summary["mode"][i], summary["seed"][i], summary.get("error", [""] * len(summary["status"]))[i])
-        for i, s in enumerate(summary["status"])
+        (runs["scenario"][i], runs["mode"][i], runs["seed"][i], (runs.get("error") or [""] * len(runs["status"]))[i])
+        for i, s in enumerate(runs["status"])
         if s != "ok"
     ]
     if failed:
         parts.append(
             "<h2>Failed runs</h2><ul>" + "".join(f"<li>{html.escape(f'{a} {b} seed {c}: {d}')}</li>" for a, b, c, d in failed) + "</ul>"
         )
+    parts.append(f"<h2>The runs</h2><p>Replay any finished run in the HMI: <code>coop-sim hmi --replay {html.escape(str(dataset))}</code> opens a run picker; the links below open one run directly.</p>")
+    parts.append(runs_table(dataset, runs))
     page = out / "index.html"
-    tmp = page.with_name("index.html.tmp")
+    tmp = page.with_name(".index.html.tmp")
     tmp.write_text(
         "<!doctype html><meta charset=utf-8><title>coop-sim report</title><body style='font-family:sans-serif'>"
         + "\n".join(parts)

@@ -20,14 +20,15 @@ LAYERS = (
     "contracts", "world", "transport", "perception", "prediction", "planning", "human", "scenario", "control", "sim",
     "results", "cosim", "hmi", "evaluation", "apps",
 )  # fmt: skip
-#: Third-party library -> the one module allowed to import it (numpy is the common array vocabulary).
-ADAPTERS = {
+#: Third-party library -> the module allowed to import it (numpy is the common array vocabulary);
+#: scipy has two: the planner's QP matrices and the evaluation's statistics.
+ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "libsumo": "coop_sim.sim.sumo",
     "zenoh": "coop_sim.transport.zenoh_bus",
     "clarabel": "coop_sim.planning.clarabel_solver",
     "pyarrow": "coop_sim.results.parquet_io",
     "filterpy": "coop_sim.perception.tracker",
-    "scipy": "coop_sim.planning.qp",
+    "scipy": ("coop_sim.planning.qp", "coop_sim.evaluation.tables"),
     "matplotlib": "coop_sim.evaluation.report",
     "aiohttp": "coop_sim.hmi.server",
     "playwright": "coop_sim.apps.screenshots",
@@ -123,14 +124,16 @@ def test_each_adapter_library_is_imported_by_one_module() -> None:
             top = imported.split(".")[0]
             if top in ADAPTERS:
                 users[top].add(name)
-    wrong = {lib: sorted(u) for lib, u in users.items() if u != {ADAPTERS[lib]}}
+    allowed = {lib: set(m) if isinstance(m, tuple) else {m} for lib, m in ADAPTERS.items()}
+    wrong = {lib: sorted(u) for lib, u in users.items() if not u <= allowed[lib]}
     assert not wrong, f"adapter libraries imported outside their one module: {wrong}"
 
 
 def test_pure_stages_reach_no_adapter(graph) -> None:
     """Prediction, planning, the human stage, metrics ... never load libsumo, zenoh or pyarrow, not
     even through another module (Clarabel is reached only through the solver the planner is given)."""
-    adapters = set(ADAPTERS.values()) - {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp", "coop_sim.perception.tracker"}
+    adapters = {m for v in ADAPTERS.values() for m in (v if isinstance(v, tuple) else (v,))}
+    adapters -= {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp", "coop_sim.perception.tracker"}
 
     def reach(m: str, seen: set[str]) -> set[str]:
         for d in graph[m]:
