@@ -392,6 +392,25 @@ class SumoBackend:
                 new.append((c.collider, c.victim))
         return tuple(new)
 
+    def departures(self) -> list[dict[str, Any]]:
+        """Every vehicle now in the simulation as a SUMO ``<vehicle>``'s attributes and its route's
+        edges (what ``coop-sim export-sumocfg`` writes into a routes file)."""
+        out = []
+        for vid in sorted(libsumo.vehicle.getIDList()):
+            out.append(
+                {
+                    "id": vid,
+                    "type": libsumo.vehicle.getTypeID(vid).partition("@")[0],
+                    "edges": list(libsumo.vehicle.getRoute(vid)[libsumo.vehicle.getRouteIndex(vid) :]),
+                    "departLane": str(libsumo.vehicle.getLaneIndex(vid)),
+                    "departPos": f"{libsumo.vehicle.getLanePosition(vid):.3f}",
+                    "departSpeed": f"{libsumo.vehicle.getSpeed(vid):.3f}",
+                    "maxSpeed": f"{libsumo.vehicle.getMaxSpeed(vid):.3f}",
+                    "lane_change_mode": libsumo.vehicle.getLaneChangeMode(vid),
+                }
+            )
+        return out
+
     def version(self) -> str:
         """The simulator's name and version (result-file metadata)."""
         return str(libsumo.getVersion()[1])

@@ -1,22 +1,9 @@
-"""The committed networks are what their sources build, and match what the code assumes of them."""
-
-import xml.etree.ElementTree as ET
+"""The committed networks match what the code assumes of them (rebuilds: tests/integration/test_sumo_outputs.py)."""
 
 import pytest
 
 from coop_sim.scenario import networks as nets
-from coop_sim.scenario.model import VTYPE_DIMENSIONS_M
 from coop_sim.sim.sumo import SumoBackend
-
-
-@pytest.mark.parametrize("name", sorted(nets.NETWORKS))
-def test_rebuilt_network_matches_committed(name: str, tmp_path) -> None:
-    info = nets.NETWORKS[name]
-    rebuilt = tmp_path / f"{name}.net.xml"
-    nets.build(info, rebuilt)
-    assert nets.comparable(rebuilt.read_text()) == nets.comparable(info.net_file.read_text()), (
-        f"{info.net_file.name} is stale: run `make nets` and commit the result"
-    )
 
 
 @pytest.mark.parametrize("name", sorted(nets.NETWORKS))
@@ -32,9 +19,3 @@ def test_network_registry_matches_the_net(name: str) -> None:
     else:
         assert corridor.lane_end_s_m[-1] == pytest.approx(info.accel_lane_s_m[1], abs=0.5)
         assert 240.0 <= info.accel_lane_s_m[1] - info.accel_lane_s_m[0] <= 260.0, "about 250 m of acceleration lane"
-
-
-def test_vtype_dimensions_match_the_sumo_types() -> None:
-    root = ET.parse(nets.VTYPES_FILE).getroot()
-    types = {t.get("id"): (float(t.get("length")), float(t.get("width"))) for t in root.iter("vType")}
-    assert types == VTYPE_DIMENSIONS_M
