@@ -1,4 +1,6 @@
-"""A finished run as HMI scenes: the replay mode of the HMI (``coop-sim hmi --replay RUN_DIR``).
+"""A finished run as HMI scenes: the replay mode of the HMI (``coop-sim hmi --replay RUN_DIR``, or
+``--replay OUT`` of a batch: :func:`batch_runs` lists its runs for the picker, :func:`load_batch_run`
+loads one).
 
 The run directory's Parquet files (``ego``, ``vehicles``, ``events``, ``summary``) are turned into
 the same ``coop.scene/1`` messages the co-simulation service publishes live, one per recorded step,
@@ -18,6 +20,7 @@ from coop_sim.contracts.errors import RunDirError
 from coop_sim.contracts.wire import FEEDBACK_SCHEMA, REPLAY_SCHEMA
 from coop_sim.hmi.scene import scene_message
 from coop_sim.results import parquet_io
+from coop_sim.results.run_files import BatchLayout, RunKey
 from coop_sim.world.road import corridor_from_dict
 
 #: Events shown as marks on the replay timeline.
@@ -27,16 +30,12 @@ TIMELINE_EVENTS = ("button", "feedback", "cut_in_start", "lane_change_start", "c
 def _check_run_dir(run_dir: Path) -> None:
     if not run_dir.exists():
         raise RunDirError(
-            f"{run_dir}: no such directory; pass the directory of one finished run, e.g. results/run/scenario=s2_sports_car/mode=cooperative/seed=0"
+            f"{run_dir}: no such directory; pass a run's directory (coop-sim run --out DIR) or a batch's output (coop-sim batch --out OUT, e.g. results/run)"
         )
     if not run_dir.is_dir():
         raise RunDirError(
             f"{run_dir}: not a directory; pass the directory that holds the run's summary.parquet, ego.parquet, vehicles.parquet and events.parquet"
         )
-    runs = sorted(run_dir.glob("scenario=*/mode=*/seed=*/summary.parquet"))
-    if runs and not (run_dir / "ego.parquet").exists():
-        example = runs[0].parent
-        raise RunDirError(f"{run_dir}: a batch dataset of {len(runs)} runs, not one run; pass one run's directory, e.g. {example}")
     if (run_dir / "summary.parquet").exists():
         try:
             status = parquet_io.first_value(run_dir / "summary.parquet", "status")
@@ -57,16 +56,56 @@ def _rows(columns: dict[str, list[Any]]) -> list[dict[str, Any]]:
     return [dict(zip(keys, vals, strict=True)) for vals in zip(*columns.values(), strict=True)]
 
 
+def batch_runs(out: Path) -> list[dict[str, Any]]:
+    """The runs of a batch (``coop-sim batch --out OUT``) for the picker: key, status, outcome."""
+    layout = BatchLayout(Path(out))
+    rows = []
+    for key in layout.keys():
+        try:
+            s = parquet_io.read_columns(layout.path("summary", key))
+        except Exception:
+            continue
+        rows.append(
+            {
+                "run": key.label(), "scenario": key.scenario, "mode": key.mode, "seed": key.seed,
+                "status": s["status"][0], "peak_decel_mps2": (s.get("peak_decel_mps2") or [None])[0],
+                "error": (s.get("error") or [None])[0], "replayable": layout.done(key),
+            }
+        )  # fmt: skip
+    return rows
+
+
+def load_batch_run(out: Path, run: str) -> dict[str, Any]:
+    """One run of a batch (``SCENARIO/MODE/SEED``) as a replay."""
+    layout = BatchLayout(Path(out))
+    try:
+        key = RunKey.parse(run)
+    except ValueError as exc:
+        raise RunDirError(str(exc)) from exc
+    files = layout.files(key)
+    if not files["summary"].exists():
+        raise RunDirError(f"{out}: no run {run}; pick one of the runs at / (the batch has {len(layout.keys())})")
+    if not layout.done(key):
+        error = parquet_io.first_value(files["summary"], "error")
+        raise RunDirError(f"{out}: run {run} did not finish ({error or 'files missing'}); run the batch again to redo it")
+    return _load(files, str(files["summary"].parent), partitions={"scenario": key.scenario, "mode": key.mode, "seed": key.seed})
+
+
 def load_replay(run_dir: Path) -> dict[str, Any]:
     """The run as ``{"schema": "coop.replay/1", "frames": [scene, ...], "feedback": [...], ...}``."""
     run_dir = Path(run_dir)
     _check_run_dir(run_dir)
+    return _load({t: run_dir / f"{t}.parquet" for t in RUN_FILES}, str(run_dir), partitions={})
+
+
+def _load(files: dict[str, Path], where: str, partitions: dict[str, Any]) -> dict[str, Any]:
+    run_dir = where
     try:
-        meta = parquet_io.read_metadata(run_dir / "ego.parquet")
-        ego = _rows(parquet_io.read_columns(run_dir / "ego.parquet"))
-        vehicles = parquet_io.read_columns(run_dir / "vehicles.parquet")
-        events = _rows(parquet_io.read_columns(run_dir / "events.parquet"))
-        summary = _rows(parquet_io.read_columns(run_dir / "summary.parquet"))[0]
+        meta = parquet_io.read_metadata(files["ego"])
+        ego = _rows(parquet_io.read_columns(files["ego"]))
+        vehicles = parquet_io.read_columns(files["vehicles"])
+        events = _rows(parquet_io.read_columns(files["events"]))
+        summary = {**_rows(parquet_io.read_columns(files["summary"]))[0], **partitions}
     except Exception as exc:
         raise RunDirError(f"{run_dir}: the run's Parquet files cannot be read ({type(exc).__name__}: {exc}); run it again") from exc
     if "coop_sim.corridor" not in meta:
@@ -99,7 +138,7 @@ def load_replay(run_dir: Path) -> dict[str, Any]:
     marks = [{"t_s": ev["t_s"], "kind": ev["kind"], "vehicle_id": ev["vehicle_id"]} for ev in events if ev["kind"] in TIMELINE_EVENTS]
     return {
         "schema": REPLAY_SCHEMA,
-        "run_dir": str(run_dir),
+        "run_dir": run_dir,
         "scenario": name,
         "mode": mode,
         "seed": summary.get("seed"),

@@ -29,7 +29,7 @@ from aiohttp import WSMsgType, web
 
 from coop_sim.contracts.errors import RunDirError
 from coop_sim.contracts.wire import HMI_STATUS_SCHEMA as STATUS_SCHEMA
-from coop_sim.hmi.replay import load_replay
+from coop_sim.hmi.replay import batch_runs, load_batch_run, load_replay
 from coop_sim.hmi.scene import validate_feedback, validate_scene
 from coop_sim.paths import hmi_page_dir
 
@@ -171,6 +171,27 @@ or live with <code>coop-sim hmi</code> beside <code>coop-sim serve</code> (<code
 """
 
 
+def picker_page(out: Path, runs: list[dict[str, Any]]) -> str:
+    """The run picker of a batch: every run, a link to replay each finished one."""
+    rows = []
+    for r in runs:
+        peak = r["peak_decel_mps2"]
+        peak_text = f"{peak:.2f}" if isinstance(peak, float) and peak == peak else "-"
+        label = html.escape(r["run"])
+        link = f'<a href="/?run={html.escape(r["run"])}">{label}</a>' if r["replayable"] else label
+        note = "" if r["replayable"] else html.escape(str(r["error"] or "not finished"))
+        rows.append(
+            f"<tr><td>{link}</td><td>{html.escape(r['status'])}</td><td>{peak_text}</td><td>{note}</td></tr>"
+        )
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>coop-sim HMI: runs of {html.escape(str(out))}</title>
+<link rel="stylesheet" href="/static/style.css"></head>
+<body class="error-page"><main id="picker"><h1>Replay a run of {html.escape(str(out))}</h1>
+<p>{len(runs)} runs. Pick one; the page replays it on a timeline (its address, /?run=SCENARIO/MODE/SEED, opens it again).</p>
+<table id="runs"><tr><th>run</th><th>status</th><th>peak decel (m/s^2)</th><th></th></tr>{"".join(rows)}</table></main></body></html>
+"""
+
+
 def _missing_assets() -> str | None:
     for path in (WEB_DIR / "index.html", THREE_DIR / "three.module.js"):
         if not path.exists():
@@ -183,7 +204,12 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
     app = web.Application()
     replay_data: dict[str, Any] | None = None
     replay_error: RunDirError | None = None
-    if replay is not None:
+    batch = replay is not None and (replay / "summary").is_dir()
+    batch_cache: dict[str, bytes] = {}
+    if batch:
+        assert replay is not None
+        print(f"coop-sim hmi: a batch of {len(batch_runs(replay))} runs: pick one at /", flush=True)
+    elif replay is not None:
         try:
             replay_data = load_replay(replay)
         except RunDirError as exc:
@@ -196,6 +222,9 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         missing = _missing_assets()
         if missing:
             return web.Response(text=error_page("The HMI page is not installed", missing), content_type="text/html", status=500)
+        if batch and "run" not in request.query:
+            assert replay is not None
+            return web.Response(text=picker_page(replay, batch_runs(replay)), content_type="text/html")
         if replay_error is not None:
             status = 404 if not Path(replay or "").exists() else 422
             return web.Response(text=error_page("This run cannot be replayed", str(replay_error)), content_type="text/html", status=status)
@@ -208,6 +237,16 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         return web.json_response(config)
 
     async def api_replay(request: web.Request) -> web.Response:
+        if batch:
+            assert replay is not None
+            run = request.query.get("run", "")
+            if run not in batch_cache:
+                try:
+                    batch_cache.clear()  # one run at a time in memory
+                    batch_cache[run] = json.dumps(load_batch_run(replay, run)).encode()
+                except RunDirError as exc:
+                    return web.json_response({"error": str(exc)}, status=404)
+            return web.Response(body=batch_cache[run], content_type="application/json")
         if replay_error is not None:
             return web.json_response({"error": str(replay_error)}, status=404)
         if replay_data is None:

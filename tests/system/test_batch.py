@@ -1,18 +1,89 @@
-"""coop-sim batch: parallel workers, resumable, failed runs recorded, a combined summary."""
+"""coop-sim batch as a process: parallel workers, resumable, failed runs recorded, the combined
+summary; and batches that survive their workers (Ctrl-C, a crashed worker, a killed batch, a
+half-written run, one scenario by path and by name).
 
+The fault tests never race a signal against a run's end: they signal while runs of 600 s of
+simulation (many seconds of wall time) are in progress, and wait on conditions with deadlines.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
+from tests.helpers import wait_until
+
 REPO = Path(__file__).resolve().parents[2]
+CLI = [sys.executable, "-m", "coop_sim.apps.cli"]
 
 
 def batch(out: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--out", str(out), "--jobs", "2", *extra]
+    cmd = [*CLI, "batch", "--out", str(out), "--jobs", "2", *extra]
     return subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=600)
+
+
+def runs(out: Path) -> list[dict]:
+    return pq.ParquetFile(out / "runs.parquet").read().to_pylist()
+
+
+def long_scenario(tmp_path: Path, name: str = "long_s2") -> Path:
+    """s2 with 600 s of simulation and an ego at 4 m/s (it stays on the 3 km road): a run takes
+    many seconds of wall time (about 7 s alone on a free core), so a signal sent as it starts finds it running."""
+    path = tmp_path / f"{name}.toml"
+    text = (REPO / "scenarios" / "s2_sports_car.toml").read_text()
+    ego = "[ego]\nlane = 1\ns_m = 300.0\nspeed_mps = 30.0\ndesired_speed_mps = 30.0\n"
+    assert ego in text
+    text = text.replace(ego, ego.replace("30.0", "4.0")).replace('name = "s2_sports_car"', f'name = "{name}"')
+    path.write_text(text.replace("duration_s = 30.0", "duration_s = 600.0"))
+    assert "duration_s = 600.0" in path.read_text()
+    return path
+
+
+def workers(pid: int) -> list[int]:
+    """The batch's worker processes (not multiprocessing's resource tracker)."""
+    out = []
+    for child in children(pid):
+        try:
+            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
+                out.append(child)
+        except OSError:
+            pass
+    return out
+
+
+def children(pid: int) -> list[int]:
+    """The live child processes of ``pid`` (Linux /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat.rsplit(")", 1)[1].split()
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(entry))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def start(out: Path, *args: str, jobs: str = "2") -> subprocess.Popen:
+    cmd = [*CLI, "batch", "--out", str(out), "--jobs", jobs, *args]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, start_new_session=True)
 
 
 def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
@@ -22,33 +93,26 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
     assert done.returncode == 1, done.stdout + done.stderr
     assert "4 runs to do, 0 already done" in done.stdout
     assert "1 failed" in done.stdout
-    summary = pq.read_table(out / "summary.parquet").to_pylist()
-    status = {(r["scenario"], r["mode"]): r["status"] for r in summary}
+    status = {(r["scenario"], r["mode"]): r["status"] for r in runs(out)}
     assert status == {
         ("s2_sports_car", "automated"): "ok",
         ("s2_sports_car", "cooperative"): "ok",
         ("bg_traffic", "automated"): "ok",
         ("bg_traffic", "cooperative"): "failed",
     }
-    failed = next(r for r in summary if r["status"] == "failed")
+    failed = next(r for r in runs(out) if r["status"] == "failed")
     assert "[driver]" in failed["error"]
     assert not list(out.rglob("*.tmp")), "no temporary file left behind"
-    # the hive-partitioned runs open as one dataset
-    ego = ds.dataset(
-        sorted(str(p) for p in out.glob("scenario=*/mode=*/seed=*/ego.parquet")),
-        format="parquet",
-        partitioning=ds.HivePartitioning.discover(),
-        partition_base_dir=str(out),
-    )
-    assert set(ego.to_table(columns=["mode"]).column("mode").to_pylist()) == {"automated", "cooperative"}
+    assert not (out / "ego" / "scenario=bg_traffic" / "mode=cooperative").exists(), "a failed run has a summary only"
+    # the summary dataset: one schema for ok and failed runs, both scenarios' parameters
+    summary = ds.dataset(out / "summary", format="parquet", partitioning="hive").to_table()
+    assert summary.num_rows == 4 and "param_background_density_veh_per_km_lane" in summary.column_names
     # resume with one more seed: the 3 completed runs are skipped, the failed one is retried
     again = batch(out, "--scenarios", "s2_sports_car,bg_traffic", "--modes", "automated,cooperative", "--seeds", "2")
     assert "5 runs to do, 3 already done" in again.stdout, again.stdout
-    assert pq.read_table(out / "summary.parquet").num_rows == 8
+    assert len(runs(out)) == 8
     # the report: the paper's table and the plots, from the dataset
-    rep = subprocess.run(
-        [sys.executable, "-m", "coop_sim.apps.cli", "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300
-    )
+    rep = subprocess.run([*CLI, "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
     assert rep.returncode == 0, rep.stderr
     page = (out / "report" / "index.html").read_text()
     assert "The paper's table" in page and "s2_sports_car" in page
@@ -59,43 +123,109 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
 
 
 def test_report_of_a_missing_dataset_is_a_clear_error(tmp_path) -> None:
-    rep = subprocess.run(
-        [sys.executable, "-m", "coop_sim.apps.cli", "report", str(tmp_path / "nothing")],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=60,
-    )
-    assert rep.returncode == 2 and "no summary.parquet" in rep.stderr
+    rep = subprocess.run([*CLI, "report", str(tmp_path / "nothing")], capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert rep.returncode == 2 and "no runs.parquet" in rep.stderr
 
 
-def test_ctrl_c_stops_cleanly_and_the_batch_resumes(tmp_path) -> None:
-    """Ctrl-C while runs are in progress: the batch stops with 130, leaves no half-written run, and
-    the same command resumes. The interrupt is sent once the batch says it started, while its first
-    runs (60 s of simulation each, seconds of wall time) cannot have finished: no race with the
-    batch's own end."""
-    import os
-    import signal
+def test_bad_batch_arguments_are_one_line(tmp_path) -> None:
+    for args, words in (
+        (["--seeds", "-1"], "--seeds -1: give at least 1"),
+        (["--seeds", "1", "--jobs", "0"], "--jobs 0: give at least 1"),
+        (["--seeds", "1", "--modes", "manual"], "unknown mode 'manual'"),
+        (["--seeds", "1", "--sumo-output", "fcd,tripinfo"], "unknown output tripinfo; use any of fcd,ssm,lanechange"),
+    ):
+        done = batch(tmp_path / "x", "--scenarios", "s2_sports_car", *args)
+        assert done.returncode == 2, (args, done.stdout, done.stderr)
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and words in lines[0], (args, done.stderr)
+    assert not (tmp_path / "x").exists() or not list((tmp_path / "x").rglob("*.parquet"))
 
-    scenario = tmp_path / "long_s2.toml"
-    text = (REPO / "scenarios" / "s2_sports_car.toml").read_text()
-    scenario.write_text(text.replace('name = "s2_sports_car"', 'name = "long_s2"').replace("duration_s = 30.0", "duration_s = 60.0"))
-    assert "duration_s = 60.0" in scenario.read_text()
+
+def test_ctrl_c_stops_promptly_and_the_batch_resumes(tmp_path) -> None:
+    """Ctrl-C while the first runs are in progress: the batch exits with 130 at once (it does not
+    run the rest), leaves no half-written run, and the same command resumes."""
+    scenario = long_scenario(tmp_path)
     out = tmp_path / "c"
     args = ["--scenarios", str(scenario), "--modes", "automated", "--seeds", "4"]
-    cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--out", str(out), "--jobs", "2", *args]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, start_new_session=True)
+    proc = start(out, *args)
     assert proc.stdout is not None
     first = proc.stdout.readline()
     assert "4 runs to do" in first, first
+    wait_until(lambda: len(workers(proc.pid)) >= 2, 60, "two worker processes")
+    pids = children(proc.pid)
+    t0 = time.monotonic()
     os.killpg(proc.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=60)
+    stopped_s = time.monotonic() - t0
     assert proc.returncode == 130, err
-    assert "interrupted" in err
-    assert not list(out.rglob("*.tmp"))
-    for run in out.glob("scenario=*/mode=*/seed=*"):  # a run directory is complete or empty, never half written
-        names = sorted(p.name for p in run.iterdir())
-        assert names in ([], ["ego.parquet", "events.parquet", "summary.parquet", "vehicles.parquet"]), names
-    again = batch(out, *args)
+    assert "interrupted" in err and "Traceback" not in err, err
+    assert stopped_s < 5, f"stopped after {stopped_s:.1f} s"
+    wait_until(lambda: not any(alive(p) for p in pids), 10, "the workers to be gone")
+    assert not list((out / "summary").rglob("*.parquet")), "no run of 600 s could have finished"
+    for table in ("ego", "vehicles", "events"):
+        assert not list((out / table).rglob("*.parquet")) if (out / table).exists() else True
+    again = batch(out, "--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "1")
     assert again.returncode == 0, again.stdout + again.stderr
-    assert pq.read_table(out / "summary.parquet").num_rows == 4
+
+
+def test_a_crashed_worker_fails_its_run_and_a_fresh_worker_goes_on(tmp_path) -> None:
+    """One worker, two runs: the worker is killed with SIGSEGV during the first (600 s of
+    simulation, it cannot have finished); that run is recorded as failed with the reason, a fresh
+    worker does the second."""
+    scenario = long_scenario(tmp_path, "crash_s2")
+    quick = tmp_path / "quick_s2.toml"
+    quick.write_text((REPO / "scenarios" / "s2_sports_car.toml").read_text().replace('name = "s2_sports_car"', 'name = "quick_s2"'))
+    out = tmp_path / "s"
+    proc = start(out, "--scenarios", f"{scenario},{quick}", "--modes", "automated", "--seeds", "1", jobs="1")
+    assert proc.stdout is not None
+    assert "2 runs to do" in proc.stdout.readline()
+    worker = wait_until(lambda: workers(proc.pid), 60, "the worker process")[0]
+    os.kill(worker, signal.SIGSEGV)
+    stdout, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, stdout + err
+    rows = {r["scenario"]: r for r in runs(out)}
+    assert rows["crash_s2"]["status"] == "failed"
+    assert "killed by SIGSEGV" in rows["crash_s2"]["error"]
+    assert rows["quick_s2"]["status"] == "ok", "the batch went on with a fresh worker"
+    assert not (out / "ego" / "scenario=crash_s2").exists()
+    assert "1 failed" in stdout
+
+
+def test_killing_the_batch_kills_its_workers_and_a_half_written_run_is_redone(tmp_path) -> None:
+    scenario = long_scenario(tmp_path)
+    out = tmp_path / "k"
+    proc = start(out, "--scenarios", str(scenario), "--modes", "automated", "--seeds", "2")
+    assert proc.stdout is not None
+    assert "2 runs to do" in proc.stdout.readline()
+    wait_until(lambda: len(workers(proc.pid)) >= 2, 60, "two workers")
+    pids = children(proc.pid)  # the workers and multiprocessing's resource tracker
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=30)
+    wait_until(lambda: not any(alive(p) for p in pids), 10, "the workers to die with the batch")
+    # what a kill between the renames leaves: a run's ego, vehicles and events files, no summary
+    # (the summary is renamed last), and a hidden temporary file: not done, redone
+    src = tmp_path / "src"
+    done = batch(src, "--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "1")
+    assert done.returncode == 0, done.stderr
+    half = tmp_path / "half"
+    part = "scenario=s2_sports_car/mode=automated/seed=0"
+    for table in ("ego", "vehicles", "events"):
+        (half / table / part).mkdir(parents=True)
+        (half / table / part / f"{table}.parquet").write_bytes((src / table / part / f"{table}.parquet").read_bytes())
+    (half / "summary" / part).mkdir(parents=True)
+    (half / "summary" / part / ".summary.parquet.tmp").write_bytes(b"half")
+    again = batch(half, "--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "1")
+    assert "1 runs to do, 0 already done" in again.stdout, again.stdout
+    assert not list(half.rglob("*.tmp"))
+    assert [r["status"] for r in runs(half)] == ["ok"]
+
+
+def test_a_scenario_by_path_and_by_name_is_one_scenario(tmp_path) -> None:
+    out = tmp_path / "p"
+    by_path = batch(out, "--scenarios", str(REPO / "scenarios" / "s2_sports_car.toml"), "--modes", "automated", "--seeds", "1")
+    assert by_path.returncode == 0, by_path.stderr
+    by_name = batch(out, "--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "1")
+    assert "0 runs to do, 1 already done" in by_name.stdout, by_name.stdout
+    assert [p.name for p in (out / "summary").iterdir()] == ["scenario=s2_sports_car"]
+    both = batch(out, "--scenarios", f"s2_sports_car,{REPO / 'scenarios' / 's2_sports_car.toml'}", "--seeds", "1")
+    assert both.returncode == 2 and "is scenario 's2_sports_car' again" in both.stderr

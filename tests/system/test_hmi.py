@@ -135,12 +135,9 @@ def test_replay_draws_arrows_at_the_runs_own_threshold(tmp_path) -> None:
 def test_bad_run_directories_are_named_with_the_fix(tmp_path, s2_coop) -> None:
     with pytest.raises(RunDirError, match="no such directory"):
         load_replay(tmp_path / "nope")
-    batch = tmp_path / "batch"
-    run = batch / "scenario=s2_sports_car" / "mode=cooperative" / "seed=0"
+    run = tmp_path / "run"
     run.mkdir(parents=True)
     (run / "summary.parquet").write_bytes((s2_coop / "summary.parquet").read_bytes())
-    with pytest.raises(RunDirError, match=r"batch dataset of 1 runs.*seed=0"):
-        load_replay(batch)
     with pytest.raises(RunDirError, match=r"ego\.parquet, vehicles\.parquet, events\.parquet missing"):
         load_replay(run)
     (run / "ego.parquet").write_text("not parquet")
@@ -256,16 +253,33 @@ def error_page(page, run_dir: Path, log: Path) -> tuple[int, str, str]:
 def test_bad_run_directory_gets_an_error_page(tmp_path, page) -> None:
     status, text, output = error_page(page, tmp_path / "missing-run", tmp_path / "hmi.log")
     assert status == 404
-    assert "missing-run: no such directory" in text and "pass the directory of one finished run" in text
+    assert "missing-run: no such directory" in text and "pass a run's directory" in text and "batch's output" in text
     assert "no such directory" in output
 
-    # a batch dataset instead of one of its runs: 422 and the run to pass instead
-    run = tmp_path / "batch" / "scenario=s2_sports_car" / "mode=cooperative" / "seed=0"
-    run.mkdir(parents=True)
-    (run / "summary.parquet").write_text("x")
-    status, text, _ = error_page(page, tmp_path / "batch", tmp_path / "hmi2.log")
-    assert status == 422
-    assert "a batch dataset of 1 runs, not one run" in text and "seed=0" in text
+
+def test_a_batch_opens_a_run_picker(tmp_path, nominal_runs, page) -> None:
+    """``coop-sim hmi --replay OUT`` of a batch: a picker of its runs; a finished one replays, a
+    failed one is listed with its error, an unknown one is a clear 404."""
+    from coop_sim.results.run_files import BatchLayout, RunKey
+
+    result, _ = nominal_runs.get("s2_sports_car", "cooperative")
+    out = tmp_path / "batch"
+    layout = BatchLayout(out)
+    layout.write(result, RunKey("s2_sports_car", "cooperative", 0))
+    layout.write_failed(RunKey("s2_sports_car", "automated", 0), "BackendError: SUMO failed at t = 1.0 s")
+    hmi, url = start_hmi("--replay", str(out), log=tmp_path / "hmi.log")
+    with hmi:
+        page.goto(url)
+        rows = page.locator("#runs tr")
+        assert rows.count() == 3, "a header and two runs"
+        assert "SUMO failed" in rows.nth(1).inner_text() and rows.nth(1).locator("a").count() == 0
+        page.locator("a", has_text="s2_sports_car/cooperative/0").click()
+        page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.scenesDrawn > 0")
+        assert page.evaluate("hmi.state.mode") == "replay"
+        assert page.url.endswith("/?run=s2_sports_car/cooperative/0")
+        with pytest.raises(urllib.error.HTTPError) as err:
+            urllib.request.urlopen(url + "api/replay?run=s2_sports_car/reactive/7")
+        assert err.value.code == 404 and "no run s2_sports_car/reactive/7" in json.loads(err.value.read())["error"]
 
 
 def test_hmi_service_counts_and_drops_bad_messages(tmp_path) -> None:

@@ -37,7 +37,9 @@ export function createInputs(state, status, sink) {
 
   // the recorded run the service replays, or null (the page says why) when it has none
   async function loadReplay() {
-    const res = await fetch("/api/replay");
+    // a batch's run picker opens the page as /?run=SCENARIO/MODE/SEED: ask for that run
+    const run = new URLSearchParams(window.location.search).get("run");
+    const res = await fetch(run ? `/api/replay?run=${encodeURIComponent(run)}` : "/api/replay");
     const data = await res.json();
     if (!res.ok) { status.fail(data.error || `replay not available (${res.status})`); return null; }
     return data;
