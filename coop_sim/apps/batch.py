@@ -192,7 +192,10 @@ def run_batch(
         elapsed = time.perf_counter() - t0
         eta = elapsed / finished * (len(todo) - finished)
         what = f"peak decel {peak:.2f} m/s^2" if status == "ok" and peak is not None else f"FAILED: {error}"
-        print(f"[{finished}/{len(todo)}] {key.scenario} {key.mode} seed {key.seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)", flush=True)
+        print(
+            f"[{finished}/{len(todo)}] {key.scenario} {key.mode} seed {key.seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)",
+            flush=True,
+        )
 
     def assign(w: _Worker) -> None:
         w.job = queue.popleft() if queue else None

@@ -80,9 +80,8 @@ def cmd_make_gaze(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from coop_sim.evaluation.report import write_report
-
     from coop_sim.contracts.columns import COMBINED_SUMMARY
+    from coop_sim.evaluation.report import write_report
 
     dataset = Path(args.dataset)
     if not (dataset / COMBINED_SUMMARY).exists():
@@ -145,9 +144,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out", required=True)
     b.add_argument("--jobs", type=int, default=2, help="worker processes (one libsumo each)")
     b.add_argument("--force", action="store_true", help="redo runs that are already done")
-    b.add_argument("--sumo-output", default=None, metavar="fcd,ssm,lanechange", help=SUMO_OUTPUT_HELP + " (OUT/sumo/scenario=/mode=/seed=/)")
+    b.add_argument(
+        "--sumo-output", default=None, metavar="fcd,ssm,lanechange", help=SUMO_OUTPUT_HELP + " (OUT/sumo/scenario=/mode=/seed=/)"
+    )
     b.set_defaults(func=cmd_batch)
-    ex = sub.add_parser("export-sumocfg", help="write a scenario as a .sumocfg with its network, vehicle types and routes (sumo-gui opens it)")
+    ex = sub.add_parser(
+        "export-sumocfg", help="write a scenario as a .sumocfg with its network, vehicle types and routes (sumo-gui opens it)"
+    )
     ex.add_argument("scenario")
     ex.add_argument("--out", required=True, help="output directory")
     ex.add_argument("--seed", type=int, default=None)
@@ -188,7 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
     h.add_argument(
-        "--replay", default=None, metavar="RUN_DIR|OUT", help="replay a finished run (its Parquet files), or pick one of a batch's runs, instead of live"
+        "--replay",
+        default=None,
+        metavar="RUN_DIR|OUT",
+        help="replay a finished run (its Parquet files), or pick one of a batch's runs, instead of live",
     )
     h.add_argument("--session", default="demo", help="live: Zenoh session name")
     h.add_argument("--zenoh-port", type=int, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")

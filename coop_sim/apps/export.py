@@ -41,11 +41,9 @@ def export_sumocfg(name_or_path: str, out: Path, *, seed: int | None = None, ove
         "<routes>",
     ]
     for v in vehicles:
-        attrs = " ".join(
-            f"{k}={quoteattr(str(v[k]))}" for k in ("id", "type", "departLane", "departPos", "departSpeed")
-        )
+        attrs = " ".join(f"{k}={quoteattr(str(v[k]))}" for k in ("id", "type", "departLane", "departPos", "departSpeed"))
         lines.append(f'    <vehicle {attrs} depart="0.00">')
-        lines.append(f'        <route edges={quoteattr(" ".join(v["edges"]))}/>')
+        lines.append(f"        <route edges={quoteattr(' '.join(v['edges']))}/>")
         lines.append(f'        <param key="coop_sim.desired_speed_mps" value={quoteattr(v["maxSpeed"])}/>')
         lines.append("    </vehicle>")
     lines.append("</routes>")

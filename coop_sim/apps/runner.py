@@ -77,7 +77,7 @@ def run_one(
     """Load, run and write one scenario into ``out`` (SUMO's outputs into ``out/sumo/``); returns its summary row."""
     with _sumo_output_files(sumo_outputs, out) as files:
         result = execute(path, mode, seed, overrides, transport=transport, port=port, sumo_outputs=files)
-        for name, src in files.items():
+        for src in files.values():
             (out / "sumo").mkdir(parents=True, exist_ok=True)
             shutil.move(src, out / "sumo" / src.name)
         write_result(result, out)

@@ -54,7 +54,9 @@ def _ok(runs: dict[str, list[Any]]) -> list[int]:
     return [i for i, s in enumerate(runs["status"]) if s == "ok"]
 
 
-def peak_decel_by_mode(runs: dict[str, list[Any]], column: str = "peak_decel_mps2") -> dict[tuple[str, str], tuple[float, float, float, int]]:
+def peak_decel_by_mode(
+    runs: dict[str, list[Any]], column: str = "peak_decel_mps2"
+) -> dict[tuple[str, str], tuple[float, float, float, int]]:
     """(scenario, mode) -> (Q1, median, Q3, n) of a summary column over the finished runs' seeds."""
     groups: dict[tuple[str, str], list[float]] = defaultdict(list)
     for i in _ok(runs):
@@ -208,7 +210,7 @@ def plot_paired(diffs: dict[tuple[str, str], dict[str, PairedDifference]], out: 
     scenarios = sorted({sc for d in diffs.values() for sc in d})
     fig, ax = plt.subplots(figsize=(max(5, 2.2 * len(scenarios)), 3.8))
     for j, sc in enumerate(scenarios):
-        for k, ((a, b), d) in enumerate(diffs.items()):
+        for k, ((a, _b), d) in enumerate(diffs.items()):
             if sc not in d:
                 continue
             pd = d[sc]
@@ -253,7 +255,10 @@ def runs_table(dataset: Path, runs: dict[str, list[Any]]) -> str:
     layout = BatchLayout(dataset)
     head = "<tr><th>scenario</th><th>mode</th><th>seed</th><th>status</th><th>peak decel (m/s^2)</th><th>min TTC (s)</th><th>injection lead (s)</th><th>files</th><th>replay</th></tr>"
     rows = []
-    order = sorted(range(len(runs["status"])), key=lambda i: (runs["scenario"][i], MODES.index(runs["mode"][i]) if runs["mode"][i] in MODES else 9, runs["seed"][i]))
+    order = sorted(
+        range(len(runs["status"])),
+        key=lambda i: (runs["scenario"][i], MODES.index(runs["mode"][i]) if runs["mode"][i] in MODES else 9, runs["seed"][i]),
+    )
     for i in order:
         key = RunKey(runs["scenario"][i], runs["mode"][i], int(runs["seed"][i]))
         links = " ".join(
@@ -263,11 +268,15 @@ def runs_table(dataset: Path, runs: dict[str, list[Any]]) -> str:
         )
         sumo = layout.sumo_dir(key)
         if sumo.is_dir():
-            links += " " + " ".join(f'<a href="../{html.escape(p.relative_to(dataset).as_posix())}">{p.stem}</a>' for p in sorted(sumo.glob("*.xml")))
+            links += " " + " ".join(
+                f'<a href="../{html.escape(p.relative_to(dataset).as_posix())}">{p.stem}</a>' for p in sorted(sumo.glob("*.xml"))
+            )
         status = runs["status"][i]
         if status == "ok":
             url = f"{HMI_URL}?run={key.label()}"
-            replay = f'<code>coop-sim hmi --replay {html.escape(str(dataset))}</code>, then <a href="{html.escape(url)}">{html.escape(url)}</a>'
+            replay = (
+                f'<code>coop-sim hmi --replay {html.escape(str(dataset))}</code>, then <a href="{html.escape(url)}">{html.escape(url)}</a>'
+            )
         else:
             replay = html.escape(str(runs.get("error", [""] * len(order))[i] or ""))
         style = "" if status == "ok" else " style='background:#fdd'"
@@ -303,7 +312,7 @@ def paper_table(runs: dict[str, list[Any]]) -> list[dict[str, str]]:
 
 def write_report(dataset: Path) -> Path:
     runs = load_runs(dataset)
-    keys = BatchLayout(dataset).keys()
+    keys = BatchLayout(dataset).run_keys()
     out = dataset / "report"
     out.mkdir(parents=True, exist_ok=True)
     n_failed = sum(1 for s in runs["status"] if s != "ok")
@@ -331,7 +340,11 @@ def write_report(dataset: Path) -> Path:
         parts.append("<h2>Paired differences of peak deceleration (by seed)</h2><table border=1 cellpadding=4><tr><th>scenario</th>")
         parts.append("".join(f"<th>{a} - {b} (m/s^2): mean [95 % CI] (n)</th>" for a, b in diffs) + "</tr>")
         for sc in sorted({sc for d in diffs.values() for sc in d}):
-            parts.append(f"<tr><td>{html.escape(sc)}</td>" + "".join(f"<td>{d[sc].text() if sc in d else '-'}</td>" for d in diffs.values()) + "</tr>")
+            parts.append(
+                f"<tr><td>{html.escape(sc)}</td>"
+                + "".join(f"<td>{d[sc].text() if sc in d else '-'}</td>" for d in diffs.values())
+                + "</tr>"
+            )
         parts.append("</table>")
         plot_paired(diffs, out / "paired.png")
         parts.append('<img src="paired.png" alt="paired differences">')
@@ -354,7 +367,9 @@ def write_report(dataset: Path) -> Path:
         parts.append(
             "<h2>Failed runs</h2><ul>" + "".join(f"<li>{html.escape(f'{a} {b} seed {c}: {d}')}</li>" for a, b, c, d in failed) + "</ul>"
         )
-    parts.append(f"<h2>The runs</h2><p>Replay any finished run in the HMI: <code>coop-sim hmi --replay {html.escape(str(dataset))}</code> opens a run picker; the links below open one run directly.</p>")
+    parts.append(
+        f"<h2>The runs</h2><p>Replay any finished run in the HMI: <code>coop-sim hmi --replay {html.escape(str(dataset))}</code> opens a run picker; the links below open one run directly.</p>"
+    )
     parts.append(runs_table(dataset, runs))
     page = out / "index.html"
     tmp = page.with_name(".index.html.tmp")

@@ -31,7 +31,7 @@ def quartiles(values: Iterable[float | None]) -> tuple[float, float, float, int]
     v = finite(values)
     if not v.size:
         return math.nan, math.nan, math.nan, 0
-    q1, med, q3 = np.quantile(v, [0.25, 0.5, 0.75], method=QUANTILE_METHOD)
+    q1, med, q3 = np.quantile(v, [0.25, 0.5, 0.75], method="linear")
     return float(q1), float(med), float(q3), int(v.size)
 
 

@@ -60,7 +60,7 @@ def batch_runs(out: Path) -> list[dict[str, Any]]:
     """The runs of a batch (``coop-sim batch --out OUT``) for the picker: key, status, outcome."""
     layout = BatchLayout(Path(out))
     rows = []
-    for key in layout.keys():
+    for key in layout.run_keys():
         try:
             s = parquet_io.read_columns(layout.path("summary", key))
         except Exception:
@@ -84,7 +84,7 @@ def load_batch_run(out: Path, run: str) -> dict[str, Any]:
         raise RunDirError(str(exc)) from exc
     files = layout.files(key)
     if not files["summary"].exists():
-        raise RunDirError(f"{out}: no run {run}; pick one of the runs at / (the batch has {len(layout.keys())})")
+        raise RunDirError(f"{out}: no run {run}; pick one of the runs at / (the batch has {len(layout.run_keys())})")
     if not layout.done(key):
         error = parquet_io.first_value(files["summary"], "error")
         raise RunDirError(f"{out}: run {run} did not finish ({error or 'files missing'}); run the batch again to redo it")

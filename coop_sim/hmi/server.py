@@ -166,7 +166,7 @@ def error_page(title: str, message: str) -> str:
 <html lang="en"><head><meta charset="utf-8"><title>coop-sim HMI: {html.escape(title)}</title>
 <link rel="stylesheet" href="/static/style.css"></head>
 <body class="error-page"><main id="error"><h1>{html.escape(title)}</h1><p id="error-message">{html.escape(message)}</p>
-<p>Start the HMI on a finished run, e.g. <code>coop-sim hmi --replay results/run/scenario=s2_sports_car/mode=cooperative/seed=0</code>,
+<p>Start the HMI on a batch (it lists the runs), e.g. <code>coop-sim hmi --replay results/run</code>, or on one run, <code>coop-sim hmi --replay DIR</code>,
 or live with <code>coop-sim hmi</code> beside <code>coop-sim serve</code> (<code>make demo</code>).</p></main></body></html>
 """
 
@@ -180,9 +180,7 @@ def picker_page(out: Path, runs: list[dict[str, Any]]) -> str:
         label = html.escape(r["run"])
         link = f'<a href="/?run={html.escape(r["run"])}">{label}</a>' if r["replayable"] else label
         note = "" if r["replayable"] else html.escape(str(r["error"] or "not finished"))
-        rows.append(
-            f"<tr><td>{link}</td><td>{html.escape(r['status'])}</td><td>{peak_text}</td><td>{note}</td></tr>"
-        )
+        rows.append(f"<tr><td>{link}</td><td>{html.escape(r['status'])}</td><td>{peak_text}</td><td>{note}</td></tr>")
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>coop-sim HMI: runs of {html.escape(str(out))}</title>
 <link rel="stylesheet" href="/static/style.css"></head>

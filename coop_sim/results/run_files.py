@@ -208,7 +208,7 @@ class BatchLayout:
     def is_batch(self) -> bool:
         return (self.root / "summary").is_dir()
 
-    def keys(self) -> list[RunKey]:
+    def run_keys(self) -> list[RunKey]:
         """Every run with a summary file, sorted."""
         out = []
         for p in (self.root / "summary").glob("scenario=*/mode=*/seed=*/summary.parquet"):
@@ -257,7 +257,7 @@ class BatchLayout:
     def finish(self, metadata: dict[str, Any]) -> int:
         """One schema for every summary file, then the combined summary ``runs.parquet`` (its own
         metadata, the partition columns included); returns its rows."""
-        keys = self.keys()
+        keys = self.run_keys()
         paths = [self.path("summary", k) for k in keys]
         parquet_io.unify(paths)
         parts = [{"scenario": k.scenario, "mode": k.mode, "seed": k.seed} for k in keys]

@@ -34,7 +34,9 @@ def test_peak_braking_is_the_reports_in_duckdb_polars_and_pandas(guide, small_ba
     expected = report.peak_decel_by_mode(report.load_runs(small_batch))
     assert len(expected) == 4
     duck = {(s, m): (q1, med, q3, n) for s, m, n, med, q1, q3 in ns["peak_duckdb"]}
-    polars_ = {(r["scenario"], r["mode"]): (r["q1_mps2"], r["median_mps2"], r["q3_mps2"], r["n"]) for r in ns["peak_polars"].iter_rows(named=True)}
+    polars_ = {
+        (r["scenario"], r["mode"]): (r["q1_mps2"], r["median_mps2"], r["q3_mps2"], r["n"]) for r in ns["peak_polars"].iter_rows(named=True)
+    }
     pandas_ = {(r.scenario, r.mode): (r.q1_mps2, r.median_mps2, r.q3_mps2, r.n) for r in ns["peak_pandas"].itertuples()}
     for got in (duck, polars_, pandas_):
         assert got.keys() == expected.keys()
@@ -63,7 +65,7 @@ def test_the_aligned_acceleration_is_by_whole_steps(guide, small_batch: Path) ->
     b = aligned_polars.sort("scenario", "mode", "rel_step")["median_accel_mps2"].to_list()
     assert a == pytest.approx(b, rel=1e-12)
     # and the report's aligned series agree: the median at the cut-in step
-    keys = report.BatchLayout(small_batch).keys()
+    keys = report.BatchLayout(small_batch).run_keys()
     runs, _ = report.aligned_runs(small_batch, "s2_sports_car", "automated", keys)
     t, med, _, _ = report._band(runs, "accel_mps2")
     at0 = aligned.filter((aligned["scenario"] == "s2_sports_car") & (aligned["mode"] == "automated") & (aligned["rel_step"] == 0))
@@ -73,7 +75,9 @@ def test_the_aligned_acceleration_is_by_whole_steps(guide, small_batch: Path) ->
 def test_the_injection_lead_time_is_the_summary_column(guide, small_batch: Path) -> None:
     ns, _ = guide
     runs = report.load_runs(small_batch)
-    summary = {(s, m, seed): v for s, m, seed, v in zip(runs["scenario"], runs["mode"], runs["seed"], runs["injection_lead_s"], strict=True)}
+    summary = {
+        (s, m, seed): v for s, m, seed, v in zip(runs["scenario"], runs["mode"], runs["seed"], runs["injection_lead_s"], strict=True)
+    }
     assert len(ns["lead"]) == 2 * 3
     for scenario, mode, seed, lead_s in ns["lead"]:
         assert lead_s == pytest.approx(summary[(scenario, mode, seed)], abs=1e-9)

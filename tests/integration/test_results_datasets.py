@@ -128,7 +128,7 @@ def test_the_report_shows_linear_quartiles_with_n_and_links_every_run(small_batc
 
 
 def test_aligned_series_share_the_cut_in_step(small_batch: Path) -> None:
-    keys = BatchLayout(small_batch).keys()
+    keys = BatchLayout(small_batch).run_keys()
     runs, aligned = report.aligned_runs(small_batch, "s2_sports_car", "cooperative", keys)
     assert aligned and len(runs) == 3
     for r in runs:
