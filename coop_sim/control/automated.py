@@ -49,6 +49,9 @@ class AutomatedController:
         self.lane = scenario.ego.lane
         self.lateral: LateralPlan | None = None
         self.fallback = False
+        self.hazard = False
+        """Hazard lights (both indicators): on in the minimum-risk manoeuvre."""
+        self._fallback_reason = ""
         self._alternatives_due_t_s = -math.inf
         self._injected: frozenset[str] = frozenset()
         self._moving = False
@@ -117,7 +120,9 @@ class AutomatedController:
         yaw = math.atan2(d_rate, max(v, 0.1))
         direction = self.lateral.direction if self.lateral is not None and t_next < self.lateral.end_t_s else 0
         signals = Signals(
-            indicator_left=direction > 0, indicator_right=direction < 0, brake_light=mean_accel < self.config.brake_light_mps2
+            indicator_left=direction > 0 or self.hazard,
+            indicator_right=direction < 0 or self.hazard,
+            brake_light=mean_accel < self.config.brake_light_mps2,
         )
         return EgoCommand(x_m=x, y_m=y, yaw_rad=yaw, speed_mps=v, signals=signals)
 
@@ -140,22 +145,29 @@ class AutomatedController:
             self._alternatives_due_t_s = t + self.config.alternatives_period_s
         lim = self.planner.limits
         if tick.chosen is None:
-            a_target = fallback_accel(state, tracks, self.corridor, self.desired_speed_mps)
-            self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, (a_target - self.a_mps2) / self.dt_s))
-            if not self.fallback:
-                self._events.append(
-                    Event(
-                        t_s=t,
-                        kind="planner_fallback",
-                        vehicle_id=EGO_ID,
-                        detail=f"all {len(tick.all)} candidates failed",
-                        reason="no feasible plan",
-                    )
-                )
+            unsafe = [r for r in tick.all if r.solved]
+            if unsafe:
+                # solved but none safe: the minimum-risk manoeuvre, the strongest braking, hazard lights on
+                cfg = self.config
+                j = cfg.emergency_jerk_mps3
+                self.jerk_mps3 = max(-j, min(j, (-cfg.emergency_decel_mps2 - self.a_mps2) / self.dt_s))
+                reason = "no safe plan"
+                detail = f"no safe plan: safety bound violated by {min(r.safety_slack_m for r in unsafe):.2f} m at best; emergency braking"
+            else:
+                # no solution at all (solver failures): follow the leader as a careful driver would
+                a_target = fallback_accel(state, tracks, self.corridor, self.desired_speed_mps)
+                self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, (a_target - self.a_mps2) / self.dt_s))
+                reason, detail = "no feasible plan", f"all {len(tick.all)} candidates failed"
+            self.hazard = bool(unsafe)
+            if not self.fallback or reason != self._fallback_reason:
+                self._events.append(Event(t_s=t, kind="planner_fallback", vehicle_id=EGO_ID, detail=detail, reason=reason))
+            self._fallback_reason = reason
             self.fallback = True
             status, behaviour, cost = "fallback", "keep" if self.lateral is None else self.lateral.behaviour, math.nan
         else:
             self.fallback = False
+            self.hazard = False
+            self._fallback_reason = ""
             cand = tick.chosen.candidate
             if cand.new_lane_change:
                 side = label(cand.lateral.direction)

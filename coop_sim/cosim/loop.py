@@ -119,7 +119,7 @@ def run_scenario(
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
         pending_injections = sorted(scenario.injections, key=lambda i: i.at_s)
         output = None
-        human = HumanStage(corridor, source) if source is not None else None
+        human = HumanStage(corridor, source, config=scenario.selection) if source is not None else None
         beliefs: dict[str, dict[str, Any]] = {}
         record: dict[str, Any] = {}
         while True:

@@ -28,14 +28,26 @@ def look_height_m(vtype: str) -> float:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SelectionConfig:
-    window_s: float = 0.3
-    """Valid gaze samples of this long before the press are used."""
-    accept_deg: float = 3.0
-    """A vehicle farther than this from the gaze ray (angle seen from the eye) is not selected."""
-    margin_ratio: float = 0.6
-    """The best e_v must be below this fraction of the runner-up's (else: ambiguous) ..."""
-    margin_abs_deg: float = 0.3
+    """Eq. (2) as the paper writes it by default: at the press, the one gaze sample of the press (the
+    latest valid one, at most ``max_sample_age_s`` old) and the argmin of e_v over the perceived
+    vehicles in front of the eye. The averaging window, the acceptance bound and the runner-up
+    margin are options (None: off)."""
+
+    window_s: float | None = None
+    """Option: average e_v over the valid samples of this long before the press."""
+    accept_deg: float | None = None
+    """Option: a vehicle farther than this from the gaze ray (angle seen from the eye) is not selected."""
+    margin_ratio: float | None = None
+    """Option: the best e_v must be below this fraction of the runner-up's (else: ambiguous) ..."""
+    margin_abs_deg: float | None = None
     """... unless it is at least this much better in angle."""
+    max_sample_age_s: float = 0.2
+    """The press's sample: the latest valid one no older than this (else: no valid gaze)."""
+
+    @classmethod
+    def guarded(cls) -> SelectionConfig:
+        """The options on, with the values the selection-accuracy evaluation compares."""
+        return cls(window_s=0.3, accept_deg=3.0, margin_ratio=0.6, margin_abs_deg=0.3)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -76,27 +88,46 @@ def perpendicular_distances(origin: np.ndarray, direction: np.ndarray, points: n
 def select(
     rays: Iterable[tuple[np.ndarray, np.ndarray]], candidates: list[Candidate], config: SelectionConfig, metric: str = "e_v"
 ) -> Selection:
-    """Eq. (2): the candidate minimising the mean e_v over the rays (or plain distance, for comparison)."""
+    """Eq. (2) with the vehicles where they are: the candidate minimising the mean e_v over the rays
+    (or plain distance, for comparison)."""
     rays = list(rays)
+    return select_at_samples(rays, [candidates] * len(rays), config, metric)
+
+
+def select_at_samples(
+    rays: list[tuple[np.ndarray, np.ndarray]], candidates: list[list[Candidate]], config: SelectionConfig, metric: str = "e_v"
+) -> Selection:
+    """Eq. (2), each gaze ray compared with the vehicles where they were at that ray's sample time
+    (``candidates[k]``: the vehicles at ray k's time, the same vehicles in the same order)."""
     if not rays:
         return Selection(vehicle_id=None, reason=NO_VALID_GAZE)
-    if not candidates:
+    if not candidates or not candidates[-1]:
         return Selection(vehicle_id=None, reason=NOTHING_NEAR, n_samples=len(rays))
-    points = np.array([[c.x_m, c.y_m, c.z_m] for c in candidates])
+    ids = [c.vehicle_id for c in candidates[-1]]
     f = e_values if metric == "e_v" else perpendicular_distances
-    scores = np.nanmean(np.array([f(o, d, points) for o, d in rays]), axis=0) if rays else np.full(len(candidates), np.nan)
+    per_ray = []
+    for (o, d), cands in zip(rays, candidates, strict=True):
+        where = {c.vehicle_id: (c.x_m, c.y_m, c.z_m) for c in cands}
+        points = np.array([where.get(v, (math.nan, math.nan, math.nan)) for v in ids], dtype=float)
+        per_ray.append(f(o, d, points))
+    stacked = np.array(per_ray)
+    with np.errstate(all="ignore"):
+        scores = np.where(np.isnan(stacked).all(axis=0), np.nan, np.nanmean(np.where(np.isnan(stacked), np.nan, stacked), axis=0))
+    candidates_now = candidates[-1]
     order = [i for i in np.argsort(np.where(np.isnan(scores), np.inf, scores)) if not math.isnan(scores[i])]
-    named = {c.vehicle_id: float(s) for c, s in zip(candidates, scores, strict=True) if not math.isnan(s)}
+    named = {c.vehicle_id: float(s) for c, s in zip(candidates_now, scores, strict=True) if not math.isnan(s)}
     if not order:
         return Selection(vehicle_id=None, reason=NOTHING_NEAR, n_samples=len(rays), scores=named)
     best = float(scores[order[0]])
     second = float(scores[order[1]]) if len(order) > 1 else math.inf
     if metric == "e_v":
-        if best > math.sin(math.radians(config.accept_deg)):
+        if config.accept_deg is not None and best > math.sin(math.radians(config.accept_deg)):
             return Selection(vehicle_id=None, reason=NOTHING_NEAR, e_best=best, e_second=second, n_samples=len(rays), scores=named)
-        clear = best < config.margin_ratio * second or math.degrees(math.asin(min(second, 1.0)) - math.asin(best)) >= config.margin_abs_deg
-        if not clear:
-            return Selection(vehicle_id=None, reason=AMBIGUOUS, e_best=best, e_second=second, n_samples=len(rays), scores=named)
+        if config.margin_ratio is not None:
+            abs_deg = config.margin_abs_deg if config.margin_abs_deg is not None else math.inf
+            clear = best < config.margin_ratio * second or math.degrees(math.asin(min(second, 1.0)) - math.asin(best)) >= abs_deg
+            if not clear:
+                return Selection(vehicle_id=None, reason=AMBIGUOUS, e_best=best, e_second=second, n_samples=len(rays), scores=named)
     return Selection(
-        vehicle_id=candidates[order[0]].vehicle_id, reason=SELECTED, e_best=best, e_second=second, n_samples=len(rays), scores=named
+        vehicle_id=candidates_now[order[0]].vehicle_id, reason=SELECTED, e_best=best, e_second=second, n_samples=len(rays), scores=named
     )

@@ -18,7 +18,7 @@ from coop_sim.contracts import wire
 from coop_sim.contracts.direction import direction_from_side
 from coop_sim.human.display import Display
 from coop_sim.human.input import HumanInput
-from coop_sim.human.selection import Candidate, SelectionConfig, look_height_m, select
+from coop_sim.human.selection import Candidate, SelectionConfig, look_height_m, select_at_samples
 from coop_sim.human.sources import Source
 from coop_sim.perception.tracker import Track
 from coop_sim.prediction.foresight import Foresight
@@ -30,6 +30,10 @@ def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+#: How long the perceived vehicles' positions are kept (the gaze samples a press uses are younger).
+HISTORY_S = 2.0
+
+
 class HumanStage:
     def __init__(self, corridor: Corridor, source: Source, display: Display | None = None, config: SelectionConfig | None = None) -> None:
         self.corridor = corridor
@@ -38,6 +42,8 @@ class HumanStage:
         self.config = config or SelectionConfig()
         self.input = HumanInput(self.display)
         self._pose_t: list[float] = []
+        self._seen_t: list[float] = []
+        self._seen: list[dict[str, tuple[float, float, float, int]]] = []
         self._poses: list[tuple[float, float, float]] = []
         self._events: list[Event] = []
         """Bridge presence changes since the last ``take_events``."""
@@ -75,11 +81,46 @@ class HumanStage:
         i = max(0, min(len(self._poses) - 1, bisect.bisect_right(self._pose_t, t_s + 1e-9) - 1))
         return self._poses[i]
 
+    def _remember(self, t_s: float, tracks: dict[str, Track]) -> None:
+        """The perceived vehicles' look points at this tick (kept for ``HISTORY_S``)."""
+        self._seen_t.append(t_s)
+        self._seen.append(
+            {
+                tr.vehicle_id: (*self.corridor.to_world(tr.s_m, tr.d_m), look_height_m(tr.vtype), tr.lane)
+                for tr in tracks.values()
+                if tr.confirmed
+            }
+        )
+        while self._seen_t and self._seen_t[0] < t_s - HISTORY_S:
+            self._seen_t.pop(0)
+            self._seen.pop(0)
+
+    def _vehicles_at(self, t_s: float, tracks: dict[str, Track]) -> list[Candidate]:
+        """The vehicles perceived now, each where it was at ``t_s`` (interpolated between ticks)."""
+        i = bisect.bisect_right(self._seen_t, t_s + 1e-9)
+        before = self._seen[i - 1] if i > 0 else None
+        after = self._seen[i] if i < len(self._seen) else None
+        out = []
+        for vid in (tr.vehicle_id for tr in tracks.values() if tr.confirmed):
+            a = before.get(vid) if before else None
+            b = after.get(vid) if after else None
+            if a is not None and b is not None:
+                w = (t_s - self._seen_t[i - 1]) / max(self._seen_t[i] - self._seen_t[i - 1], 1e-9)
+                x, y, z = (a[k] + w * (b[k] - a[k]) for k in range(3))
+                lane = a[3]
+            elif a is not None or b is not None:
+                x, y, z, lane = a or b  # type: ignore[misc]
+            else:
+                continue
+            out.append(Candidate(vehicle_id=vid, x_m=x, y_m=y, z_m=z, lane=lane))
+        return out
+
     def presses(self, snapshot: WorldSnapshot, tracks: dict[str, Track], foresight: Foresight, behaviour: str) -> list[Event]:
         """Handle the button presses that arrived: select, inject, give feedback."""
         events: list[Event] = []
         ego = snapshot.ego
         assert ego is not None
+        self._remember(snapshot.t_s, tracks)
         while self.input.presses:
             press = self.input.presses.popleft()
             t = snapshot.t_s
@@ -93,15 +134,14 @@ class HumanStage:
                     device_t_s=press.t_s,
                 )
             )
-            samples = self.input.window(press.t_s, self.config.window_s)
+            if self.config.window_s is None:  # the paper's Eq. (2): the sample of the press
+                recent = self.input.window(press.t_s, self.config.max_sample_age_s)
+                samples = recent[-1:]
+            else:
+                samples = self.input.window(press.t_s, self.config.window_s)
             rays = [self.display.ray_world(s.panel, s.x_px, s.y_px, *self._pose_at(s.t_s)) for s in samples]
-            cands = [
-                Candidate(vehicle_id=tr.vehicle_id, x_m=xy[0], y_m=xy[1], z_m=look_height_m(tr.vtype), lane=tr.lane)
-                for tr in tracks.values()
-                if tr.confirmed
-                for xy in [self.corridor.to_world(tr.s_m, tr.d_m)]
-            ]
-            sel = select(rays, cands, self.config)
+            # each sample against the perceived vehicles where they were at its time
+            sel = select_at_samples(rays, [self._vehicles_at(s.t_s, tracks) for s in samples], self.config)
             if sel.vehicle_id is None:
                 events.append(
                     Event(

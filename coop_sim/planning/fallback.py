@@ -35,15 +35,17 @@ def integrate(s: float, v: float, a: float, jerk: float, dt: float) -> tuple[flo
 
 
 def _first_stop(v: float, a: float, jerk: float, dt: float) -> float | None:
-    """The first time in [0, dt] at which v + a t + jerk t^2 / 2 reaches 0 (None: it stays positive)."""
-    if v <= 0.0:
-        return 0.0 if a < 0.0 or (a == 0.0 and jerk < 0.0) else None
+    """The first time in [0, dt] at which v + a t + jerk t^2 / 2 falls to 0 (None: it stays >= 0)."""
+    if v <= 0.0 and (a < 0.0 or (a == 0.0 and jerk < 0.0)):
+        return 0.0  # stopped and about to roll back: it stays stopped
     if abs(jerk) < 1e-12:
         return -v / a if a < 0.0 and -v / a <= dt else None
     disc = a * a - 2.0 * jerk * v
     if disc < 0.0:
         return None
-    # the two roots of jerk/2 t^2 + a t + v = 0, computed without cancellation
+    # the roots of jerk/2 t^2 + a t + v = 0, computed without cancellation; the speed falls through
+    # zero at a root where its slope a + jerk t is negative
     q = -0.5 * (a + math.copysign(math.sqrt(disc), a))
-    roots = [r for r in (v / q if q != 0.0 else math.inf, 2.0 * q / jerk) if 0.0 <= r <= dt]
-    return min(roots) if roots else None
+    roots = sorted(r for r in ((v / q) if q != 0.0 else math.inf, 2.0 * q / jerk) if 0.0 <= r <= dt)
+    falling = [r for r in roots if a + jerk * r < 0.0]
+    return falling[0] if falling else None

@@ -20,6 +20,15 @@ class PlannerConfig:
     """Another behaviour must be cheaper by this much to replace the committed one."""
     brake_light_mps2: float = -0.5
     """Brake light on below this acceleration."""
+    safety_slack_tolerance_m: float = 0.5
+    """A plan whose safety bound is violated by more than this (the QP's slack) is not safe: it
+    counts as infeasible, and with no safe candidate left the ego brakes as hard as it can."""
+    emergency_decel_mps2: float = 9.0
+    """Minimum-risk fallback: the strongest braking (m/s^2; SUMO's emergency deceleration of a car) ..."""
+    emergency_jerk_mps3: float = 25.0
+    """... reached at this jerk (an emergency brake builds up in about 0.3 s)."""
+    no_passing_on_the_right: bool = True
+    """Keep-right rules as on European motorways: the ego never passes a vehicle on its right."""
     alternatives_period_s: float = 0.3
     """The committed behaviour is replanned every tick; the alternatives to it every this often
     (a behaviour layer slower than the trajectory layer; it keeps the QPs per tick few)."""

@@ -66,13 +66,29 @@ class Occupancy:
     """Predicted positions and lane occupancy of the tracked vehicles over the horizon's knots."""
 
     def __init__(
-        self, t0_s: float, ego: EgoState, tracks: list[Track], times: np.ndarray, corridor: Corridor, standstill_gap_m: float = 0.0
+        self,
+        t0_s: float,
+        ego: EgoState,
+        tracks: list[Track],
+        times: np.ndarray,
+        corridor: Corridor,
+        standstill_gap_m: float = 0.0,
+        *,
+        no_passing_on_the_right: bool = False,
+        t_safe_s: float = 0.0,
     ) -> None:
+        """``no_passing_on_the_right``: a vehicle ahead in a lane to the ego's left bounds the ego too
+        (it may draw level, not pass: keep-right rules as on European motorways); ``t_safe_s``: the
+        QP's safety time headway, taken out of that bound."""
         self.times = times[1:]  # knots 1..N, relative
         self.corridor = corridor
         self.ego = ego
         self.standstill_gap_m = standstill_gap_m
-        self.tracks = [t for t in tracks if t.confirmed and not math.isnan(t.s_m)]
+        self.no_passing_on_the_right = no_passing_on_the_right
+        self.t_safe_s = t_safe_s
+        # every track counts, confirmed or not: the first measurement of a stopped car is reason to
+        # brake (the prediction's compositions use confirmed tracks only)
+        self.tracks = [t for t in tracks if math.isfinite(t.s_m) and math.isfinite(t.speed_mps)]
         self.pos = {t.vehicle_id: predict_positions(t.s_m, t.speed_mps, t.accel_mps2, self.times) for t in self.tracks}
         self.by_id = {t.vehicle_id: t for t in self.tracks}
         self._follow_leaders()
@@ -187,6 +203,13 @@ class Occupancy:
             if not lead and t_cross is not None:
                 k = min(int(np.searchsorted(self.times, t_cross)), len(self.times) - 1)
                 lead = self.pos[tr.vehicle_id][k] > ego.s_m + max(ego.v_mps, 0.0) * self.times[k] - half
+            if self.no_passing_on_the_right and tr.s_m > ego.s_m:
+                # no passing on the right: while it is to the left of the ego, the ego's centre stays
+                # behind its centre (the safety row's headway term taken out at the ego's speed)
+                left_of_ego = d_veh - ego_d >= ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M
+                if left_of_ego.any():
+                    bound = self.pos[tr.vehicle_id] + self.t_safe_s * max(ego.v_mps, 0.0)
+                    upper = np.where(left_of_ego, np.minimum(upper, bound), upper)
             if lead:
                 if occ_ego.any():
                     bound = self.pos[tr.vehicle_id] - half - self.standstill_gap_m

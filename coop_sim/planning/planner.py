@@ -13,6 +13,7 @@ only before the ego crosses the lane line.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,7 +73,10 @@ class Planner:
         """
         cfg = self.config
         times = self.templates[False].times()
-        occ = Occupancy(ego.t_s, ego, tracks, times, self.corridor, self.limits.standstill_gap_m)
+        occ = Occupancy(
+            ego.t_s, ego, tracks, times, self.corridor, self.limits.standstill_gap_m,
+            no_passing_on_the_right=cfg.no_passing_on_the_right, t_safe_s=self.limits.t_safe_s,
+        )  # fmt: skip
         cache: dict[bytes, tuple[SolveResult, tuple[SolveResult, ...]]] = {}
         solve_ms = 0.0
         results = []
@@ -111,8 +115,12 @@ class Planner:
                 hit = cache[key] = (res, self._split(qp, res))
             res, per_branch = hit
             pairs = tuple((comp, r) for (_, comp, _), r in zip(branches, per_branch, strict=True))
-            expected = (res.cost if res.ok else FAILED_COST) + self._behaviour_cost(cand)
-            results.append(CandidateResult(candidate=cand, expected_cost=expected, results=pairs, ok=res.ok))
+            slack = self._safety_slack(tpl, per_branch) if res.ok else math.inf
+            safe = res.ok and slack <= cfg.safety_slack_tolerance_m
+            expected = (res.cost if safe else FAILED_COST) + self._behaviour_cost(cand)
+            results.append(
+                CandidateResult(candidate=cand, expected_cost=expected, results=pairs, ok=safe, solved=res.ok, safety_slack_m=slack)
+            )
         chosen = select_behaviour(results, self.config.hysteresis)
         jerk, s_plan, v_plan = 0.0, np.full(len(times), ego.s_m), np.full(len(times), ego.v_mps)
         if chosen is not None:
@@ -142,6 +150,12 @@ class Planner:
             for times in combos:
                 out.append((comp.probability / len(combos), comp, dict(zip(windows, times, strict=True))))
         return out
+
+    @staticmethod
+    def _safety_slack(tpl: QPTemplate, branches: tuple[SolveResult, ...]) -> float:
+        """The largest violation of the safety bound (m) in any branch of a solved plan."""
+        idx = [tpl.slack(0, i) for i in range(1, tpl.n_knots + 1)]
+        return max(float(np.max(r.x[idx])) for r in branches)
 
     def _tree(self, base: QPTemplate, n: int) -> TreeTemplate:
         key = (base.with_follower, n)

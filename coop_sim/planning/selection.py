@@ -23,7 +23,11 @@ class CandidateResult:
     expected_cost: float
     results: tuple[tuple[Composition, SolveResult], ...]
     ok: bool
-    """At least one composition solved."""
+    """Solved and safe: no branch violates its safety bound beyond the tolerance."""
+    solved: bool = True
+    """The solver found a solution (it may still be unsafe)."""
+    safety_slack_m: float = 0.0
+    """The largest safety-bound violation of the solution (m; inf when not solved)."""
 
 
 def select_behaviour(results: list[CandidateResult], hysteresis: float) -> CandidateResult | None:

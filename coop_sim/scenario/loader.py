@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from coop_sim.contracts.errors import ScenarioError
+from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
 from coop_sim.paths import scenarios_dir
 from coop_sim.perception.tracker import SensorConfig
@@ -158,6 +159,7 @@ def _validate(
         bg_t.done()
     sensor = _config_table(top, "sensor", SensorConfig)
     prediction = _config_table(top, "prediction", PredictionConfig)
+    selection = _config_table(top, "selection", SelectionConfig)
     injections = _injections(top, actors, origin)
     driver = None
     if top.has("driver"):
@@ -183,6 +185,7 @@ def _validate(
         background=background,
         sensor=sensor,
         prediction=prediction,
+        selection=selection,
         injections=injections,
         driver=driver,
         variant_values=variant_values,

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
 from coop_sim.perception.tracker import SensorConfig
 from coop_sim.prediction.predictor import PredictionConfig
@@ -133,6 +134,8 @@ class Scenario:
     background: BackgroundSpec | None
     sensor: SensorConfig
     prediction: PredictionConfig
+    selection: SelectionConfig
+    """How a press selects the vehicle looked at (``[selection]``; default: Eq. (2) as written)."""
     injections: tuple[InjectionSpec, ...]
     driver: DriverSpec | None
     """The virtual driver of cooperative runs (``[driver]``), if any."""

@@ -129,3 +129,40 @@ def test_human_input_cannot_make_the_car_unsafe(name, actor, direction, at_s) ->
     thw = following_thw(result)
     # NaN: never behind anyone (e.g. the ego moved to a free lane)
     assert math.isnan(thw) or thw >= min(BASELINE[name], 0.5) - 0.05
+
+
+def stopped_car_ahead(gap_m: float) -> dict:
+    """A stopped car ``gap_m`` ahead of the ego (bumper to bumper) in its lane, both other lanes
+    taken by cars beside the ego: braking is the only way out."""
+    return {
+        "name": f"stopped_car_{gap_m:g}", "network": "highway3", "duration_s": 12.0,
+        "ego": {"lane": 1, "s_m": 300.0, "speed_mps": 30.0, "desired_speed_mps": 30.0},
+        "actors": [
+            {"id": "stopped", "type": "car", "lane": 1, "rel_s_m": gap_m + 0.5 * (4.8 + 4.5), "speed_mps": 0.0, "desired_speed_mps": 1.0},
+            {"id": "left", "type": "car", "lane": 2, "rel_s_m": 0.0, "speed_mps": 30.0, "desired_speed_mps": 30.0},
+            {"id": "right", "type": "car", "lane": 0, "rel_s_m": -1.0, "speed_mps": 30.0, "desired_speed_mps": 30.0},
+        ],
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("gap_m", [25.0, 60.0, 75.0])
+def test_a_collision_that_can_be_avoided_is_avoided_wherever_sumos_driver_avoids_it(gap_m: float) -> None:
+    """At 30 m/s a car needs about 50 m to stop at 9 m/s^2: at 25 m nobody can avoid the stopped
+    car; at 60 m SUMO's own driver (emergency braking) does, and so must ours: with no safe plan it
+    brakes as hard as it can, hazard lights on, and says so (planner_fallback)."""
+    sc = scenario.from_dict(stopped_car_ahead(gap_m))
+    sumo = run_mode(sc, "reactive").summary["collisions"]
+    result = run_mode(sc, "automated")
+    ours = result.summary["collisions"]
+    if sumo == 0:
+        assert ours == 0, f"SUMO's driver stops in {gap_m:g} m, ours must too"
+    assert ours <= sumo
+    ev = result.recorder.events
+    fallbacks = [(r, d) for k, r, d in zip(ev["kind"], ev["reason"], ev["detail"], strict=True) if k == "planner_fallback"]
+    if gap_m <= 60.0:
+        assert fallbacks and fallbacks[0][0] == "no safe plan", "the planner knows it cannot plan a safe stop"
+        ego = result.recorder.ego
+        assert min(ego["accel_mps2"]) <= -8.9, "the strongest braking"
+        assert any(left and right for left, right in zip(ego["indicator_left"], ego["indicator_right"], strict=True)), "hazard lights"
+    if gap_m >= 60.0:
+        assert ours == 0

@@ -71,7 +71,8 @@ def test_the_vehicle_in_line_wins_over_a_nearer_one_off_the_ray() -> None:
 
 
 def test_no_gaze_nothing_near_and_ambiguous_are_reported() -> None:
-    cfg = SelectionConfig()
+    # the acceptance bound and the runner-up margin are options (SelectionConfig.guarded())
+    cfg = SelectionConfig.guarded()
     car = Candidate(vehicle_id="car", x_m=80.0, y_m=-3.5, z_m=0.75, lane=0)
     assert select([], [car], cfg).reason == "no valid gaze"
     assert select(rays_towards(np.array([80.0, 20.0, 0.75])), [car], cfg).reason == "nothing near the gaze"
@@ -79,6 +80,10 @@ def test_no_gaze_nothing_near_and_ambiguous_are_reported() -> None:
     truck = Candidate(vehicle_id="truck", x_m=100.0, y_m=-3.5 - 0.15, z_m=0.75, lane=0)
     mid = np.array([90.0, -3.6, 0.75])
     assert select(rays_towards(mid), [car, truck], cfg).reason == "ambiguous"
+    # the paper's Eq. (2): the argmin, whatever the angle and the runner-up
+    plain = SelectionConfig()
+    assert select(rays_towards(np.array([80.0, 20.0, 0.75])), [car], plain).vehicle_id == "car"
+    assert select(rays_towards(mid), [car, truck], plain).reason == "selected"
 
 
 def msg(**kw):

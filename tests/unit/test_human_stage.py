@@ -16,7 +16,7 @@ import pytest
 
 from coop_sim.human.display import Display
 from coop_sim.human.messages import ButtonPress, GazeSample, button_message, gaze_message
-from coop_sim.human.selection import look_height_m
+from coop_sim.human.selection import SelectionConfig, look_height_m
 from coop_sim.human.session import Session
 from coop_sim.human.sources import ReplaySource
 from coop_sim.human.stage import HumanStage
@@ -68,11 +68,13 @@ class RecordingSource(ReplaySource):
         self.feedback.append(feedback)
 
 
-def run(messages: list[tuple[str, dict[str, Any]]], steps: int) -> tuple[RecordingSource, Foresight, list]:
+def run(
+    messages: list[tuple[str, dict[str, Any]]], steps: int, config: SelectionConfig | None = None
+) -> tuple[RecordingSource, Foresight, list]:
     """Steps 1..steps as the loop does them: drain, then on the tick the presses before the prediction."""
     messages = sorted(messages, key=lambda m: m[1]["device_time_us"])
     source = RecordingSource(Session(scenario="test", description="hand-made", messages=tuple(messages)))
-    stage = HumanStage(HIGHWAY, source)
+    stage = HumanStage(HIGHWAY, source, config=config)
     foresight = Foresight(HIGHWAY, DT, SensorConfig(), PredictionConfig(), seed=0)
     events = []
     for k in range(1, steps + 1):
@@ -94,7 +96,7 @@ def test_the_looked_at_vehicle_on_the_right_gets_a_lane_change_to_the_left_injec
     assert all(e.t_s == pytest.approx(0.5) for e in events)
     selection = events[1]
     assert selection.detail.startswith("left;"), "right of the ego: it would change left, into the ego's lane"
-    assert "3 samples" in selection.detail
+    assert "1 samples" in selection.detail, "Eq. (2) as written: the sample of the press"
     assert events[2].detail.startswith("left") and "redundant" not in events[2].detail
     assert foresight.is_injected("right_car")
     pred = foresight.last.prediction.vehicles["keep"]["right_car"]
@@ -150,8 +152,17 @@ def test_a_press_looking_at_empty_road_selects_nothing() -> None:
         proj = DISPLAY.project(np.array([e.x_m + 60.0, -15.0, 0.0]), e.x_m, e.y_m, e.yaw_rad)
         assert proj is not None
         msgs.append(("gaze", gaze_message(GazeSample(seq=i, t_s=k * DT, panel=proj[0], x_px=proj[1], y_px=proj[2], valid=True))))
-    source, _, _ = run([*msgs, *press_only(5, seq=0)], steps=5)
+    # the paper's Eq. (2) selects the argmin whatever its angle; the acceptance bound (an option) refuses
+    source, _, _ = run([*msgs, *press_only(5, seq=0)], steps=5, config=SelectionConfig.guarded())
     assert source.feedback[-1]["reason"] == "nothing near the gaze"
+    plain, _, _ = run([*msgs, *press_only(5, seq=0)], steps=5)
+    assert plain.feedback[-1]["reason"] == "selected"
+
+
+def test_with_the_window_option_the_samples_before_the_press_are_averaged() -> None:
+    source, _, events = run(look_at("right_car", 5, seq0=0), steps=6, config=SelectionConfig(window_s=0.3))
+    selection = next(e for e in events if e.kind == "selection")
+    assert selection.vehicle_id == "right_car" and "3 samples" in selection.detail
 
 
 def test_a_second_press_on_the_same_vehicle_cancels_its_injection() -> None:

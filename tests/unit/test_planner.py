@@ -29,8 +29,8 @@ def ego_state(s: float = 300.0, lane: int = 1, v: float = 25.0, a: float = 0.0, 
     return EgoState(t_s=t, s_m=s, d_m=lane * LANE_W, v_mps=v, a_mps2=a, length_m=EGO_LENGTH_M, lane=lane)
 
 
-def planner(corridor=HIGHWAY, solver=None) -> Planner:
-    return Planner(corridor, PlannerConfig(), DESIRED, solver or ClarabelSolver())
+def planner(corridor=HIGHWAY, solver=None, config: PlannerConfig | None = None) -> Planner:
+    return Planner(corridor, config or PlannerConfig(), DESIRED, solver or ClarabelSolver())
 
 
 def profile(res: SolveResult, p: Planner) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -208,14 +208,22 @@ def test_identical_qps_are_solved_once() -> None:
     assert len(solver.keys) == tick.qps_solved == 1
     assert len({id(r.results[0][1]) for r in tick.all}) == 1, "one result shared by the three candidates"
 
-    # a leader in the ego's lane: keeping differs; left and right both stay behind it until the
-    # crossing and are free after it, so they are one problem
-    solver.keys.clear()
+    # a leader in the ego's lane, without the keep-right rule: keeping differs; left and right both
+    # stay behind it until the crossing and are free after it, so they are one problem
+    solver = CountingSolver()
+    p = planner(solver=solver, config=PlannerConfig(no_passing_on_the_right=False))
     tick = p.plan(ego_state(), None, prediction(), [track("lead", 340.0, 1, 20.0)])
     assert len(solver.keys) == tick.qps_solved == 2
     assert len(set(solver.keys)) == 2
     left, right = by_name(tick, "change_left"), by_name(tick, "change_right")
     assert left.results[0][1] is right.results[0][1]
+    # with it (the default), the ego that moves right may not pass the leader on its right: a third problem
+    tick = planner(solver=CountingSolver()).plan(ego_state(), None, prediction(), [track("lead", 340.0, 1, 20.0)])
+    assert tick.qps_solved == 3
+    right = by_name(tick, "change_right").results[0][1]
+    s_plan = right.x[: p.templates[False].n_knots + 1]
+    lead_s = 340.0 + 20.0 * p.templates[False].times()
+    assert (s_plan[1:] <= lead_s[1:] + 0.5 * 30.0 + 1e-3).all(), "it draws level at most, never passes on the right"
 
 
 def test_without_alternatives_only_the_committed_behaviour_is_planned() -> None:
