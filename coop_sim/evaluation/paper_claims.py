@@ -38,12 +38,18 @@ CLAIMS = (
 )
 
 
-def run_one(job: tuple[str, str, int]) -> dict[str, Any]:
+#: False injections: the driver says a vehicle that never changes lanes will (family, vehicle).
+FALSE_INJECTIONS = (("s1_truck_overtake", "truck"), ("s2_sports_car", "truck"), ("s3_ramp_merge", "blocker"))
+FALSE_INJECTION_AT_S = (1.0, 3.0)
+
+
+def run_one(job: tuple[str, str, int] | tuple[str, str, int, str, float]) -> dict[str, Any]:
     from coop_sim.cosim.runs import run_mode
     from coop_sim.scenario import loader
 
-    family, mode, seed = job
-    sc = loader.load(family, seed=seed)
+    family, mode, seed = job[:3]
+    overrides = [f'injections=[{{vehicle = "{job[3]}", at_s = {job[4]}}}]'] if len(job) > 3 else []
+    sc = loader.load(family, seed=seed, overrides=overrides)
     result = run_mode(sc, mode)
     ego, ev = result.recorder.ego, result.recorder.events
     t, a = np.asarray(ego["t_s"]), np.asarray(ego["accel_mps2"])
@@ -52,7 +58,7 @@ def run_one(job: tuple[str, str, int]) -> dict[str, Any]:
     before = a[t < t_cut - 1e-9]
     i_peak = int(np.argmin(a)) if a.size else 0
     return {
-        "family": family, "mode": mode, "seed": seed, **result.summary,
+        "family": family, "mode": mode, "seed": seed, "false_injection": job[3:] or None, **result.summary,
         "braking_before_cut_in_mps2": float(max(0.0, -before.min())) if before.size else 0.0,
         "peak_t_minus_cut_in_s": float(t[i_peak] - t_cut) if cut else math.nan,
     }  # fmt: skip
@@ -72,6 +78,9 @@ def table(rows: list[dict[str, Any]]) -> str:
         "lane change before the cut-in | peak braking - cut-in start (s), median | collisions |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
+    plain = [r for r in rows if not r.get("false_injection")]
+    false = [r for r in rows if r.get("false_injection")]
+    rows = plain
     for family, modes, claim in CLAIMS:
         for mode in modes:
             rs = sorted((r for r in rows if r["family"] == family and r["mode"] == mode), key=lambda r: r["seed"])
@@ -98,6 +107,23 @@ def table(rows: list[dict[str, Any]]) -> str:
     if pairs:
         out += ["", "Paired per seed (cooperative minus automated peak braking):", "",
                 "| family | pairs | difference (m/s^2), median [IQR] | cooperative <= half of automated |", "| --- | --- | --- | --- |", *pairs]  # fmt: skip
+    if false:
+        out += ["", "False injections (automated, a scripted injection on a vehicle that never changes lanes), paired with the run without it:", "",
+                "| family | vehicle | at (s) | runs | peak braking (m/s^2), median [IQR] | without | extra peak braking, max (m/s^2) | mean speed lost, median (m/s) | collisions |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+        base = {(r["family"], r["seed"]): r for r in rows if r["mode"] == "automated"}
+        for family, vehicle in FALSE_INJECTIONS:
+            for at in FALSE_INJECTION_AT_S:
+                rs = [r for r in false if r["family"] == family and tuple(r["false_injection"]) == (vehicle, at)]
+                matched = [(r, base[(family, r["seed"])]) for r in rs if (family, r["seed"]) in base]
+                if not matched:
+                    continue
+                extra = [r["peak_decel_mps2"] - b["peak_decel_mps2"] for r, b in matched]
+                lost = [b["mean_speed_mps"] - r["mean_speed_mps"] for r, b in matched]
+                out.append(
+                    f"| {family} | {vehicle} | {at:g} | {len(matched)} | {_med([r['peak_decel_mps2'] for r, _ in matched])} | "
+                    f"{_med([b['peak_decel_mps2'] for _, b in matched])} | {max(extra):.2f} | {_med(lost).split(' ')[0]} | {sum(r['collisions'] for r, _ in matched)} |"
+                )
     return "\n".join(out)
 
 
@@ -109,7 +135,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     wanted = set(args.families.split(","))
-    jobs = [(f, m, s) for f, modes, _ in CLAIMS if f in wanted for m in modes for s in range(args.variants + 1)]
+    jobs: list[Any] = [(f, m, s) for f, modes, _ in CLAIMS if f in wanted for m in modes for s in range(args.variants + 1)]
+    jobs += [
+        (f, "automated", s, v, at)
+        for f, v in FALSE_INJECTIONS
+        if f in wanted
+        for at in FALSE_INJECTION_AT_S
+        for s in range(args.variants + 1)
+    ]
     rows = []
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:

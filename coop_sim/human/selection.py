@@ -111,8 +111,10 @@ def select_at_samples(
         points = np.array([where.get(v, (math.nan, math.nan, math.nan)) for v in ids], dtype=float)
         per_ray.append(f(o, d, points))
     stacked = np.array(per_ray)
-    with np.errstate(all="ignore"):
-        scores = np.where(np.isnan(stacked).all(axis=0), np.nan, np.nanmean(np.where(np.isnan(stacked), np.nan, stacked), axis=0))
+    seen = ~np.isnan(stacked)
+    counts = seen.sum(axis=0)
+    # the mean over the rays that see a vehicle in front of the eye (NaN: none does)
+    scores = np.where(counts > 0, np.where(seen, stacked, 0.0).sum(axis=0) / np.maximum(counts, 1), np.nan)
     candidates_now = candidates[-1]
     order = [i for i in np.argsort(np.where(np.isnan(scores), np.inf, scores)) if not math.isnan(scores[i])]
     named = {c.vehicle_id: float(s) for c, s in zip(candidates_now, scores, strict=True) if not math.isnan(s)}

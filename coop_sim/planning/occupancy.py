@@ -50,6 +50,9 @@ EGO_WIDTH_M = 1.9
 #: Crossing times an injected vehicle that is not moving sideways yet is planned for: spread evenly
 #: over its merge window, from the earliest it can cross (a lateral move starting now) to the latest.
 WINDOW_BRANCHES = 3
+#: The deceleration (m/s^2) the ego eases off at to let an injected vehicle beside it in: its merge
+#: window opens once that has made room (a comfortable, gentle braking).
+LET_IN_DECEL_MPS2 = 1.5
 #: Lateral speed (m/s) above which a vehicle counts as moving towards the line.
 MOVING_LAT_SPEED_MPS = 0.3
 #: Lateral clearance (m) between the ego's side and another vehicle's below which the two overlap
@@ -119,9 +122,10 @@ class Occupancy:
 
     def merge_window(self, tr: Track, direction: int) -> tuple[float, ...]:
         """Crossing times (relative) to plan for when ``tr`` is said to change lanes but is not seen
-        moving yet: from the earliest (a lateral move starting now: half of it to the line) to the
-        latest (its lane's end, less half a move, or the horizon's end), ``WINDOW_BRANCHES`` of them."""
-        early = 0.5 * OTHER_LANE_CHANGE_S
+        moving yet: from the earliest (a lateral move starting now: half of it to the line; for a
+        vehicle beside the ego, once there is room for it) to the latest (its lane's end, less half a
+        move, or the horizon's end), ``WINDOW_BRANCHES`` of them."""
+        early = max(0.5 * OTHER_LANE_CHANGE_S, self._gap_opens_s(tr))
         late = float(self.times[-1])
         end = self.corridor.lane_end_s_m.get(tr.lane)
         if end is not None and end < self.corridor.length_m - 1.0:
@@ -130,6 +134,23 @@ class Occupancy:
         if late - early < 1e-6:
             return (early,)
         return tuple(float(t) for t in np.linspace(early, late, WINDOW_BRANCHES))
+
+    def _gap_opens_s(self, tr: Track) -> float:
+        """When a vehicle beside (or not far enough ahead of) the ego can first be in front of it:
+        the gap its crossing needs (half the lengths, the standstill gap and the safety headway),
+        opened by the two speeds and the ego easing off at ``LET_IN_DECEL_MPS2``. A vehicle beside
+        the ego cannot cut in now: it crosses once there is room."""
+        ego = self.ego
+        v = max(ego.v_mps, 0.0)
+        gap0 = (tr.s_m - 0.5 * tr.length_m) - (ego.s_m + 0.5 * ego.length_m)
+        needed = self.standstill_gap_m + self.t_safe_s * v
+        if gap0 >= needed:
+            return 0.0
+        dv = tr.speed_mps - v
+        a = LET_IN_DECEL_MPS2
+        # needed - gap0 = dv t + a t^2 / 2, the positive root
+        deficit = needed - gap0
+        return float((-dv + math.sqrt(dv * dv + 2.0 * a * deficit)) / a)
 
     def lanes_of(self, tr: Track, direction: int, t_cross_s: float | None = None) -> tuple[int, int, np.ndarray, np.ndarray]:
         """(origin lane, target lane, mask in origin, mask in target) over the knots; ``t_cross_s``

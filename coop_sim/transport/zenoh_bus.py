@@ -125,7 +125,7 @@ class ServiceBus:
             self.stats.buttons += 1
             self._owed[1] -= 1
 
-    def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float = 1.0) -> bool:
+    def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float = 10.0) -> bool:
         """Wait until the bridge says it published everything up to ``t_s`` (lockstep), and until
         everything it counted in its syncs has arrived: Zenoh orders samples per key, not across
         keys, so a sync can overtake the last gaze samples published before it. What does not

@@ -55,16 +55,18 @@ def test_scripted_injection_appears_in_the_results(run_to) -> None:
     assert inj[0]["detail"].startswith("left (system p = 0.0"), "not redundant: the system did not predict it"
     rel = [e for e in ev if e["kind"] == "injection_released"]
     assert len(rel) == 1 and rel[0]["detail"] == "left: done"
-    # released when the sports car crosses into the ego's lane, half way through its 3 s move
-    cut = next(e["t_s"] for e in ev if e["kind"] == "cut_in_start")
-    assert rel[0]["t_s"] == pytest.approx(cut + 0.1 + 1.5, abs=0.3)
+    # held until the sports car has finished its lane change: in the ego's lane and settled there
+    end = next(e["t_s"] for e in ev if e["kind"] == "lane_change_end" and e["vehicle_id"] == "sports_car")
+    assert end - 0.5 <= rel[0]["t_s"] <= end + 1.5
     veh = read(out, "vehicles")
-    during = [
-        (p, i)
-        for t, v, p, i in zip(veh["t_s"], veh["vehicle_id"], veh["p_change_left"], veh["injected"], strict=True)
+    held = [
+        (lane, p, i)
+        for t, v, lane, p, i in zip(veh["t_s"], veh["vehicle_id"], veh["lane"], veh["p_change_left"], veh["injected"], strict=True)
         if v == "sports_car" and 2.0 <= t < rel[0]["t_s"]
     ]
-    assert during and all(p == 1.0 and i for p, i in during)
+    assert held and all(i for _, _, i in held), "injected until released"
+    assert all(p == 1.0 for lane, p, _ in held if lane == 0), "the change predicted while it is in its lane"
+    assert all(p == 0.0 for lane, p, _ in held if lane == 1), "in the ego's lane, settling: no second change"
     before = [p for t, v, p in zip(veh["t_s"], veh["vehicle_id"], veh["p_change_left"], strict=True) if v == "sports_car" and 1.0 < t < 2.0]
     assert before and max(before) < 0.1
     summary = read(out, "summary")

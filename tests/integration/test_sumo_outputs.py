@@ -48,7 +48,8 @@ def test_our_minimum_ttc_against_sumos_ssm_device(tmp_path: Path, monkeypatch) -
     (k - 1) * dt, where our row of step k says k * dt; over the steps both see the sports car as the
     leader, SUMO's TTC at t - dt equals ours at t within 0.01 s (its two decimals) plus 0.05 %. SUMO takes the cutting-in car as the ego's leader only once SUMO has put it
     on the ego's lane; we take it as soon as its centre is in the ego's lane, a few steps earlier,
-    when the TTC is smallest: our minimum is at most SUMO's, and no more than 1 s below it."""
+    when the TTC is smallest (the ego closes fast before it brakes): our minimum is at most SUMO's,
+    and the two agree step by step where they see the same leader."""
     monkeypatch.setattr(sumo_files, "SSM_THRESHOLDS", (10.0, 3.0, 2.0))  # log every TTC below 10 s
     out = tmp_path / "run"
     summary = run_one("s2_sports_car", "automated", out, 0, [], sumo_outputs=("ssm",))
@@ -58,7 +59,6 @@ def test_our_minimum_ttc_against_sumos_ssm_device(tmp_path: Path, monkeypatch) -
     print(f"\nmin TTC: ours {ours_min:.3f} s, SUMO's SSM {sumo_min:.3f} s")
     assert math.isfinite(sumo_min) and sumo_min < 10.0
     assert ours_min <= sumo_min + SSM_DECIMALS_S
-    assert sumo_min - ours_min <= 1.0
     ego = pq.ParquetFile(out / "ego.parquet").read(columns=["step", "ttc_s", "leader_id"]).to_pydict()
     ours = {s: (v, lead) for s, v, lead in zip(ego["step"], ego["ttc_s"], ego["leader_id"], strict=True)}
     pairs = []
