@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes clean
+.PHONY: help install browser run batch demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes eval-claims eval-selection eval-cooperative docs clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -87,6 +87,17 @@ screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three pa
 
 eval-prediction: $(STAMP) ## prediction lead times and false alarms over the variant families -> docs/PREDICTION_QUALITY.md
 	$(PY) -m coop_sim.evaluation.prediction_quality --variants 20 --bg-seeds 5 --out docs/PREDICTION_QUALITY.md
+
+eval-claims: $(STAMP) ## the paper's scenarios measured against its claims (21 variants each, false injections) -> docs/PAPER_CLAIMS.md
+	$(PY) -m coop_sim.evaluation.paper_claims --variants 20 --out docs/PAPER_CLAIMS.md
+
+eval-selection: $(STAMP) ## gaze selection accuracy: Eq. (2) as written, averaged, guarded, plain distance -> docs/GAZE_SELECTION.md
+	$(PY) -m coop_sim.evaluation.selection_accuracy --trials 400 --out docs/GAZE_SELECTION.md
+
+eval-cooperative: $(STAMP) ## automated against cooperative per family (21 variants each) -> docs/COOPERATIVE_RESULTS.md
+	$(PY) -m coop_sim.evaluation.modes --modes automated,cooperative --variants 20 --out docs/COOPERATIVE_RESULTS.md
+
+docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction ## regenerate every measured doc in docs/
 
 eval-modes: $(STAMP) ## outcomes per family and mode (21 variants each) -> docs/AUTOMATED_RESULTS.md
 	$(PY) -m coop_sim.evaluation.modes --modes reactive,automated --variants 20 --out docs/AUTOMATED_RESULTS.md

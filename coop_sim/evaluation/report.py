@@ -1,4 +1,4 @@
-"""The HTML report of a batch: the paper's table, paired differences, aligned time series, the runs.
+"""The HTML report of a batch: the paper's scenarios measured, paired differences, aligned time series, the runs.
 
     coop-sim report OUT      (run by make run / make batch)
 
@@ -327,11 +327,11 @@ def write_report(dataset: Path) -> Path:
     if table:
         present = {k for r in table for k in r}
         order = [f"peak decel {m}" for m in MODES] + [f"LC before cut-in {m}" for m in MODES] + ["redundant injections"]
-        cols = [c for c in order if c in present]  # the paper's order (as in docs/PAPER_TABLE.md)
+        cols = [c for c in order if c in present]  # the order of docs/PAPER_CLAIMS.md
         head = "".join(f"<th>{html.escape(c)}</th>" for c in ["scenario", *cols])
         body = "".join("<tr>" + "".join(f"<td>{html.escape(r.get(c, '-'))}</td>" for c in ["scenario", *cols]) + "</tr>" for r in table)
         parts.append(
-            "<h2>The paper's table</h2><p>Peak deceleration (m/s^2): median [Q1, Q3] (n) over seeds; lane change before the cut-in: runs whose ego lane change starts before the actor's cut_in_start.</p>"
+            "<h2>The paper's scenarios, measured</h2><p>Peak deceleration (m/s^2): median [Q1, Q3] (n) over seeds; lane change before the cut-in: runs whose ego lane change starts before the actor's cut_in_start.</p>"
         )
         parts.append(f"<table border=1 cellpadding=4>{'<tr>' + head + '</tr>'}{body}</table>")
     diffs = {(a, b): paired_differences(runs, a, b) for a, b in PAIRS}

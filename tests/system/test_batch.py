@@ -111,11 +111,11 @@ def test_batch_runs_resumes_and_records_failures(tmp_path) -> None:
     again = batch(out, "--scenarios", "s2_sports_car,bg_traffic", "--modes", "automated,cooperative", "--seeds", "2")
     assert "5 runs to do, 3 already done" in again.stdout, again.stdout
     assert len(runs(out)) == 8
-    # the report: the paper's table and the plots, from the dataset
+    # the report: the measured scenarios and the plots, from the dataset
     rep = subprocess.run([*CLI, "report", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
     assert rep.returncode == 0, rep.stderr
     page = (out / "report" / "index.html").read_text()
-    assert "The paper's table" in page and "s2_sports_car" in page
+    assert "The paper's scenarios, measured" in page and "s2_sports_car" in page
     assert "Failed runs" in page and "needs a [driver] table" in page, "failed runs are listed with their error"
     assert "peak decel cooperative" in page and "LC before cut-in cooperative" in page
     for png in ("peak_decel.png", "s2_sports_car.png", "bg_traffic.png"):
