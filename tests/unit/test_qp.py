@@ -117,3 +117,30 @@ def test_follower_bound_keeps_the_ego_ahead() -> None:
     res, s, v, a = solve(v0=26.0, v_ref=26.0, lower=lower, tpl=TPL_F)
     assert res.ok
     assert a.max() > 1.0, "it accelerates to keep ahead of the follower"
+
+
+def test_a_contingency_plan_shares_its_first_interval_and_keeps_every_branch_safe() -> None:
+    """Two futures: the road stays free, or a car cuts in 30 m ahead at 20 m/s from 1.5 s on. One
+    Clarabel problem: the first interval is common (what is executed), each branch keeps its own
+    bound, and the shared start hedges: it brakes less than the cut-in branch alone would."""
+    from coop_sim.planning.qp import TreeTemplate, build_tree
+
+    tpl = QPTemplate(16, 0.5, with_follower=False)
+    times = tpl.times()[1:]
+    free = build(
+        tpl, s0_m=0.0, v0_mps=30.0, a0_mps2=0.0, v_ref_mps=30.0, leader_bound_m=np.full(16, np.inf), follower_bound_m=np.full(16, -np.inf)
+    )
+    bound = np.where(times >= 0.7, 30.0 + 20.0 * times - 3.0, np.inf)
+    cut = build(tpl, s0_m=0.0, v0_mps=30.0, a0_mps2=0.0, v_ref_mps=30.0, leader_bound_m=bound, follower_bound_m=np.full(16, -np.inf))
+    tree = build_tree(TreeTemplate(tpl, 2), [free, cut], np.array([0.5, 0.5]))
+    res = clarabel_solver.solve(tree)
+    assert res.ok
+    x_free, x_cut = tree.branch_x(res.x, 0), tree.branch_x(res.x, 1)
+    for idx in (tpl.s(1), tpl.v(1), tpl.a(1)):
+        assert x_free[idx] == pytest.approx(x_cut[idx], abs=1e-6), "one shared first interval"
+    s_cut, v_cut = x_cut[tpl.s(1) : tpl.s(16) + 1], x_cut[tpl.v(1) : tpl.v(16) + 1]
+    slack = x_cut[[tpl.slack(0, i) for i in range(1, 17)]]
+    assert np.all(s_cut + tpl.limits.t_safe_s * v_cut - slack <= bound + 1e-5) and slack.max() < 0.5, "the cut-in branch is safe"
+    alone = clarabel_solver.solve(cut)
+    assert alone.x[tpl.a(1)] < x_cut[tpl.a(1)] < 0.0, "the hedge brakes, less than planning for the cut-in alone"
+    assert x_free[tpl.v(16)] > x_cut[tpl.v(16)], "after the shared interval the free branch keeps its speed"
