@@ -219,12 +219,12 @@ def test_a_press_that_selected_nothing_says_so_and_why(tmp_path, page) -> None:
     from coop_sim.human.sources import ReplaySource
 
     session = read_session(GAZE_S2)
-    # the same session, but the driver looks at the sky (top of the centre panel) when pressing
+    # the same session, but the driver looks at the sky (top of the centre panel) when pressing; the
+    # paper's Eq. (2) would still pick the nearest in angle: the acceptance bound (an option) refuses it
     sky = tuple((t, {**m, "y_px": 5.0} if t == "gaze" else m) for t, m in session.messages)
     run = tmp_path / "sky"
-    write_result(
-        run_mode(scenario.load("s2_sports_car"), "cooperative", source=ReplaySource(dataclasses.replace(session, messages=sky))), run
-    )
+    sc = scenario.load("s2_sports_car", overrides=["selection.accept_deg=3.0"])
+    write_result(run_mode(sc, "cooperative", source=ReplaySource(dataclasses.replace(session, messages=sky))), run)
     fb = [e for e in events_of(run) if e["kind"] == "feedback"]
     assert len(fb) == 1 and json.loads(fb[0]["detail"])["selected"] is None
     hmi, url = start_hmi("--replay", str(run), log=tmp_path / "hmi.log")
