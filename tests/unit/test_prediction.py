@@ -257,3 +257,37 @@ def test_with_the_option_a_contradicted_injection_is_released() -> None:
         k += 1
     assert [r.detail for r in released] == ["left: contradicted"]
     assert out.prediction.vehicles["keep"]["x"].p_right > 0.5 and not out.prediction.vehicles["keep"]["x"].injected
+
+
+def test_redundant_on_the_same_tick_when_the_motion_is_already_seen() -> None:
+    """Redundancy is judged on the prediction of the same tick: a press on the very tick the
+    system's own probability of the change first reaches the display threshold is redundant (the
+    previous tick's prediction was still below it)."""
+    fs = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(), seed=0)
+    t, d = 0.0, 0.0
+    for _ in range(4):
+        fs.tick(scene(t))
+        t += 0.1
+    threshold_tick = None
+    for k in range(30):
+        d += 0.1
+        out, _ = fs.tick(scene(t, d))
+        if out.prediction.vehicles["keep"]["sc"].p_left >= 0.5:
+            threshold_tick = k
+            break
+        t += 0.1
+    assert threshold_tick is not None
+    # a fresh foresight replays the same ticks and presses on the threshold tick
+    fs2 = Foresight(HIGHWAY, 0.1, SensorConfig(), PredictionConfig(), seed=0)
+    t2, d2 = 0.0, 0.0
+    for _ in range(4):
+        fs2.tick(scene(t2))
+        t2 += 0.1
+    for k in range(threshold_tick + 1):
+        d2 += 0.1
+        press = (lambda tracks, t=t2: [fs2.inject("sc", 1, t)]) if k == threshold_tick else None
+        _, events = fs2.tick(scene(t2, d2), press)
+        if k < threshold_tick:
+            t2 += 0.1
+    injection = next(e for e in events if e.kind == "injection")
+    assert injection.redundant is True and injection.p_system >= 0.5
