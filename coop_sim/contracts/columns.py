@@ -41,6 +41,7 @@ COLUMN_KINDS: dict[str, str] = {
     "plan_s_m": "list", "plan_d_m": "list",
     "scenario": "str", "mode": "str", "status": "str", "end_reason": "str", "error": "str", "variant": "int", "seed": "int",
     "collisions": "int", "lane_changes": "int", "interventions": "int", "interventions_redundant": "int", "planner_fallbacks": "int",
+    "bad_messages": "int", "bad_message_reasons": "str", "duplicate_messages": "int",
 }  # fmt: skip
 
 #: Columns that measure the machine, not the simulation (left out of determinism comparisons).

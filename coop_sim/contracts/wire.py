@@ -80,9 +80,11 @@ FEEDBACK_REASONS: dict[str, str] = {
     "no valid gaze": "no valid gaze samples around the press (did the eye tracker lose your eyes?)",
     "nothing near the gaze": "no vehicle near where you looked",
     "ambiguous": "two vehicles were about equally close to your gaze: look at one and press again",
+    "press too old": "the press arrived too late to act on (the eye tracker's link lagged): press again",
 }
 SELECTED, CANCELLED, REJECTED, SAME_LANE = "selected", "cancelled", "rejected", "same lane"
 NO_VALID_GAZE, NOTHING_NEAR, AMBIGUOUS = "no valid gaze", "nothing near the gaze", "ambiguous"
+PRESS_TOO_OLD = "press too old"
 
 
 def js_module() -> str:

@@ -21,6 +21,7 @@ from coop_sim import __version__
 from coop_sim.contracts.direction import BEHAVIOURS, behaviour_of, direction_from_side, label
 from coop_sim.control.controllers import Controller
 from coop_sim.cosim.observers import Observer
+from coop_sim.human.input import input_summary
 from coop_sim.human.sources import Source
 from coop_sim.human.stage import HumanStage
 from coop_sim.perception.tracker import Track
@@ -194,6 +195,7 @@ def run_scenario(
         backend.close()
     wall = time.perf_counter() - wall0
     summary = metrics.summarise(recorder.ego, recorder.events, scenario.step_length_s)
+    summary.update(human.input_summary() if human is not None else input_summary())
     summary["wall_time_s"] = wall
     summary["real_time_factor"] = summary["sim_time_s"] / wall if wall > 0 else math.nan
     return RunResult(

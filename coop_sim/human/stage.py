@@ -17,7 +17,7 @@ from typing import Any
 from coop_sim.contracts import wire
 from coop_sim.contracts.direction import direction_from_side
 from coop_sim.human.display import Display
-from coop_sim.human.input import HumanInput
+from coop_sim.human.input import HumanInput, input_summary
 from coop_sim.human.selection import Candidate, SelectionConfig, look_height_m, select
 from coop_sim.human.sources import Source
 from coop_sim.perception.tracker import Track
@@ -49,10 +49,15 @@ class HumanStage:
             self._pose_t.append(snapshot.t_s)
             self._poses.append((ego.x_m, ego.y_m, ego.yaw_rad))
         for topic, payload in self.source.poll(snapshot.t_s):
-            (self.input.add_gaze if topic == wire.GAZE else self.input.add_button)(payload)
+            (self.input.add_gaze if topic == wire.GAZE else self.input.add_button)(payload, snapshot.t_s)
         for online, name in self.source.presence_changes():
             kind = "bridge_online" if online else "bridge_offline"
             self._events.append(Event(t_s=snapshot.t_s, kind=kind, vehicle_id=EGO_ID, detail=name))
+
+    def input_summary(self) -> dict[str, Any]:
+        """Refused and duplicate messages of the run (here and on the source's bus), for the summary."""
+        bus = getattr(self.source, "bad", None)
+        return input_summary(self.input.bad, *([bus] if bus is not None else []), duplicates=self.input.stats.duplicate)
 
     def take_events(self) -> list[Event]:
         """Events of the input since the last call (bridge online/offline), for the loop to emit."""
@@ -93,7 +98,11 @@ class HumanStage:
                     device_t_s=press.t_s,
                 )
             )
-            samples = self.input.window(press.t_s, self.config.window_s)
+            if self.input.too_old(press, t):
+                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=wire.PRESS_TOO_OLD, reason=wire.PRESS_TOO_OLD))
+                self._feedback(events, {"t_s": t, "selected": None, "reason": wire.PRESS_TOO_OLD})
+                continue
+            samples = self.input.window(press.t_s, self.config.window_s, press.source)
             rays = [self.display.ray_world(s.panel, s.x_px, s.y_px, *self._pose_at(s.t_s)) for s in samples]
             cands = [
                 Candidate(vehicle_id=tr.vehicle_id, x_m=xy[0], y_m=xy[1], z_m=look_height_m(tr.vtype), lane=tr.lane)

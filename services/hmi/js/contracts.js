@@ -17,5 +17,6 @@ export const FEEDBACK_REASONS = Object.freeze({
   "same lane": "that vehicle is in your lane: there is no lane change to predict",
   "no valid gaze": "no valid gaze samples around the press (did the eye tracker lose your eyes?)",
   "nothing near the gaze": "no vehicle near where you looked",
-  "ambiguous": "two vehicles were about equally close to your gaze: look at one and press again"
+  "ambiguous": "two vehicles were about equally close to your gaze: look at one and press again",
+  "press too old": "the press arrived too late to act on (the eye tracker's link lagged): press again"
 });
