@@ -24,7 +24,8 @@ try:
 except ImportError:  # run from a checkout without installing
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from coop_sim.contracts.errors import SessionError
+from coop_sim.contracts.errors import CoopSimError, SessionError
+from coop_sim.contracts.wire import check_session_name
 from coop_sim.human.replay_bridge import replay
 from coop_sim.human.session import read_session
 from coop_sim.transport.zenoh_bus import BridgeBus
@@ -34,12 +35,21 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("file", type=Path)
     ap.add_argument("--session", required=True, help="Zenoh session name (key expressions coop/v1/<session>/...)")
-    ap.add_argument("--port", type=int, default=7447)
+    ap.add_argument("--port", type=port_number, default=7447, help="loopback port of the co-simulation service's Zenoh peer")
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", default=True)
     mode.add_argument("--live", action="store_true")
     ap.add_argument("--idle-timeout", type=float, default=10.0, help="lockstep: exit after this long without a clock")
+    ap.add_argument("--name", default="replay", help="the bridge's name (its liveliness token and the source of its messages)")
     args = ap.parse_args(argv)
+    try:
+        check_session_name(args.session)
+        if len(args.name) > 64:
+            raise ValueError(f"bridge name {args.name[:20]!r}...: at most 64 characters")
+        check_session_name(args.name)
+    except ValueError as exc:
+        print(f"replay bridge: error: {exc}", file=sys.stderr)
+        return 2
     try:
         session = read_session(args.file)
     except SessionError as exc:
@@ -52,12 +62,28 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    bus = BridgeBus(args.session, args.port)
+    try:
+        bus = BridgeBus(args.session, args.port, args.name)
+    except CoopSimError as exc:
+        print(f"replay bridge: error: {exc}", file=sys.stderr)
+        return 2
     try:
         replay(session, bus, live=args.live, idle_timeout_s=args.idle_timeout, stop=lambda: stop["now"])
     finally:
         bus.close()
+    if bus.bad.total:
+        print(f"replay bridge: refused {bus.bad.total} bad clock messages: {bus.bad.as_dict()}", file=sys.stderr)
     return 0
+
+
+def port_number(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port: give 1..65535 (the co-simulation service's --zenoh-port)")
+    return port
 
 
 if __name__ == "__main__":

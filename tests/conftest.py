@@ -7,11 +7,17 @@ Nothing heavy is imported here: fixtures that simulate import the loop when they
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import pytest
 from hypothesis import settings
+
+# the tests' own Zenoh credentials (generated at first use), never the user's: every process a test
+# starts inherits the variable
+os.environ.setdefault("COOP_SIM_ZENOH_CREDENTIALS", str(Path(tempfile.mkdtemp(prefix="coop-sim-test-")) / "zenoh-credentials.json"))
 
 # the same examples on every machine: a property that fails, fails everywhere, not by chance on CI
 settings.register_profile("repeatable", derandomize=True)

@@ -42,11 +42,15 @@ class Bridged:
 
 
 @contextmanager
-def bridged_source(session_file: Path, session_name: str, port: int, *, lockstep: bool = True, wait_s: float = 20.0) -> Iterator[Bridged]:
-    """The service's Zenoh bus with a replay bridge process on ``session_file`` behind it."""
+def bridged_source(
+    session_file: Path, session_name: str, port: int | None = None, *, lockstep: bool = True, wait_s: float = 20.0
+) -> Iterator[Bridged]:
+    """The service's Zenoh bus (on ``port``; None: a free one) with a replay bridge process on
+    ``session_file`` behind it."""
     from coop_sim.transport.zenoh_bus import ServiceBus
 
     bus = ServiceBus(session_name, port)
+    port = bus.port
     proc = None
     try:
         proc = start_replay_bridge(session_file, session_name, port, lockstep=lockstep)

@@ -15,11 +15,30 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import CoopSimError, ScenarioError
 
 PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments are one line naming the problem and where to look, exit code 2 (no usage dump)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def port_number(text: str) -> int:
+    """A TCP port argument (1..65535)."""
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port: give 1..65535")
+    return port
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -92,13 +111,14 @@ def cmd_hmi(args: argparse.Namespace) -> int:
     from coop_sim.hmi.server import run
 
     return run(
-        host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port
-    )
+        host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port,
+        allowed_hosts=args.allow_host,
+    )  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = _Parser(prog="coop-sim", description="Prediction-level human-vehicle cooperation in SUMO.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run one scenario and write its result files")
     r.add_argument("scenario", help="scenario file or name in scenarios/ (e.g. s1_truck_overtake)")
     r.add_argument("--mode", choices=MODES, default="reactive")
@@ -111,7 +131,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="inprocess",
         help="cooperative mode: replay the gaze session in this process, or through the bridge process over Zenoh (lockstep)",
     )
-    r.add_argument("--zenoh-port", type=int, default=7447, help="loopback port of the co-simulation service's Zenoh peer")
+    r.add_argument(
+        "--zenoh-port",
+        type=port_number,
+        default=None,
+        help="--transport zenoh: loopback port of this run's Zenoh peer (default: a free one)",
+    )
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("batch", help="run scenarios x modes x seeds")
     b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
@@ -138,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("scenario", nargs="?", default="s2_sports_car")
     sv.add_argument("--mode", choices=MODES, default="cooperative")
     sv.add_argument("--session", default="demo", help="Zenoh session name (key expressions coop/v1/<session>/...)")
-    sv.add_argument("--zenoh-port", type=int, default=7447, help="loopback port the service's Zenoh peer listens on")
+    sv.add_argument("--zenoh-port", type=port_number, default=7447, help="loopback port the service's Zenoh peer listens on")
     sv.add_argument("--speed", type=float, default=1.0, help="simulation speed as a multiple of real time")
     sv.add_argument("--scene-hz", type=float, default=10.0, help="scene messages per second of simulation time")
     sv.add_argument("--repeat", action="store_true", help="start the scenario over when it ends (a demo)")
@@ -153,11 +178,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sv.set_defaults(func=cmd_serve)
     h = sub.add_parser("hmi", help="the driver HMI in the browser: live over Zenoh, or --replay RUN_DIR")
-    h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")
+    h.add_argument("--port", type=port_number, default=8080, help="HTTP port of the page")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
     h.add_argument("--replay", default=None, metavar="RUN_DIR", help="replay a finished run (its Parquet files) instead of live")
     h.add_argument("--session", default="demo", help="live: Zenoh session name")
-    h.add_argument("--zenoh-port", type=int, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")
+    h.add_argument("--zenoh-port", type=port_number, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")
+    h.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="also accept requests for this host name (Host and Origin; default: loopback names only)",
+    )
     h.set_defaults(func=cmd_hmi)
     return p
 

@@ -14,9 +14,10 @@ from coop_sim.scenario import loader
 
 
 def run_one(
-    path: str, mode: str, out: Path, seed: int | None, overrides: list[str], transport: str = "inprocess", port: int = 7447
+    path: str, mode: str, out: Path, seed: int | None, overrides: list[str], transport: str = "inprocess", port: int | None = None
 ) -> dict[str, Any]:
-    """Load, run and write one scenario; returns its summary row."""
+    """Load, run and write one scenario; returns its summary row. Over Zenoh, ``port`` None picks a
+    free loopback port (two runs on one machine never collide)."""
     sc = loader.load(path, seed=seed, overrides=overrides)
     if mode == "cooperative" and transport == "zenoh":
         from coop_sim.apps.bridge import bridged_source

@@ -27,7 +27,7 @@ from typing import Any
 
 from coop_sim.human.display import Display
 from coop_sim.human.messages import ButtonPress, GazeSample, parse_button, parse_gaze
-from coop_sim.transport.payload import BadCounts, BadMessage
+from coop_sim.transport.payload import BadCounts, BadMessage, SeenSeqs
 
 
 @dataclass(slots=True)
@@ -69,7 +69,7 @@ class HumanInput:
         self.presses: deque[ButtonPress] = deque()
         self.stats = InputStats()
         self.bad = BadCounts()
-        self._seen: dict[tuple[str, str], set[int]] = {}
+        self._seen = SeenSeqs(self.limits.max_sources, self.limits.seen_per_source)
         self._now: float | None = None
 
     def _refuse(self, kind: str, reason: str) -> None:
@@ -90,21 +90,12 @@ class HumanInput:
 
     def _first_time(self, topic: str, source: str, seq: int) -> bool:
         """Whether (topic, source, seq) is new (remembers it; counts a duplicate or a source too many)."""
-        seen = self._seen.get((topic, source))
-        if seen is None:
-            if sum(1 for t, _ in self._seen if t == topic) >= self.limits.max_sources:
-                self._refuse(topic, "too many sources")
-                return False
-            seen = self._seen[(topic, source)] = set()
-        if seq in seen:
+        verdict = self._seen.first(topic, source, seq)
+        if verdict == "duplicate":
             self.stats.duplicate += 1
-            return False
-        seen.add(seq)
-        if len(seen) > 2 * self.limits.seen_per_source:  # forget the oldest half
-            keep = sorted(seen)[-self.limits.seen_per_source :]
-            seen.clear()
-            seen.update(keep)
-        return True
+        elif verdict != "new":
+            self._refuse(topic, verdict)
+        return verdict == "new"
 
     def add_gaze(self, payload: dict[str, Any] | bytes | str, now_s: float | None = None) -> None:
         """One gaze message, received at simulation time ``now_s`` (None: no clock checks)."""

@@ -12,6 +12,7 @@ from typing import Any, Protocol
 
 from coop_sim.human.session import Session
 from coop_sim.transport.bus import ServiceBus
+from coop_sim.transport.payload import BadCounts
 
 
 class Source(Protocol):
@@ -90,6 +91,11 @@ class BusSource:
         self._note_changes()
         out, self._changes = self._changes, []
         return out
+
+    @property
+    def bad(self) -> BadCounts | None:
+        """What the bus refused (bad sync messages, payloads that failed to decode), if it counts."""
+        return getattr(self.bus, "bad", None)
 
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
         """The press feedback for the HMI (``coop/v1/<session>/feedback``)."""

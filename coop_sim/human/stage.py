@@ -99,7 +99,9 @@ class HumanStage:
                 )
             )
             if self.input.too_old(press, t):
-                events.append(Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=wire.PRESS_TOO_OLD, reason=wire.PRESS_TOO_OLD))
+                events.append(
+                    Event(t_s=t, kind="selection_rejected", vehicle_id=EGO_ID, detail=wire.PRESS_TOO_OLD, reason=wire.PRESS_TOO_OLD)
+                )
                 self._feedback(events, {"t_s": t, "selected": None, "reason": wire.PRESS_TOO_OLD})
                 continue
             samples = self.input.window(press.t_s, self.config.window_s, press.source)

@@ -10,9 +10,10 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from coop_sim.contracts.columns import BELIEF_COLUMNS, COLUMN_KINDS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.contracts.columns import BELIEF_COLUMNS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
 from coop_sim.world.ssm import leader_of
 from coop_sim.world.types import Event, VehicleState, WorldSnapshot
+
 
 class RunRecorder:
     """Observer that keeps every step of a run in column lists."""

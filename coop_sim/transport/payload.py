@@ -182,3 +182,30 @@ class BadCounts:
             for k, n in c.counts.items():
                 out.counts[k] = out.counts.get(k, 0) + n
         return out
+
+
+class SeenSeqs:
+    """Which (topic, source, seq) arrived already: duplicates are dropped, sources never shadow each
+    other. Bounded: at most ``max_sources`` sources per topic, and per source the newest
+    ``per_source`` sequence numbers are remembered."""
+
+    def __init__(self, max_sources: int = 8, per_source: int = 100_000) -> None:
+        self.max_sources = max_sources
+        self.per_source = per_source
+        self._seen: dict[tuple[str, str], set[int]] = {}
+
+    def first(self, topic: str, source: str, seq: int) -> str:
+        """ "new" (and remembered), "duplicate", or "too many sources"."""
+        seen = self._seen.get((topic, source))
+        if seen is None:
+            if sum(1 for t, _ in self._seen if t == topic) >= self.max_sources:
+                return "too many sources"
+            seen = self._seen[(topic, source)] = set()
+        if seq in seen:
+            return "duplicate"
+        seen.add(seq)
+        if len(seen) > 2 * self.per_source:  # forget the oldest half
+            keep = sorted(seen)[-self.per_source :]
+            seen.clear()
+            seen.update(keep)
+        return "new"

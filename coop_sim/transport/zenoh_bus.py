@@ -3,15 +3,19 @@
 Implements the bus seams of :mod:`coop_sim.transport.bus` (key expressions and schemas:
 :mod:`coop_sim.contracts.wire`).
 
-Sessions are peers on explicit loopback endpoints with multicast scouting off
-(``services/*.json5``). Gaze arrives through a latest-wins ring channel, buttons and sync through
-FIFOs; all are drained on the loop thread with ``try_recv``. Every entity belongs to a session that
-is closed in ``close()`` (a session left open hangs the process at exit).
+Sessions are peers on explicit loopback endpoints with multicast and gossip scouting off
+(``services/*.json5``), authenticated by user and password (:mod:`coop_sim.transport.credentials`)
+under the service's access-control list. Gaze, buttons and syncs arrive through callbacks into a
+bounded inbox (a flood is dropped and counted, it never blocks Zenoh's receive path), drained and
+checked on the loop thread (:mod:`coop_sim.transport.payload`). Every entity belongs to a session
+that is closed in ``close()`` (a session left open hangs the process at exit).
 """
 
 from __future__ import annotations
 
 import json
+import socket
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,14 +24,63 @@ from typing import Any
 import zenoh
 
 from coop_sim.contracts import wire
+from coop_sim.contracts.errors import PeerError
 from coop_sim.contracts.wire import CLOCK_SCHEMA, FEEDBACK_SCHEMA, SYNC_SCHEMA, bridge_token, key
 from coop_sim.paths import zenoh_config_file
+from coop_sim.transport import credentials
+from coop_sim.transport.payload import MAX_INT, BadCounts, BadMessage, SeenSeqs, decode, integer, name, schema
+
+#: Messages held between two drains of the loop, per topic (beyond: dropped and counted).
+INBOX_LIMITS = {"gaze": 65536, "button": 4096, "sync": 4096}
+
+
+def check_port(port: int) -> int:
+    if not 1 <= port <= 65535:
+        raise PeerError(f"Zenoh port {port} is not a TCP port: give --zenoh-port 1..65535 (e.g. 7447)")
+    return port
+
+
+def free_port() -> int:
+    """A loopback TCP port nothing listens on now (for a self-contained run)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def config(role: str, port: int) -> zenoh.Config:
-    """The config of ``services/<role>.json5`` with the loopback port replaced."""
-    text = zenoh_config_file(role).read_text()
-    return zenoh.Config.from_json5(text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{port}"))
+    """The config of ``services/<role>.json5`` with the loopback port replaced and the role's
+    password (and, for the listening service, the dictionary of the users it accepts) inserted."""
+    path = zenoh_config_file(role)
+    text = path.read_text().replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{check_port(port)}")
+    if role == "cosim":
+        pw = credentials.load()
+        users = credentials.dictionary_file({r: pw[r] for r in ("bridge", "hmi")})
+        text = text.replace('"$USERS_FILE"', json.dumps(str(users)))
+        secret = pw["cosim"]
+    else:
+        secret = credentials.password(role)
+    if '"$PASSWORD"' not in text:
+        raise PeerError(f'{path}: no transport.auth.usrpwd.password "$PASSWORD" to fill in; restore the file from the repository')
+    return zenoh.Config.from_json5(text.replace('"$PASSWORD"', json.dumps(secret)))
+
+
+class PortInUse(PeerError):
+    """The Zenoh port to listen on is taken."""
+
+
+def open_session(role: str, port: int) -> zenoh.Session:
+    """A Zenoh session of ``role``; a port in use or refused config becomes a :class:`PeerError`
+    that says what to do."""
+    cfg = config(role, port)
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        msg = str(exc)
+        if "in use" in msg:
+            raise PortInUse(
+                f"Zenoh port {port} is in use (another coop-sim serve or run?): choose another --zenoh-port, or stop the process that holds it"
+            ) from None
+        raise PeerError(f"cannot open the Zenoh session of the {role} on port {port}: {msg.split(' at /')[0]}") from None
 
 
 @dataclass
@@ -38,21 +91,67 @@ class BusStats:
     waits_timed_out: int = 0
 
 
-class ServiceBus:
-    """The co-simulation side: publishes the clock, receives gaze, buttons and sync; sees the bridge."""
+class _Inbox:
+    """Samples a callback subscriber hands over from Zenoh's threads, held for the loop thread
+    (bounded per topic: a flood is dropped and counted, never blocks Zenoh's receive path)."""
 
-    def __init__(self, session_name: str, port: int) -> None:
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._items: list[tuple[str, bytes]] = []
+        self._counts = dict.fromkeys(INBOX_LIMITS, 0)
+        self.overflow = dict.fromkeys(INBOX_LIMITS, 0)
+
+    def put(self, topic: str, sample: zenoh.Sample) -> None:
+        with self._lock:
+            if self._counts[topic] >= INBOX_LIMITS[topic]:
+                self.overflow[topic] += 1
+                return
+            self._counts[topic] += 1
+            self._items.append((topic, sample.payload.to_bytes()))
+
+    def take(self) -> list[tuple[str, bytes]]:
+        with self._lock:
+            out, self._items = self._items, []
+            self._counts = dict.fromkeys(INBOX_LIMITS, 0)
+            return out
+
+
+class ServiceBus:
+    """The co-simulation side: publishes the clock, receives gaze, buttons and sync; sees the bridge.
+
+    Every arriving payload is decoded and checked here (:mod:`coop_sim.transport.payload`): a bad
+    one is counted in ``bad`` by kind and reason and dropped; a repeated (topic, source, seq) is
+    left to the human stage, which checks every field first. Gaze and buttons go on as decoded
+    objects. Lockstep is per bridge: each online bridge (its liveliness token
+    ``bridge/<name>``) must sync, with ``source`` its name, up to the clock, and everything it
+    counted in its syncs must have arrived; a sync past the last published clock is refused.
+    """
+
+    def __init__(self, session_name: str, port: int | None) -> None:
+        """Listens on ``port``; None: a free loopback port (``self.port``)."""
         self.name = session_name
-        self.session = zenoh.open(config("cosim", port))
+        if port is None:
+            for attempt in range(5):  # another process may take the free port before we listen
+                self.port = free_port()
+                try:
+                    self.session = open_session("cosim", self.port)
+                    break
+                except PortInUse:
+                    if attempt == 4:
+                        raise
+        else:
+            self.port = port
+            self.session = open_session("cosim", port)
+        self._arrived = _Inbox()
         try:
             self.clock_pub = self.session.declare_publisher(
                 key(session_name, wire.CLOCK), express=True, congestion_control=zenoh.CongestionControl.BLOCK
             )
             self.feedback_pub = self.session.declare_publisher(key(session_name, wire.FEEDBACK))
             self.scene_pub = self.session.declare_publisher(key(session_name, wire.SCENE))
-            self.gaze_sub = self.session.declare_subscriber(key(session_name, wire.GAZE), zenoh.handlers.RingChannel(512))
-            self.button_sub = self.session.declare_subscriber(key(session_name, wire.BUTTON), zenoh.handlers.FifoChannel(1024))
-            self.sync_sub = self.session.declare_subscriber(key(session_name, wire.SYNC), zenoh.handlers.FifoChannel(1024))
+            self.gaze_sub = self.session.declare_subscriber(key(session_name, wire.GAZE), lambda s: self._arrived.put("gaze", s))
+            self.button_sub = self.session.declare_subscriber(key(session_name, wire.BUTTON), lambda s: self._arrived.put("button", s))
+            self.sync_sub = self.session.declare_subscriber(key(session_name, wire.SYNC), lambda s: self._arrived.put("sync", s))
             self.alive_sub = self.session.liveliness().declare_subscriber(
                 key(session_name, wire.BRIDGE_TOKENS), history=True, handler=zenoh.handlers.FifoChannel(64)
             )
@@ -63,16 +162,28 @@ class ServiceBus:
         except Exception:
             self.session.close()
             raise
+        self._bridge_prefix = key(session_name, "bridge/")
         self.bridges: set[str] = set()
         self._changes: list[tuple[str, bool]] = []
         """Bridge presence changes not yet taken by the caller."""
         self.stats = BusStats()
-        self.synced_us = -1
+        self.bad = BadCounts()
+        self._seen = SeenSeqs()
+        self.clock_us = -1
+        """The last clock published."""
+        self.synced: dict[str, int] = {}
+        """Per bridge (source): everything up to this time (us) is published."""
         self._viewer = False
-        self._inbox: list[tuple[str, bytes]] = []
-        self._owed = [0, 0]
-        """Gaze samples and buttons the bridge's syncs announced that have not arrived yet (negative:
-        arrived before their sync, the usual order)."""
+        self._inbox: list[tuple[str, Any]] = []
+        self._owed: dict[str, list[int]] = {}
+        """Per bridge: gaze samples and buttons its syncs announced that have not arrived yet
+        (negative: arrived before their sync, the usual order)."""
+
+    @property
+    def synced_us(self) -> int:
+        """What every online bridge has synced up to (-1: none)."""
+        names = self.bridge_names()
+        return min((self.synced.get(n, -1) for n in names), default=-1)
 
     def close(self) -> None:
         self.session.close()
@@ -90,6 +201,10 @@ class ServiceBus:
             online = s.kind == zenoh.SampleKind.PUT
             (self.bridges.add if online else self.bridges.discard)(k)
             self._changes.append((k, online))
+
+    def bridge_names(self) -> list[str]:
+        self._presence()
+        return sorted(k.removeprefix(self._bridge_prefix) for k in self.bridges)
 
     def take_presence_changes(self) -> list[tuple[str, bool]]:
         self._presence()
@@ -112,59 +227,89 @@ class ServiceBus:
         return False
 
     def publish_clock(self, t_s: float) -> None:
-        self.clock_pub.put(json.dumps({"schema": CLOCK_SCHEMA, "t_us": round(t_s * 1e6)}))
+        self.clock_us = round(t_s * 1e6)
+        self.clock_pub.put(json.dumps({"schema": CLOCK_SCHEMA, "t_us": self.clock_us}))
+
+    def _refuse(self, kind: str, reason: str) -> None:
+        self.stats.bad += 1
+        self.bad.add(kind, reason)
+
+    def _sync(self, m: dict[str, Any]) -> None:
+        schema(m, SYNC_SCHEMA)
+        source, up_to = name(m, "source"), integer(m, "up_to_us")
+        gaze, buttons = integer(m, "gaze", 0, INBOX_LIMITS["gaze"]), integer(m, "buttons", 0, INBOX_LIMITS["button"])
+        if up_to > self.clock_us:
+            raise BadMessage("ahead of the clock", f"up_to_us {up_to} > the last clock {self.clock_us}")
+        self.synced[source] = max(self.synced.get(source, -1), up_to)
+        owed = self._owed.setdefault(source, [0, 0])
+        owed[0] += gaze
+        owed[1] += buttons
 
     def _pull(self) -> None:
-        """Move what has arrived into the inbox, counting it."""
-        while (s := self.gaze_sub.try_recv()) is not None:
-            self._inbox.append(("gaze", s.payload.to_bytes()))
-            self.stats.gaze += 1
-            self._owed[0] -= 1
-        while (s := self.button_sub.try_recv()) is not None:
-            self._inbox.append(("button", s.payload.to_bytes()))
-            self.stats.buttons += 1
-            self._owed[1] -= 1
+        """Decode what has arrived and move it into the inbox, counting it. Duplicates go on (the
+        human stage drops them after checking every field, so a bad message can never take a good
+        one's sequence number); for lockstep, only the first arrival of a (topic, source, seq)
+        counts against what that source's syncs announced."""
+        for topic, raw in self._arrived.take():
+            try:
+                m = decode(raw, topic)
+                if topic == "sync":
+                    self._sync(m)
+                    continue
+                source, seq = name(m, "source"), integer(m, "seq", 0, MAX_INT)
+            except BadMessage as exc:
+                self._refuse(topic, exc.reason)
+                continue
+            self._inbox.append((topic, m))
+            if topic == "gaze":
+                self.stats.gaze += 1
+            else:
+                self.stats.buttons += 1
+            if self._seen.first(topic, source, seq) == "new":
+                self._owed.setdefault(source, [0, 0])[0 if topic == "gaze" else 1] -= 1
+        for topic, n in self._arrived.overflow.items():
+            if n:
+                self.stats.bad += n
+                self.bad.counts[f"{topic}: inbox full"] = self.bad.counts.get(f"{topic}: inbox full", 0) + n
+                self._arrived.overflow[topic] = 0
+
+    def _settled(self, target: int) -> tuple[bool, bool]:
+        """(every online bridge synced up to ``target``, and all they announced arrived)."""
+        names = self.bridge_names()
+        synced = bool(names) and all(self.synced.get(n, -1) >= target for n in names)
+        arrived = all(max(self._owed.get(n, [0, 0])) <= 0 for n in names)
+        return synced, arrived
 
     def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float = 1.0) -> bool:
-        """Wait until the bridge says it published everything up to ``t_s`` (lockstep), and until
-        everything it counted in its syncs has arrived: Zenoh orders samples per key, not across
-        keys, so a sync can overtake the last gaze samples published before it. What does not
-        arrive within ``arrival_timeout_s`` (e.g. gaze the ring channel dropped) is written off."""
+        """Wait until every online bridge says it published everything up to ``t_s`` (lockstep),
+        and until everything it counted in its syncs has arrived: Zenoh orders samples per key,
+        not across keys, so a sync can overtake the last gaze samples published before it. What
+        does not arrive within ``arrival_timeout_s`` is written off."""
         target = round(t_s * 1e6)
         deadline = time.monotonic() + timeout_s
         synced_at: float | None = None
         while True:
             self._pull()
-            if self.synced_us >= target:
-                if max(self._owed) <= 0:
+            synced, arrived = self._settled(target)
+            if synced:
+                if arrived:
                     return True
                 synced_at = synced_at or time.monotonic()
                 if time.monotonic() > synced_at + arrival_timeout_s:
-                    self._owed = [min(0, n) for n in self._owed]
+                    for owed in self._owed.values():
+                        owed[:] = [min(0, n) for n in owed]
                     self.stats.waits_timed_out += 1
                     return False
-            s = self.sync_sub.try_recv()
-            if s is None:
-                if time.monotonic() > deadline:
-                    self.stats.waits_timed_out += 1
-                    return False
-                if not self.bridges_online():
-                    return False
-                time.sleep(0.0002)
-                continue
-            try:
-                m = json.loads(s.payload.to_bytes())
-                if m.get("schema") == SYNC_SCHEMA and isinstance(m.get("up_to_us"), int):
-                    self.synced_us = max(self.synced_us, m["up_to_us"])
-                    self._owed[0] += int(m.get("gaze", 0))
-                    self._owed[1] += int(m.get("buttons", 0))
-                else:
-                    self.stats.bad += 1
-            except (ValueError, TypeError):
-                self.stats.bad += 1
+            elif time.monotonic() > deadline:
+                self.stats.waits_timed_out += 1
+                return False
+            elif not self.bridges_online():
+                return False
+            time.sleep(0.0002)
 
-    def drain(self) -> list[tuple[str, bytes]]:
-        """What arrived since the last drain: gaze samples (latest-wins channel) and buttons."""
+    def drain(self) -> list[tuple[str, Any]]:
+        """What arrived since the last drain and passed the checks: (topic, decoded message) of the
+        gaze samples and buttons."""
         self._pull()
         out, self._inbox = self._inbox, []
         return out
@@ -188,7 +333,7 @@ class HmiBus:
         on_feedback: Callable[[bytes], None],
         on_presence: Callable[[str, bool], None],
     ) -> None:
-        self.session = zenoh.open(config("hmi", port))
+        self.session = open_session("hmi", port)
         try:
             self.scene_sub = self.session.declare_subscriber(key(session_name, wire.SCENE), lambda s: on_scene(s.payload.to_bytes()))
             self.feedback_sub = self.session.declare_subscriber(
@@ -219,14 +364,18 @@ class HmiBus:
 
 
 class BridgeBus:
-    """The eye-tracker bridge side: publishes gaze, buttons and sync; follows the clock."""
+    """The eye-tracker bridge side: publishes gaze, buttons and sync (each stamped with ``source``,
+    the bridge's name); follows the clock (checked: bad clock messages are counted in ``bad``)."""
 
     def __init__(self, session_name: str, port: int, bridge_name: str = "replay") -> None:
-        self.session = zenoh.open(config("bridge", port))
+        self.bridge_name = bridge_name
+        self.session = open_session("bridge", port)
         try:
             # express: sent at once, not batched (a press must not wait for a batch to fill);
-            # buttons and syncs block rather than drop under congestion, gaze may drop (latest wins)
-            self.gaze_pub = self.session.declare_publisher(key(session_name, wire.GAZE), express=True)
+            # everything blocks rather than drops under congestion (lockstep counts every message)
+            self.gaze_pub = self.session.declare_publisher(
+                key(session_name, wire.GAZE), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            )
             self.button_pub = self.session.declare_publisher(
                 key(session_name, wire.BUTTON), express=True, congestion_control=zenoh.CongestionControl.BLOCK
             )
@@ -240,12 +389,13 @@ class BridgeBus:
             raise
         self.unsynced = [0, 0]
         """Gaze samples and buttons published since the last sync (the next sync announces them)."""
+        self.bad = BadCounts()
 
     def close(self) -> None:
         self.session.close()
 
     def publish(self, topic: str, message: dict[str, Any]) -> None:
-        self.publish_raw(topic, json.dumps(message).encode())
+        self.publish_raw(topic, json.dumps({**message, "source": self.bridge_name}).encode())
 
     def publish_raw(self, topic: str, payload: bytes) -> None:
         if topic == "gaze":
@@ -259,19 +409,23 @@ class BridgeBus:
         """Everything up to ``up_to_us`` is published: that many gaze samples and buttons since the
         last sync (counts per sync, so a restarted bridge or a duplicate presence report cannot skew them)."""
         gaze, buttons = self.unsynced
-        self.sync_pub.put(json.dumps({"schema": SYNC_SCHEMA, "up_to_us": up_to_us, "gaze": gaze, "buttons": buttons}))
+        msg = {"schema": SYNC_SCHEMA, "source": self.bridge_name, "up_to_us": up_to_us, "gaze": gaze, "buttons": buttons}
+        self.sync_pub.put(json.dumps(msg))
         self.unsynced = [0, 0]
 
     def next_clock(self, timeout_s: float) -> int | None:
-        """The next clock time (us) from the service, or None after ``timeout_s``."""
+        """The next valid clock time (us) from the service, or None after ``timeout_s``."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             s = self.clock_sub.try_recv()
             if s is not None:
                 try:
-                    m = json.loads(s.payload.to_bytes())
-                    return int(m["t_us"])
-                except (ValueError, KeyError, TypeError):
+                    m = decode(s.payload.to_bytes(), "clock")
+                    schema(m, CLOCK_SCHEMA)
+                    return integer(m, "t_us")
+                except BadMessage as exc:
+                    self.bad.add("clock", exc.reason)
                     continue
-            time.sleep(0.0002)
+            else:
+                time.sleep(0.0002)
         return None

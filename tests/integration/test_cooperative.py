@@ -79,7 +79,7 @@ def test_inprocess_and_zenoh_lockstep_give_identical_results(s2_runs, tmp_path) 
     _, _, inproc = s2_runs
     sc = scenario.load("s2_sports_car")
     port = headless.free_port()
-    hmi = zenoh.open(config("bridge", port))  # an HMI-like listener of the feedback topic
+    hmi = zenoh.open(config("hmi", port))  # an HMI-like listener of the feedback topic (the ACL lets only the HMI follow it)
     try:
         feedback = hmi.declare_subscriber(key("test-lockstep", "feedback"), zenoh.handlers.FifoChannel(64))
         with bridged_source(session_path(sc.name), "test-lockstep", port) as bridged:
@@ -197,8 +197,10 @@ def test_bad_messages_over_zenoh_are_counted_and_dropped() -> None:
             for topic, payload in batch:
                 (h.add_gaze if topic == "gaze" else h.add_button)(payload)
         assert h.stats.gaze >= 1, "the good sample got through"
-        assert h.stats.malformed >= 3, "each kind of junk was counted"
-        assert h.stats.malformed + h.stats.gaze == len(got), "every message counted once: dropped or kept"
+        by_reason = service.bad.merged(h.bad).as_dict()
+        assert {"gaze: not JSON", "gaze: bad seq", "gaze: x_px out of range", "button: not an object"} <= set(by_reason), by_reason
+        assert service.bad.total + h.stats.malformed + h.stats.gaze == service.stats.bad + service.stats.gaze + service.stats.buttons
+        assert h.stats.malformed + h.stats.gaze == len(got), "every message the bus let through counted once: dropped or kept"
 
 
 def test_replay_source_delivers_by_device_time() -> None:
@@ -223,6 +225,7 @@ def test_lockstep_waits_for_samples_a_sync_overtook() -> None:
             "y_px": 1.0,
             "valid": True,
         }
+        service.publish_clock(0.1)
         bridge.unsynced[0] += 1  # the sync goes first, counting a sample still on its way
         bridge.sync(100_000)
         late = threading.Timer(0.3, bridge.publish, args=("gaze", sample))

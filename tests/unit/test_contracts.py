@@ -16,7 +16,16 @@ def test_the_pages_contract_module_is_generated_from_the_python_one() -> None:
 
 
 def test_every_feedback_reason_the_code_sends_has_a_text() -> None:
-    sent = (wire.SELECTED, wire.CANCELLED, wire.REJECTED, wire.SAME_LANE, wire.NO_VALID_GAZE, wire.NOTHING_NEAR, wire.AMBIGUOUS, wire.PRESS_TOO_OLD)
+    sent = (
+        wire.SELECTED,
+        wire.CANCELLED,
+        wire.REJECTED,
+        wire.SAME_LANE,
+        wire.NO_VALID_GAZE,
+        wire.NOTHING_NEAR,
+        wire.AMBIGUOUS,
+        wire.PRESS_TOO_OLD,
+    )
     assert set(sent) == set(wire.FEEDBACK_REASONS)
 
 
