@@ -30,6 +30,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def count(text: str) -> int:
+    """A positive whole number argument (seeds, jobs)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number >= 1")
+    return n
+
+
 def port_number(text: str) -> int:
     """A TCP port argument (1..65535)."""
     try:
@@ -141,9 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("batch", help="run scenarios x modes x seeds")
     b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
     b.add_argument("--modes", default="reactive")
-    b.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
+    b.add_argument("--seeds", type=count, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
     b.add_argument("--out", required=True)
-    b.add_argument("--jobs", type=int, default=2, help="worker processes (one libsumo each)")
+    b.add_argument("--jobs", type=count, default=2, help="worker processes (one libsumo each)")
     b.add_argument("--force", action="store_true", help="redo runs that are already done")
     b.set_defaults(func=cmd_batch)
     rp = sub.add_parser("report", help="HTML report of a batch dataset (DATASET/report/index.html)")
@@ -152,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="intervention timing: cooperative runs with the press earlier and later")
     sw.add_argument("--scenarios", default="s2_sports_car,s3_ramp_merge")
     sw.add_argument("--leads", default="0,1,2,3,4,5,6", help="press this many seconds before the cut-in")
-    sw.add_argument("--seeds", type=int, default=1)
+    sw.add_argument("--seeds", type=count, default=1)
     sw.add_argument("--out", required=True)
     sw.set_defaults(func=cmd_sweep)
     g = sub.add_parser("make-gaze", help="record the virtual driver's gaze sessions (gaze/<scenario>.gaze.jsonl)")

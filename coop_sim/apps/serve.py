@@ -115,9 +115,11 @@ def serve(
                 run_dir = out / f"run={run}"
                 write_result(result, run_dir)
                 where = f" -> {run_dir}/"
+            bad = f" ({s['bad_message_reasons']})" if s.get("bad_messages") else ""
             print(
                 f"run {run}: {s['sim_time_s']:.1f} s, peak decel {s['peak_decel_mps2']:.2f} m/s^2, "
-                f"interventions {s.get('interventions', 0)}, {pacer.late_steps} late steps{where}",
+                f"interventions {s.get('interventions', 0)}, {pacer.late_steps} late steps, "
+                f"bad messages {s.get('bad_messages', 0)}{bad}, duplicates {s.get('duplicate_messages', 0)}{where}",
                 flush=True,
             )
             run += 1

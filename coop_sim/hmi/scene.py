@@ -40,9 +40,6 @@ from coop_sim.world.types import WorldSnapshot
 VIEW_BEHIND_M = 80.0
 VIEW_AHEAD_M = 300.0
 
-_EGO_KEYS = ("s_m", "d_m", "yaw_rad", "speed_mps", "length_m", "width_m", "indicator_left", "indicator_right", "brake_light")
-_VEHICLE_KEYS = ("id", "vtype", "s_m", "d_m", "yaw_rad", "length_m", "width_m", "selected")
-
 
 def _num(x: Any, default: float = 0.0) -> float:
     """A JSON-safe float (NaN/inf/None -> default)."""
@@ -160,33 +157,147 @@ def scene_message(
     }
 
 
+#: Limits of a scene the HMI accepts (a bigger or stranger one is counted and dropped).
+MAX_VEHICLES, MAX_LANES, MAX_POINTS, MAX_TEXT = 500, 16, 400, 64
+_VEHICLE_NUMBERS = ("s_m", "d_m", "yaw_rad", "length_m", "width_m")
+_VEHICLE_OPTIONAL_NUMBERS = ("speed_mps", "p_change_left", "p_change_right")
+_EGO_NUMBERS = ("s_m", "d_m", "yaw_rad", "speed_mps", "length_m", "width_m")
+_EGO_FLAGS = ("indicator_left", "indicator_right", "brake_light")
+_DIRECTIONS = (None, "left", "right")
+
+
+class _Bad(Exception):
+    """Why a received message cannot be drawn (``reason``: short, a count's key)."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def _finite(obj: Mapping[str, Any], key: str, where: str, *, optional: bool = False, bound: float = 1e7) -> None:
+    v = obj.get(key)
+    if optional and v is None:
+        return
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or abs(v) > bound:
+        raise _Bad(f"{where}.{key} not a finite number")
+
+
+def _text(obj: Mapping[str, Any], key: str, where: str, *, optional: bool = False) -> None:
+    v = obj.get(key)
+    if optional and v is None:
+        return
+    if not isinstance(v, str) or len(v) > MAX_TEXT:
+        raise _Bad(f"{where}.{key} not a text of at most {MAX_TEXT} characters")
+
+
+def _flag(obj: Mapping[str, Any], key: str, where: str, *, optional: bool = False) -> None:
+    v = obj.get(key)
+    if not isinstance(v, bool) and not (optional and v is None):
+        raise _Bad(f"{where}.{key} not true or false")
+
+
+def _points(v: Any, where: str) -> None:
+    if not isinstance(v, list) or len(v) > MAX_POINTS:
+        raise _Bad(f"{where} not a list of at most {MAX_POINTS} points")
+    for p in v:
+        if not (
+            isinstance(p, list)
+            and len(p) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in p)
+        ):
+            raise _Bad(f"{where} has a point that is not [s, d]")
+
+
+def _check_scene(m: Any) -> None:
+    if not isinstance(m, dict):
+        raise _Bad("not a JSON object")
+    if m.get("schema") != SCENE_SCHEMA:
+        raise _Bad("wrong schema")
+    _finite(m, "t_s", "scene")
+    _finite(m, "seq", "scene", optional=True, bound=2**53)
+    _finite(m, "published_unix_ms", "scene", optional=True, bound=1e15)
+    _finite(m, "prediction_threshold", "scene", optional=True)
+    _text(m, "scenario", "scene", optional=True)
+    _text(m, "mode", "scene", optional=True)
+    _flag(m, "bridge_online", "scene", optional=True)
+    ego = m.get("ego")
+    if not isinstance(ego, dict):
+        raise _Bad("ego missing")
+    for k in _EGO_NUMBERS:
+        _finite(ego, k, "ego")
+    _finite(ego, "accel_mps2", "ego", optional=True)
+    _finite(ego, "lane", "ego", optional=True)
+    for k in _EGO_FLAGS:
+        _flag(ego, k, "ego")
+    _text(ego, "behaviour", "ego", optional=True)
+    road = m.get("road")
+    if not isinstance(road, dict) or not isinstance(road.get("lanes"), list) or len(road["lanes"]) > MAX_LANES:
+        raise _Bad(f"road.lanes missing or more than {MAX_LANES}")
+    _finite(road, "lane_width_m", "road", optional=True)
+    for lane in road["lanes"]:
+        if not isinstance(lane, dict):
+            raise _Bad("road.lanes has an entry that is not an object")
+        for k in ("lane", "centre_d_m", "start_s_m", "end_s_m"):
+            _finite(lane, k, "road.lanes")
+    if road.get("ramp_sd_m") is not None:
+        _points(road["ramp_sd_m"], "road.ramp_sd_m")
+    plan = m.get("plan")
+    if plan is not None:
+        if not isinstance(plan, dict):
+            raise _Bad("plan not an object")
+        _text(plan, "behaviour", "plan", optional=True)
+        _points(plan.get("sd_m"), "plan.sd_m")
+    vehicles = m.get("vehicles")
+    if not isinstance(vehicles, list) or len(vehicles) > MAX_VEHICLES:
+        raise _Bad(f"vehicles missing or more than {MAX_VEHICLES}")
+    for v in vehicles:
+        if not isinstance(v, dict):
+            raise _Bad("vehicles has an entry that is not an object")
+        _text(v, "id", "vehicles")
+        _text(v, "vtype", "vehicles")
+        for k in _VEHICLE_NUMBERS:
+            _finite(v, k, "vehicles")
+        for k in _VEHICLE_OPTIONAL_NUMBERS:
+            _finite(v, k, "vehicles", optional=True)
+        _flag(v, "selected", "vehicles")
+        _flag(v, "brake_light", "vehicles", optional=True)
+        if v.get("predicted") not in _DIRECTIONS:
+            raise _Bad("vehicles.predicted not left, right or null")
+
+
+def _check_feedback(m: Any) -> None:
+    if not isinstance(m, dict):
+        raise _Bad("not a JSON object")
+    if m.get("schema") != FEEDBACK_SCHEMA:
+        raise _Bad("wrong schema")
+    _finite(m, "t_s", "feedback")
+    _text(m, "reason", "feedback")
+    _text(m, "selected", "feedback", optional=True)
+    if m.get("direction") not in _DIRECTIONS:
+        raise _Bad("feedback.direction not left, right or null")
+    d = m.get("detail")
+    if d is not None and (not isinstance(d, str) or len(d) > 1000):
+        raise _Bad("feedback.detail not a text of at most 1000 characters")
+
+
 def validate_scene(message: Any) -> str | None:
-    """Why a received scene message cannot be drawn, or None when it can (the HMI counts and drops
-    bad ones)."""
-    if not isinstance(message, dict):
-        return "not a JSON object"
-    if message.get("schema") != SCENE_SCHEMA:
-        return f"schema {message.get('schema')!r}, expected {SCENE_SCHEMA!r}"
-    t = message.get("t_s")
-    if not isinstance(t, int | float) or not math.isfinite(t):
-        return "t_s missing or not a finite number"
-    ego = message.get("ego")
-    if not isinstance(ego, dict) or any(not isinstance(ego.get(k), int | float | bool) for k in _EGO_KEYS):
-        return f"ego missing or without {', '.join(_EGO_KEYS)}"
-    if not isinstance(message.get("road"), dict) or not isinstance(message["road"].get("lanes"), list):
-        return "road.lanes missing"
-    vehicles = message.get("vehicles")
-    if not isinstance(vehicles, list) or any(not isinstance(v, dict) or any(k not in v for k in _VEHICLE_KEYS) for v in vehicles):
-        return f"vehicles missing or an entry without {', '.join(_VEHICLE_KEYS)}"
+    """Why a received scene message cannot be drawn (a short reason: field and problem), or None
+    when it can. Every field the page reads is checked: types, finite numbers within 1e7, texts of
+    at most 64 characters, at most 500 vehicles, 16 lanes and 400 points per line (the HMI counts
+    and drops bad ones)."""
+    try:
+        _check_scene(message)
+    except _Bad as exc:
+        return exc.reason
     return None
 
 
 def validate_feedback(message: Any) -> str | None:
     """Why a received press-feedback message cannot be shown, or None."""
-    if not isinstance(message, dict) or message.get("schema") != FEEDBACK_SCHEMA:
-        return f"not a {FEEDBACK_SCHEMA} object"
-    if not isinstance(message.get("t_s"), int | float) or not isinstance(message.get("reason"), str):
-        return "t_s or reason missing"
+    try:
+        _check_feedback(message)
+    except _Bad as exc:
+        return exc.reason
     return None
 
 

@@ -10,7 +10,12 @@ Replay (``coop-sim hmi --replay RUN_DIR --port P``): the run's Parquet files bec
 messages (:mod:`coop_sim.hmi.replay`), served once at ``/api/replay``; the page plays them on a
 timeline. A directory that is not a finished run gets an error page that says why.
 
-It binds to loopback unless told otherwise (``--host``). Only this module imports aiohttp.
+It binds to loopback unless told otherwise (``--host``). Every request's ``Host`` must name this
+service (loopback names by default, more with ``--allow-host``: a DNS-rebinding page gets 421), and
+a request that carries an ``Origin`` (a browser's WebSocket, a cross-site fetch) must come from the
+page itself, else 403. The WebSocket takes frames of at most 4 KiB from the page (which sends
+nothing), and closes on a protocol error, a message from the page or a frame too large. Only this
+module imports aiohttp.
 """
 
 from __future__ import annotations
@@ -32,9 +37,14 @@ from coop_sim.contracts.wire import HMI_STATUS_SCHEMA as STATUS_SCHEMA
 from coop_sim.hmi.replay import load_replay
 from coop_sim.hmi.scene import validate_feedback, validate_scene
 from coop_sim.paths import hmi_page_dir
+from coop_sim.transport.payload import BadCounts, BadMessage, decode
 
 WEB_DIR = hmi_page_dir()
 THREE_DIR = WEB_DIR / "node_modules" / "three" / "build"
+#: Host names the service answers to unless more are allowed (``--allow-host``).
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
+#: Largest frame the page may send (it sends none: the stream is one way).
+WS_MAX_FRAME = 4096
 
 
 @dataclass
@@ -44,6 +54,7 @@ class HmiStats:
     bad_scenes: int = 0
     bad_feedback: int = 0
     last_error: str = ""
+    bad: BadCounts = field(default_factory=BadCounts)
     clients: int = 0
     presence: dict[str, bool] = field(default_factory=dict)
 
@@ -101,10 +112,11 @@ class Hub:
     # on the event loop
     def _decode(self, payload: bytes, kind: str) -> dict[str, Any] | None:
         why: str | None
+        msg: dict[str, Any] | None
         try:
-            msg = json.loads(payload)
-        except ValueError as exc:
-            msg, why = None, f"not JSON ({exc})"
+            msg = decode(payload, kind)
+        except BadMessage as exc:
+            msg, why = None, exc.reason
         else:
             why = validate_scene(msg) if kind == "scene" else validate_feedback(msg)
         if why is not None:
@@ -112,6 +124,7 @@ class Hub:
                 self.stats.bad_scenes += 1
             else:
                 self.stats.bad_feedback += 1
+            self.stats.bad.add(kind, why)
             self.stats.last_error = f"{kind}: {why}"
             return None
         return msg
@@ -150,6 +163,7 @@ class Hub:
             "feedback": s.feedback,
             "bad_scenes": s.bad_scenes,
             "bad_feedback": s.bad_feedback,
+            "bad_by_reason": s.bad.as_dict(),
             "last_error": s.last_error,
             "clients": len(self.clients),
         }
@@ -178,9 +192,39 @@ def _missing_assets() -> str | None:
     return None
 
 
-def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: int = 7447) -> web.Application:
-    """The web application; live (Zenoh) unless ``replay`` names a run directory."""
-    app = web.Application()
+def _host_name(value: str) -> str:
+    """The name of a ``Host`` header or an origin's authority, without the port (``[::1]`` -> ``::1``)."""
+    if value.startswith("["):
+        return value[1 : value.find("]")] if "]" in value else value
+    return value.rsplit(":", 1)[0] if value.count(":") == 1 else value
+
+
+def guard(allowed_hosts: tuple[str, ...]) -> Any:
+    """Middleware: the Host must be one of ``allowed_hosts`` (421), and an Origin, when present,
+    must be this service's own page (``http://<host>``, 403)."""
+    allowed = frozenset(h.lower() for h in allowed_hosts)
+
+    @web.middleware
+    async def check(request: web.Request, handler: Any) -> web.StreamResponse:
+        host = request.headers.get("Host", "")
+        if _host_name(host.lower()) not in allowed:
+            return web.Response(
+                status=421, text=f"this HMI answers only for {', '.join(sorted(allowed))} (start it with --allow-host NAME)\n"
+            )
+        origin = request.headers.get("Origin")
+        if origin is not None and origin.lower() != f"http://{host.lower()}":
+            return web.Response(status=403, text="cross-origin requests are refused: open the page from this service\n")
+        return await handler(request)
+
+    return check
+
+
+def make_app(
+    *, replay: Path | None = None, session: str = "demo", zenoh_port: int = 7447, allowed_hosts: tuple[str, ...] | list[str] = ()
+) -> web.Application:
+    """The web application; live (Zenoh) unless ``replay`` names a run directory. Requests must
+    name a loopback host or one of ``allowed_hosts``."""
+    app = web.Application(middlewares=[guard((*LOOPBACK_NAMES, *allowed_hosts))], client_max_size=64 * 1024)
     replay_data: dict[str, Any] | None = None
     replay_error: RunDirError | None = None
     if replay is not None:
@@ -224,7 +268,7 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         hub: Hub | None = app.get("hub")
         if hub is None:
             return web.json_response({"error": "replay mode: no live stream"}, status=404)
-        ws = web.WebSocketResponse(heartbeat=10.0)
+        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=WS_MAX_FRAME, timeout=1.0)
         await ws.prepare(request)
         client = _Client(ws)
         hub.clients.add(client)
@@ -234,13 +278,18 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
             client.offer_scene(hub.latest_scene)
         pump = asyncio.create_task(client.pump())
         try:
-            async for msg in ws:  # the page sends nothing we act on; reading notices the close
-                if msg.type == WSMsgType.ERROR:
-                    break
+            async for msg in ws:  # the page sends nothing: anything but a close ends the stream
+                if msg.type in (WSMsgType.TEXT, WSMsgType.BINARY):
+                    await ws.close(code=1003, message=b"the HMI stream is one way")
+                elif msg.type == WSMsgType.ERROR:  # a protocol error, a frame too large
+                    await ws.close(code=1002 if not isinstance(ws.exception(), ValueError) else 1009)
+                break
         finally:
             hub.clients.discard(client)
             app["bus"].set_viewing(bool(hub.clients))
             pump.cancel()
+            if not ws.closed:
+                await ws.close()
         return ws
 
     async def start_bus(app: web.Application) -> None:
@@ -272,8 +321,9 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
     return app
 
 
-def run(*, host: str, port: int, replay: Path | None, session: str, zenoh_port: int) -> int:
-    app = make_app(replay=replay, session=session, zenoh_port=zenoh_port)
+def run(*, host: str, port: int, replay: Path | None, session: str, zenoh_port: int, allowed_hosts: list[str] | None = None) -> int:
+    extra = [*(allowed_hosts or []), *([host] if host not in ("0.0.0.0", "::") else [])]
+    app = make_app(replay=replay, session=session, zenoh_port=zenoh_port, allowed_hosts=extra)
     what = f"replay of {replay}" if replay is not None else f"live, Zenoh session {session!r} via tcp/127.0.0.1:{zenoh_port}"
 
     def started(_: str) -> None:  # called by aiohttp once the port is bound

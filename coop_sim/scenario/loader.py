@@ -96,6 +96,8 @@ def from_dict(
         set_path(raw, vpath, value, f"{origin} (variants.{vpath})")
     for text in overrides:
         key, value = parse_override(text)
+        if key == "seed":  # it picks the variant before any override applies: an override would be ignored
+            raise ScenarioError(f"{origin}: --set seed={value!r}: the seed is not a scenario value to override; use --seed N instead")
         set_path(raw, key, value, f"{origin} (--set {key})")
     raw["seed"] = run_seed
     return _validate(raw, origin, run_seed, variant_values, file_sha256)
@@ -129,7 +131,7 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
         desired_speed_mps=ego_t.number("desired_speed_mps", lo=1.0, hi=60.0, unit=" m/s"),
     )
     ego_t.done()
-    _check_speed(ego_t, ego.speed_mps, ego.desired_speed_mps)
+    _check_speed(ego_t, ego.speed_mps, ego.desired_speed_mps, net)
 
     actors = _actors(top, net, ego, origin)
     manoeuvres = _manoeuvres(top, net, actors, origin)
@@ -140,11 +142,13 @@ def _validate(raw: dict[str, Any], origin: str, seed: int, variant_values: dict[
         if not (
             isinstance(speeds, list)
             and len(speeds) == 2
-            and all(isinstance(v, int | float) for v in speeds)
-            and 0 < speeds[0] <= speeds[1] <= 60
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in speeds)
+            and 0 < speeds[0] <= speeds[1] <= net.speed_limit_mps
         ):
             raise bg_t.fail(
-                "speed_range_mps", f"expected [lo, hi] in m/s with 0 < lo <= hi <= 60, got {speeds!r}", "write e.g. [24.0, 34.0]"
+                "speed_range_mps",
+                f"expected [lo, hi] in m/s with 0 < lo <= hi <= {net.speed_limit_mps:g} (the speed limit), got {speeds!r}",
+                "write e.g. [24.0, 34.0]",
             )
         background = BackgroundSpec(
             density_veh_per_km_lane=bg_t.number("density_veh_per_km_lane", 6.0, lo=0.0, hi=60.0),
@@ -240,7 +244,13 @@ def _injections(top: Table, actors: tuple[ActorSpec, ...], origin: str) -> tuple
     return tuple(out)
 
 
-def _check_speed(t: Table, speed_mps: float, desired_speed_mps: float) -> None:
+def _check_speed(t: Table, speed_mps: float, desired_speed_mps: float, net: NetworkInfo) -> None:
+    if speed_mps > net.speed_limit_mps + 1e-9:
+        raise t.fail(
+            "speed_mps",
+            f"{speed_mps:g} m/s is above the speed limit of network {net.name} ({net.speed_limit_mps:g} m/s): SUMO refuses to insert a vehicle faster",
+            f"use speed_mps <= {net.speed_limit_mps:g}",
+        )
     if speed_mps > desired_speed_mps + 1e-9:
         raise t.fail(
             "speed_mps",
@@ -286,7 +296,7 @@ def _actors(top: Table, net: NetworkInfo, ego: EgoSpec, origin: str) -> tuple[Ac
             desired_speed_mps=t.number("desired_speed_mps", lo=1.0, hi=60.0, unit=" m/s"),
             lane_changes=t.boolean("lane_changes", False),
         )
-        _check_speed(t, spec.speed_mps, spec.desired_speed_mps)
+        _check_speed(t, spec.speed_mps, spec.desired_speed_mps, net)
         s_m = spec.s_m
         if not 10.0 <= s_m <= net.length_m - 10.0:
             raise t.fail("rel_s_m", f"puts the actor at s = {s_m:.0f} m, off the {net.length_m:.0f} m corridor", "move it or the ego")

@@ -32,6 +32,8 @@ class NetworkInfo:
     accel_lane_s_m: tuple[float, float] | None
     """Start and end of the acceleration lane along the corridor, if any."""
     description: str
+    speed_limit_mps: float = 40.0
+    """The main lanes' speed limit (``speed`` of their edges): SUMO refuses to insert a vehicle faster."""
 
     @property
     def net_file(self) -> Path:
