@@ -62,7 +62,8 @@ def parse_gaze(payload: dict[str, Any] | bytes | str, display: Display) -> GazeS
     schema(m, GAZE_SCHEMA)
     source, seq, t_us = name(m, "source"), integer(m, "seq"), integer(m, "device_time_us")
     panel = m.get("panel")
-    if not isinstance(panel, str) or panel not in (names := [p.name for p in display.panels]):
+    names = [p.name for p in display.panels]
+    if not isinstance(panel, str) or panel not in names:
         raise BadMessage("unknown panel", f"panel must be one of {names}")
     p = display.panel(panel)
     valid = boolean(m, "valid")

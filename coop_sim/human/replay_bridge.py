@@ -20,12 +20,17 @@ def replay(session: Session, bus: BridgeBus, *, live: bool, idle_timeout_s: floa
     returns the number of messages published."""
     msgs = list(session.messages)
     i, last_us, published = 0, -1, 0
+    idle_s = 0.0
     while not stop():
-        t_us = bus.next_clock(1.0 if live else idle_timeout_s)
+        # short waits, so a stop request (SIGTERM, Ctrl-C) is seen within a quarter of a second
+        wait_s = 0.25 if live else min(0.25, max(idle_timeout_s - idle_s, 0.0))
+        t_us = bus.next_clock(wait_s)
         if t_us is None:
-            if live:
+            idle_s += wait_s
+            if live or idle_s < idle_timeout_s:
                 continue  # the live service may start later or restart
             break
+        idle_s = 0.0
         if t_us < last_us:
             i = 0  # the service started a new run
         last_us = t_us

@@ -8,8 +8,11 @@ clock (batch runs). :class:`BusSource` takes it from an eye-tracker bridge over 
 from __future__ import annotations
 
 import bisect
+from collections.abc import Callable
 from typing import Any, Protocol
 
+from coop_sim.human.display import Display
+from coop_sim.human.messages import parse_button, parse_gaze
 from coop_sim.human.session import Session
 from coop_sim.transport.bus import ServiceBus
 from coop_sim.transport.payload import BadCounts
@@ -56,6 +59,16 @@ class ReplaySource:
         pass
 
 
+def _field_check(display: Display) -> Callable[[str, dict[str, Any]], None]:
+    def check(topic: str, m: dict[str, Any]) -> None:
+        if topic == "gaze":
+            parse_gaze(m, display)
+        else:
+            parse_button(m)
+
+    return check
+
+
 class BusSource:
     """The driver's input from an eye-tracker bridge process over a bus.
 
@@ -68,6 +81,8 @@ class BusSource:
 
     def __init__(self, bus: ServiceBus, *, lockstep: bool = True, sync_timeout_s: float = 10.0) -> None:
         self.bus = bus
+        if hasattr(bus, "check"):  # the bus checks every field before it counts a message as arrived
+            bus.check = _field_check(Display())
         self.lockstep = lockstep
         self.sync_timeout_s = sync_timeout_s
         self._changes: list[tuple[bool, str]] = []

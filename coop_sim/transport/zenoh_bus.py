@@ -173,6 +173,10 @@ class ServiceBus:
         """The last clock published."""
         self.synced: dict[str, int] = {}
         """Per bridge (source): everything up to this time (us) is published."""
+        self.check: Callable[[str, dict[str, Any]], None] | None = None
+        """Field checks of a gaze or button message (raises BadMessage), set by the driver-input
+        source: only a message that passes counts as arrived for lockstep, so a bad one can never
+        stand in for a good one still on its way."""
         self._viewer = False
         self._inbox: list[tuple[str, Any]] = []
         self._owed: dict[str, list[int]] = {}
@@ -257,6 +261,8 @@ class ServiceBus:
                     self._sync(m)
                     continue
                 source, seq = name(m, "source"), integer(m, "seq", 0, MAX_INT)
+                if self.check is not None:
+                    self.check(topic, m)
             except BadMessage as exc:
                 self._refuse(topic, exc.reason)
                 continue
