@@ -18,6 +18,7 @@ import argparse
 import signal
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 try:
     import coop_sim  # noqa: F401 - installed (pip install .) or on the path
@@ -31,8 +32,15 @@ from coop_sim.human.session import read_session
 from coop_sim.transport.zenoh_bus import BridgeBus
 
 
+class _Parser(argparse.ArgumentParser):
+    """Bad arguments are one line with the fix, exit code 2 (no usage dump)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"replay bridge: error: {message} (see --help)\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = _Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("file", type=Path)
     ap.add_argument("--session", required=True, help="Zenoh session name (key expressions coop/v1/<session>/...)")
     ap.add_argument("--port", type=port_number, default=7447, help="loopback port of the co-simulation service's Zenoh peer")

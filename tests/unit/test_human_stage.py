@@ -168,3 +168,18 @@ def test_presses_on_two_vehicles_inject_both() -> None:
     source, foresight, _ = run([*look_at("right_car", 5, seq0=0), *look_at("left_car", 9, seq0=10)], steps=10)
     assert [f["reason"] for f in source.feedback] == ["selected", "selected"]
     assert foresight.is_injected("right_car") and foresight.is_injected("left_car")
+
+
+def test_a_press_older_than_the_bound_is_refused_with_feedback() -> None:
+    # pressed at 0.1 s, handled at 2.5 s (the link lagged): too old to act on
+    messages = [("button", {**button_message(ButtonPress(seq=0, t_s=0.1)), "device_time_us": 100_000})]
+    source = RecordingSource(Session(scenario="test", description="late press", messages=tuple(messages)))
+    stage = HumanStage(HIGHWAY, source)
+    foresight = Foresight(HIGHWAY, DT, SensorConfig(), PredictionConfig(), seed=0)
+    stage.input.presses.clear()
+    snap = scene(25)
+    stage.drain(snap)
+    _, events = foresight.tick(snap, lambda tracks: stage.presses(snap, tracks, foresight, "keep"))
+    assert kinds(events) == [("button", "ego"), ("selection_rejected", "ego"), ("feedback", "ego")]
+    assert events[1].reason == "press too old"
+    assert source.feedback == [{"t_s": pytest.approx(2.5), "selected": None, "reason": "press too old"}]

@@ -1,0 +1,115 @@
+"""Every user error is one line naming the problem and the fix, exit code 2 (never a traceback).
+
+The real programs (``coop-sim``, ``gaze/replay_bridge.py``) as processes: what SUMO would refuse,
+ports out of range or in use, every kind of malformed gaze session file, silently ignored values.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from coop_sim.paths import scenarios_dir
+from tests.helpers import REPO
+
+CLI = [sys.executable, "-m", "coop_sim.apps.cli"]
+BRIDGE = [sys.executable, str(REPO / "gaze" / "replay_bridge.py")]
+
+
+def one_clear_line(cmd: list[str], *must: str, timeout_s: float = 120.0) -> str:
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=timeout_s, stdin=subprocess.DEVNULL)
+    lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    assert "Traceback" not in done.stderr and len(lines) == 1, done.stderr
+    for text in must:
+        assert text in lines[0], (text, lines[0])
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def held_port():
+    """A loopback port something else listens on."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        yield s.getsockname()[1]
+
+
+def test_an_ego_faster_than_the_speed_limit(tmp_path) -> None:
+    one_clear_line(
+        [*CLI, "run", "s2_sports_car", "--out", str(tmp_path / "x"), "--set", "ego.speed_mps=45", "--set", "ego.desired_speed_mps=50"],
+        "ego.speed_mps", "above the speed limit", "use speed_mps <= 40",
+    )  # fmt: skip
+    assert not (tmp_path / "x").exists()
+
+
+def test_an_actor_departing_above_the_lanes_limit(tmp_path) -> None:
+    text = (scenarios_dir() / "s2_sports_car.toml").read_text()
+    bad = tmp_path / "fast_actor.toml"
+    bad.write_text(
+        text + '\n[[actors]]\nid = "racer"\ntype = "car"\nlane = 2\nrel_s_m = 150.0\nspeed_mps = 41.0\ndesired_speed_mps = 41.0\n'
+    )
+    one_clear_line([*CLI, "run", str(bad), "--out", str(tmp_path / "x")], "actors[", "speed_mps", "use speed_mps <= 40")
+
+
+@pytest.mark.parametrize("command", [["run", "s2_sports_car", "--out", "x", "--transport", "zenoh"], ["serve"], ["hmi"]])
+def test_a_port_out_of_range(command: list[str]) -> None:
+    one_clear_line([*CLI, *command, "--zenoh-port", "99999"], "--zenoh-port", "'99999' is not a TCP port: give 1..65535")
+
+
+def test_the_bridge_with_a_port_out_of_range(tmp_path) -> None:
+    one_clear_line([*BRIDGE, str(REPO / "gaze" / "s2_sports_car.gaze.jsonl"), "--session", "x", "--port", "99999"], "is not a TCP port")
+
+
+def test_serve_on_a_port_in_use(held_port: int) -> None:
+    one_clear_line(
+        [*CLI, "serve", "s2_sports_car", "--zenoh-port", str(held_port), "--wait", "0"],
+        f"Zenoh port {held_port} is in use", "choose another --zenoh-port",
+    )  # fmt: skip
+
+
+def test_a_zenoh_run_on_a_port_in_use(held_port: int, tmp_path) -> None:
+    one_clear_line(
+        [*CLI, "run", "s2_sports_car", "--mode", "cooperative", "--transport", "zenoh", "--zenoh-port", str(held_port), "--out", str(tmp_path)],
+        f"Zenoh port {held_port} is in use",
+    )  # fmt: skip
+
+
+SESSIONS = {
+    "empty": (b"", "empty gaze session"),
+    "bad head": (b'{"schema": "coop.other/1"}\n', "the first line must be a header"),
+    "not JSON": (b'{"schema": "coop.gaze-session/1"}\n{oops\n', "not JSON"),
+    "a list": (b'{"schema": "coop.gaze-session/1"}\n[1, 2]\n', "a JSON list, expected an object"),
+    "a string time": (b'{"schema": "coop.gaze-session/1"}\n{"topic": "gaze", "device_time_us": "5"}\n', "device_time_us must be"),
+    "binary": (b"\x89PNG\r\n\x1a\n\x00\xff\xfe", "cannot read it as UTF-8"),
+    "deep": (b'{"schema": "coop.gaze-session/1"}\n' + b"[" * 100_000 + b"\n", "not JSON"),
+}
+
+
+@pytest.mark.parametrize("kind", [*SESSIONS, "missing"])
+def test_a_malformed_session_file_for_the_bridge(kind: str, tmp_path: Path) -> None:
+    path = tmp_path / f"{kind.replace(' ', '_')}.gaze.jsonl"
+    if kind == "missing":
+        want = "no such gaze session file"
+    else:
+        content, want = SESSIONS[kind]
+        path.write_bytes(content)
+    one_clear_line([*BRIDGE, str(path), "--session", "x", "--port", "7447"], "replay bridge: error:", want, timeout_s=60)
+
+
+@pytest.mark.parametrize(
+    ("args", "must"),
+    [
+        (["run", "s2_sports_car", "--out", "x", "--set", "seed=5"], "use --seed N instead"),
+        (["run", "s2_sports_car", "--out", "x", "--set", "seed=-3"], "use --seed N instead"),
+        (["run", "s2_sports_car", "--out", "x", "--set", "background.speed_range_mps=[true, 30]"], "background.speed_range_mps"),
+        (["batch", "--seeds", "-1", "--out", "x"], "--seeds: '-1': give a whole number >= 1"),
+        (["run", "s2_sports_car", "--out", "x", "--seed", "-2"], "seed -2 is negative"),
+    ],
+)
+def test_values_that_were_silently_ignored(args: list[str], must: str, tmp_path) -> None:
+    one_clear_line([*CLI, *[str(tmp_path / a) if a == "x" else a for a in args]], must)
