@@ -20,7 +20,7 @@ from coop_sim.contracts.errors import RunDirError
 from coop_sim.contracts.wire import SCENE_SCHEMA
 from coop_sim.cosim.runs import run_mode
 from coop_sim.hmi.replay import load_replay
-from coop_sim.hmi.scene import ScenePublisher, validate_scene
+from coop_sim.hmi.scene import ScenePublisher, validate_feedback, validate_scene
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
 from tests.helpers import Process, events_of, read, wait_until
@@ -370,3 +370,171 @@ def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, pag
     assert "co-simulation service: stopped" in out and "demo: stopped" in out and "killed" not in out
     left = subprocess.run(["pgrep", "-f", "test-demo"], capture_output=True, text=True)
     assert left.stdout.strip() == "", f"processes left: {left.stdout}"
+
+
+# ------------------------------------------------------------------ a hostile web and a hostile peer
+def http_status(url: str, headers: dict[str, str]) -> int:
+    try:
+        return urllib.request.urlopen(urllib.request.Request(url, headers=headers), timeout=10).status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def ws_exchange(port: int, frame: bytes, origin: str | None = None) -> tuple[bytes, bytes]:
+    """Open /ws by hand (a raw socket), send ``frame``; (the response line, everything until the
+    server closes the connection)."""
+    import base64
+    import os
+    import socket
+
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        head = (f"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                f"Sec-WebSocket-Key: {base64.b64encode(os.urandom(16)).decode()}\r\nSec-WebSocket-Version: 13\r\n")  # fmt: skip
+        if origin:
+            head += f"Origin: {origin}\r\n"
+        s.sendall((head + "\r\n").encode())
+        first = s.recv(65536)
+        line = first.split(b"\r\n")[0]
+        if b" 101 " not in line:
+            return line, b""
+        s.sendall(frame)
+        data = b""
+        while chunk := s.recv(65536):  # until the server closes (the socket's 10 s timeout fails the test)
+            data += chunk
+        return line, data
+
+
+def masked_text(payload: bytes) -> bytes:
+    import struct
+
+    mask = b"\x01\x02\x03\x04"
+    body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+    size = bytes([0x80 | len(payload)]) if len(payload) < 126 else b"\xfe" + struct.pack(">H", len(payload))
+    return b"\x81" + size + mask + body
+
+
+def test_the_hmi_checks_host_and_origin_and_closes_bad_websockets(tmp_path) -> None:
+    from coop_sim.transport.zenoh_bus import ServiceBus
+
+    zport = headless.free_port()
+    bus = ServiceBus("test-hmi-guard", zport)
+    try:
+        hmi, url = start_hmi("--session", "test-hmi-guard", "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
+        port = int(url.rsplit(":", 1)[1].strip("/"))
+        with hmi:
+            assert http_status(url + "api/status", {}) == 200
+            assert http_status(url + "api/status", {"Host": "evil.example"}) == 421, "DNS rebinding: a foreign Host"
+            assert http_status(url + "api/status", {"Host": f"localhost:{port}"}) == 200
+            assert http_status(url + "api/status", {"Origin": "http://evil.example"}) == 403
+            assert http_status(url + "api/status", {"Origin": f"http://127.0.0.1:{port}"}) == 200
+            for path in ("static/package.json", "static/node_modules/three/package.json", "static/js/../package.json",
+                         "vendor/three/../../package.json", "static/eslint.config.js"):  # fmt: skip
+                assert http_status(url + path, {}) == 404, path
+            line, _ = ws_exchange(port, b"", origin="http://evil.example")
+            assert b" 403 " in line, "a WebSocket from another origin is refused"
+            # a message from the page (it sends none), unmasked or masked, and a frame too large: closed
+            for frame, code in ((b"\x81\x05hello", 1003), (masked_text(b"hello"), 1003), (masked_text(b"x" * 10_000), 1009)):
+                line, data = ws_exchange(port, frame, origin=f"http://127.0.0.1:{port}")
+                assert b" 101 " in line
+                close = data.rfind(b"\x88")
+                assert close >= 0 and int.from_bytes(data[close + 2 : close + 4], "big") == code, (frame[:8], data[-40:])
+            assert hmi.proc.poll() is None
+    finally:
+        bus.close()
+
+
+def test_the_hmi_survives_a_flood_of_bad_scenes_and_feedback(tmp_path) -> None:
+    """The HMI's two receivers under thousands of adversarial payloads: counted by reason, dropped;
+    the next good scene is served as before."""
+    import random
+
+    from coop_sim.transport.zenoh_bus import ServiceBus
+
+    zport = headless.free_port()
+    bus = ServiceBus("test-hmi-fuzz", zport)
+    good = one_scene()
+    rng = random.Random(6)
+    junk_values = [None, True, -1, 1e308, "x" * 100, [], {}, [[[]]], "<img src=x onerror=alert(1)>", 2**60]
+    try:
+        hmi, url = start_hmi("--session", "test-hmi-fuzz", "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
+        with hmi:
+            wait_until(
+                lambda: bus.scene_pub.matching_status.matching and bus.feedback_pub.matching_status.matching, 10, "the HMI's subscriptions"
+            )
+            fixed = [b"[" * 100_000, b"{" * 50, b'{"schema": "coop.scene/1", "t_s": 1' + b"0" * 400 + b"}", b"\xff" * 64, b"[]", b"null",
+                     json.dumps({**good, "t_s": "1"}).encode(), json.dumps({**good, "vehicles": [{}] * 600}).encode()]  # fmt: skip
+            sent = 0
+            for i in range(2000):
+                m = json.loads(json.dumps(good))
+                target = m["ego"] if i % 3 == 0 else (m["vehicles"][0] if m["vehicles"] and i % 3 == 1 else m)
+                target[rng.choice(list(target))] = rng.choice(junk_values)
+                if validate_scene(m) is None:
+                    continue
+                bus.publish_scene(json.dumps(m).encode())
+                sent += 1
+                fb = {"schema": "coop.feedback/1", "t_s": rng.choice(junk_values), "reason": rng.choice(junk_values)}
+                if validate_feedback(fb) is not None:
+                    bus.feedback_pub.put(json.dumps(fb))
+                    sent += 1
+            for payload in fixed:
+                bus.publish_scene(payload)
+                bus.feedback_pub.put(payload)
+                sent += 2
+
+            # a good scene and a good feedback after the junk, on the same keys: Zenoh keeps their order,
+            # so once both are in, everything before them that was delivered has been judged
+            def settled() -> dict | None:  # (published again while they have not arrived: a put may be dropped)
+                st = json.load(urllib.request.urlopen(url + "api/status"))
+                if st["scenes"] >= 1 and st["feedback"] >= 1:
+                    return st
+                bus.publish_scene(json.dumps({**good, "seq": 999_999}).encode())
+                bus.publish_feedback({"t_s": 1.0, "selected": None, "reason": "no valid gaze"})
+                return None
+
+            try:
+                status = wait_until(settled, 30, "the HMI's counts", poll_s=0.1)
+            except AssertionError:
+                raise AssertionError(f"sent {sent}: {json.load(urllib.request.urlopen(url + 'api/status'))}") from None
+            bad = status["bad_scenes"] + status["bad_feedback"]
+            # every delivered message was judged (puts may be dropped under congestion, never accepted)
+            assert 0 < bad <= sent and status["scenes"] >= 1 and status["feedback"] >= 1, status
+            assert sum(status["bad_by_reason"].values()) == bad
+            assert {"scene: too deeply nested", "scene: too large", "scene: number out of range", "scene: not UTF-8"} & set(
+                status["bad_by_reason"]
+            )
+            assert hmi.proc.poll() is None
+    finally:
+        bus.close()
+
+
+def test_text_from_the_wire_is_rendered_as_text_never_as_html(tmp_path, page) -> None:
+    """A vehicle id that is HTML: the page shows it literally (feedback banner) and runs nothing."""
+    from coop_sim.transport.zenoh_bus import ServiceBus
+
+    evil = '<img src=x onerror="window.__xss=1">'
+    zport = headless.free_port()
+    bus = ServiceBus("test-hmi-xss", zport)
+    try:
+        hmi, url = start_hmi("--session", "test-hmi-xss", "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
+        with hmi:
+            page.goto(url)
+            page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.wsConnected")
+            scene = one_scene()
+            scene["vehicles"][0]["id"] = evil
+            scene["vehicles"][0]["vtype"] = "<b>car</b>"
+            scene["scenario"] = "<script>window.__xss=2</script>"
+
+            def drawn() -> bool:
+                bus.publish_scene(json.dumps(scene).encode())
+                return bool(page.evaluate(f"!!hmi.state.vehicles[{json.dumps(evil)}]"))
+
+            wait_until(drawn, 20, "the scene with the HTML id drawn", poll_s=0.2)
+            bus.publish_feedback({"t_s": scene["t_s"], "selected": evil, "direction": "left", "reason": "selected"})
+            page.wait_for_function("hmi.state.lastFeedback !== null", timeout=10_000)
+            banner = page.locator("#banner").inner_text()
+            assert evil in banner, banner
+            assert page.evaluate("window.__xss") is None, "no script from the wire ran"
+            assert page.locator("img").count() == 0 and page.locator("b").count() == 0, "no element from the wire"
+            assert "<script>" in page.locator("#mode").inner_text()
+    finally:
+        bus.close()
