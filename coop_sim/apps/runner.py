@@ -39,10 +39,11 @@ def execute(
     overrides: Sequence[str],
     *,
     transport: str = "inprocess",
-    port: int = 7447,
+    port: int | None = None,
     sumo_outputs: dict[str, Path] | None = None,
 ) -> RunResult:
-    """Load and run one scenario (SUMO's own outputs, if asked, into ``sumo_outputs``' files)."""
+    """Load and run one scenario (SUMO's own outputs, if asked, into ``sumo_outputs``' files). Over
+    Zenoh, ``port`` None picks a free loopback port (two runs on one machine never collide)."""
     sc = loader.load(path, seed=seed, overrides=list(overrides))
     if sumo_outputs:
         from coop_sim.sim.sumo import SumoBackend
@@ -71,7 +72,7 @@ def run_one(
     seed: int | None,
     overrides: list[str],
     transport: str = "inprocess",
-    port: int = 7447,
+    port: int | None = None,
     sumo_outputs: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Load, run and write one scenario into ``out`` (SUMO's outputs into ``out/sumo/``); returns its summary row."""

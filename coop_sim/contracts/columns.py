@@ -67,6 +67,7 @@ COLUMN_KINDS: dict[str, str] = {
     "scenario": "str", "mode": "str", "status": "str", "end_reason": "str", "error": "str", "variant": "int", "seed": "int",
     "scenario_file": "str", "scenario_sha256": "str", "coop_sim_version": "str", "sumo_version": "str", "git_revision": "str",
     "collisions": "int", "lane_changes": "int", "interventions": "int", "interventions_redundant": "int", "planner_fallbacks": "int",
+    "bad_messages": "int", "bad_message_reasons": "str", "duplicate_messages": "int",
 }  # fmt: skip
 
 #: Columns that measure the machine, not the simulation (left out of determinism comparisons).
