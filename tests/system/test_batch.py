@@ -129,8 +129,8 @@ def test_report_of_a_missing_dataset_is_a_clear_error(tmp_path) -> None:
 
 def test_bad_batch_arguments_are_one_line(tmp_path) -> None:
     for args, words in (
-        (["--seeds", "-1"], "--seeds -1: give at least 1"),
-        (["--seeds", "1", "--jobs", "0"], "--jobs 0: give at least 1"),
+        (["--seeds", "-1"], "argument --seeds: '-1': give a whole number >= 1"),
+        (["--seeds", "1", "--jobs", "0"], "argument --jobs: '0': give a whole number >= 1"),
         (["--seeds", "1", "--modes", "manual"], "unknown mode 'manual'"),
         (["--seeds", "1", "--sumo-output", "fcd,tripinfo"], "unknown output tripinfo; use any of fcd,ssm,lanechange"),
     ):
