@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes eval-claims eval-selection eval-cooperative docs clean
+.PHONY: help install browser run batch demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning docs clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -98,7 +98,10 @@ eval-selection: $(STAMP) ## gaze selection accuracy: Eq. (2) as written, average
 eval-cooperative: $(STAMP) ## automated against cooperative per family (21 variants each) -> docs/COOPERATIVE_RESULTS.md
 	$(PY) -m coop_sim.evaluation.modes --modes automated,cooperative --variants 20 --out docs/COOPERATIVE_RESULTS.md
 
-docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction ## regenerate every measured doc in docs/
+eval-conditioning: $(STAMP) ## P(cut-in | what the ego does) and its outcome in s4_gap_dependent -> docs/CONDITIONING.md
+	$(PY) -m coop_sim.evaluation.conditioning --variants 20 --out docs/CONDITIONING.md
+
+docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction eval-conditioning ## regenerate every measured doc in docs/
 
 eval-modes: $(STAMP) ## outcomes per family and mode (21 variants each) -> docs/AUTOMATED_RESULTS.md
 	$(PY) -m coop_sim.evaluation.modes --modes reactive,automated --variants 20 --out docs/AUTOMATED_RESULTS.md

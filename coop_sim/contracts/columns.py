@@ -36,6 +36,7 @@ VEHICLE_COLUMNS = (
     "step", "t_s", "vehicle_id", "vtype", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
     "length_m", "width_m", "indicator_left", "indicator_right", "brake_light",
     "p_change_left", "p_change_right", "injected",
+    "p_left_if_keep", "p_left_if_left", "p_left_if_right", "p_right_if_keep", "p_right_if_left", "p_right_if_right",
     "est_s_m", "est_d_m", "est_speed_mps", "est_accel_mps2", "est_lat_speed_mps", "track_confirmed",
 )  # fmt: skip
 #: The summary row (one per run), in this order; the variant parameters (``param_*``) follow. A

@@ -119,17 +119,26 @@ class Foresight:
         )  # fmt: skip
 
     def vehicle_columns(self, ego_behaviour: str) -> dict[str, dict[str, Any]]:
-        """Per vehicle: the beliefs recorded in vehicles.parquet (for the ego's current behaviour)."""
+        """Per vehicle: the beliefs recorded in vehicles.parquet: for the ego's current behaviour, and
+        conditioned on each of its alternatives (``p_left_if_keep`` ...: the prediction's conditioning
+        on the ego, recorded)."""
         if self.last is None:
             return {}
-        preds = self.last.prediction.vehicles[ego_behaviour]
+        by_alt = self.last.prediction.vehicles
+        preds = by_alt[ego_behaviour]
         out = {}
         for vid, tr in self.last.tracks.items():
             p = preds.get(vid)
+            cond: dict[str, Any] = {}
+            for alt in ALTERNATIVES:
+                q = by_alt[alt].get(vid)
+                cond[f"p_left_if_{alt}"] = q.p_left if q else None
+                cond[f"p_right_if_{alt}"] = q.p_right if q else None
             out[vid] = {
                 "p_change_left": p.p_left if p else None,
                 "p_change_right": p.p_right if p else None,
                 "injected": p.injected if p else False,
+                **cond,
                 "est_s_m": tr.s_m,
                 "est_d_m": tr.d_m,
                 "est_speed_mps": tr.speed_mps,

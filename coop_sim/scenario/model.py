@@ -33,6 +33,7 @@ TRIGGER_THRESHOLDS: dict[str, str] = {
     "ttc_to_leader": "max_ttc_s",
     "distance_to_leader": "max_gap_m",
     "distance_to_lane_end": "max_distance_m",
+    "gap_acceptable": "min_gap_s",
 }
 
 
@@ -70,9 +71,10 @@ class Trigger:
     not_before_s: float
 
     def fires(self, measure: float) -> bool:
-        """``time`` fires once the simulation time reaches ``at_s``; every other kind once its
-        measure (a distance, a gap, a time to collision) is at or below its threshold."""
-        if self.kind == "time":
+        """``time`` fires once the simulation time reaches ``at_s``, ``gap_acceptable`` once the gap
+        on the target lane is at least ``min_gap_s``; every other kind once its measure (a distance,
+        a gap, a time to collision) is at or below its threshold."""
+        if self.kind in ("time", "gap_acceptable"):
             return measure >= self.threshold - 1e-9
         return measure <= self.threshold
 

@@ -4,7 +4,9 @@ A trigger fires once (and not before ``not_before_s``): ``time`` when the simula
 ``at_s``; the others the first step their measure is at or below the threshold. ``ttc_to_leader``
 is the gap to the leader over the closing speed the actor *wants* (its desired speed minus the
 leader's speed): SUMO's following model slows a vehicle as it approaches its leader, so its actual
-time to collision grows and would never fall below a threshold. The loop commands the lane change.
+time to collision grows and would never fall below a threshold. ``gap_acceptable`` fires once the
+actor's time gaps in its target lane (ahead and behind, the ego included) are at least
+``min_gap_s``: the actor then depends on what the ego does. The loop commands the lane change.
 """
 
 from __future__ import annotations
@@ -43,7 +45,29 @@ def trigger_measure(
     if kind == "distance_to_lane_end":
         end = corridor.lane_end_s_m.get(actor.lane)
         return math.inf if end is None else end - actor.front_s_m
+    if kind == "gap_acceptable":
+        return target_lane_gap_s(actor, m.direction, snapshot, corridor)
     raise ValueError(f"unknown trigger kind {kind!r}")
+
+
+def target_lane_gap_s(actor: VehicleState, direction: int, snapshot: WorldSnapshot, corridor: Corridor) -> float:
+    """The smaller of the time gaps the actor would have in the target lane: to the vehicle ahead
+    there (at the actor's speed) and to the one behind (at that one's speed); the ego counts like
+    any vehicle, so the ego decides whether the gap is there. inf: nobody there."""
+    lane = actor.lane + direction
+    everyone = (*snapshot.others, *([snapshot.ego] if snapshot.ego else []))
+    ahead = leader_of(actor, everyone, corridor.lane_width_m, lane=lane)
+    gap_ahead = ahead.gap_m / max(actor.speed_mps, 1.0) if ahead is not None else math.inf
+    centre = corridor.lane_centre_d(lane)
+    behind = [
+        v for v in everyone
+        if v.vehicle_id != actor.vehicle_id and v.s_m <= actor.s_m and abs(v.d_m - centre) < 0.5 * (corridor.lane_width_m + v.width_m) - 0.3
+    ]  # fmt: skip
+    if not behind:
+        return gap_ahead
+    lag = max(behind, key=lambda v: v.s_m)
+    gap_behind = max(actor.rear_s_m - lag.front_s_m, 0.0) / max(lag.speed_mps, 1.0)
+    return min(gap_ahead, gap_behind)
 
 
 class ScriptRunner:

@@ -1,0 +1,96 @@
+"""Conditioning on the ego, exercised: P(cut-in | what the ego does) before the manoeuvre, and what follows.
+
+In ``s4_gap_dependent`` a car behind a slow truck changes into the ego's lane only once its gaps
+there (the ego's included) are at least 1 s. The prediction evaluates the car's gap with the ego in
+the lane of each of its alternatives; ``vehicles.parquet`` records the car's probability of the
+change under each (``p_left_if_keep``, ``p_left_if_left``). This evaluation runs the family (the
+nominal scenario and its variants) in ``reactive`` (SUMO's driver) and ``automated`` and tabulates,
+before the car's ``cut_in_start``, the mean of both probabilities over the first 3 s, and the
+outcome: when the car cut in, the ego's first lane change, its peak braking.
+
+    python -m coop_sim.evaluation.conditioning --variants 20 --out docs/CONDITIONING.md   (make eval-conditioning)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coop_sim.evaluation.tables import update_markdown_block
+
+FAMILY = "s4_gap_dependent"
+ACTOR = "car"
+EARLY_S = 3.0
+
+
+def run_one(job: tuple[str, int]) -> dict[str, Any]:
+    from coop_sim.cosim.runs import run_mode
+    from coop_sim.scenario import loader
+
+    mode, seed = job
+    result = run_mode(loader.load(FAMILY, seed=seed), mode)
+    veh, ev = result.recorder.vehicles, result.recorder.events
+    cut = next((t for t, k, v in zip(ev["t_s"], ev["kind"], ev["vehicle_id"], strict=True) if k == "cut_in_start" and v == ACTOR), math.nan)
+    until = min(EARLY_S, cut) if math.isfinite(cut) else EARLY_S
+    rows = [
+        (k, l)
+        for t, v, k, l in zip(veh["t_s"], veh["vehicle_id"], veh["p_left_if_keep"], veh["p_left_if_left"], strict=True)
+        if v == ACTOR and t <= until and k is not None and l is not None
+    ]
+    keep = float(np.mean([r[0] for r in rows])) if rows else math.nan
+    left = float(np.mean([r[1] for r in rows])) if rows else math.nan
+    s = result.summary
+    return {"mode": mode, "seed": seed, "p_keep": keep, "p_left": left, "cut_in_t_s": cut, "lane_change_t_s": s["first_lane_change_t_s"],
+            "peak_decel_mps2": s["peak_decel_mps2"], "collisions": s["collisions"]}  # fmt: skip
+
+
+def _med(values: list[float]) -> str:
+    v = np.asarray([x for x in values if math.isfinite(x)])
+    if not v.size:
+        return "-"
+    q1, q2, q3 = np.quantile(v, [0.25, 0.5, 0.75])
+    return f"{q2:.2f} [{q1:.2f}, {q3:.2f}]"
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    out = [
+        f"| mode | runs | P(cut-in \\| ego keeps its lane), first {EARLY_S:g} s | P(cut-in \\| ego moves left), first {EARLY_S:g} s | "
+        "car's cut-in start (s) | runs with a cut-in | ego's first lane change (s) | peak braking (m/s^2) | collisions |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for mode in ("reactive", "automated"):
+        rs = [r for r in rows if r["mode"] == mode]
+        if not rs:
+            continue
+        out.append(
+            f"| {mode} | {len(rs)} | {_med([r['p_keep'] for r in rs])} | {_med([r['p_left'] for r in rs])} | {_med([r['cut_in_t_s'] for r in rs])} | "
+            f"{sum(1 for r in rs if math.isfinite(r['cut_in_t_s']))}/{len(rs)} | {_med([r['lane_change_t_s'] for r in rs])} | "
+            f"{_med([r['peak_decel_mps2'] for r in rs])} | {sum(r['collisions'] for r in rs)} |"
+        )
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--variants", type=int, default=20)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    jobs = [(m, s) for m in ("reactive", "automated") for s in range(args.variants + 1)]
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(run_one, jobs))
+    text = table(rows)
+    print(text)
+    if args.out is not None:
+        update_markdown_block(args.out, "conditioning", text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
