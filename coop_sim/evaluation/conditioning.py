@@ -39,9 +39,9 @@ def run_one(job: tuple[str, int]) -> dict[str, Any]:
     cut = next((t for t, k, v in zip(ev["t_s"], ev["kind"], ev["vehicle_id"], strict=True) if k == "cut_in_start" and v == ACTOR), math.nan)
     until = min(EARLY_S, cut) if math.isfinite(cut) else EARLY_S
     rows = [
-        (k, l)
-        for t, v, k, l in zip(veh["t_s"], veh["vehicle_id"], veh["p_left_if_keep"], veh["p_left_if_left"], strict=True)
-        if v == ACTOR and t <= until and k is not None and l is not None
+        (k, lft)
+        for t, v, k, lft in zip(veh["t_s"], veh["vehicle_id"], veh["p_left_if_keep"], veh["p_left_if_left"], strict=True)
+        if v == ACTOR and t <= until and k is not None and lft is not None
     ]
     keep = float(np.mean([r[0] for r in rows])) if rows else math.nan
     left = float(np.mean([r[1] for r in rows])) if rows else math.nan
