@@ -46,3 +46,13 @@ def hmi_page_dir() -> Path:
 
 def replay_bridge_script() -> Path:
     return gaze_dir() / "replay_bridge.py"
+
+
+def displays_file() -> Path:
+    """The driver's display set-ups (``services/displays.toml``)."""
+    return services_dir() / "displays.toml"
+
+
+def gaze_script(name: str) -> Path:
+    """A bridge process of ``gaze/`` (e.g. ``lsl_bridge.py``)."""
+    return gaze_dir() / name

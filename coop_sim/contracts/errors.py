@@ -32,3 +32,11 @@ class RunDirError(CoopSimError):
 
 class PeerError(CoopSimError, RuntimeError):
     """A process on the other side of the bus did not appear or answer in time."""
+
+
+class DisplayError(CoopSimError, ValueError):
+    """A display set-up (``services/displays.toml`` or another file) that is malformed or not there."""
+
+
+class ClockError(CoopSimError, ValueError):
+    """A device clock that cannot be mapped to the simulation clock (no offset, or beyond the tolerance)."""

@@ -11,6 +11,7 @@ one co-simulation session ``S`` (letters, digits, ``-``, ``_``):
 | ``coop/v1/S/clock`` | service -> bridges | ``coop.clock/1`` |
 | ``coop/v1/S/scene`` | service -> HMI | ``coop.scene/1`` |
 | ``coop/v1/S/feedback`` | service -> HMI | ``coop.feedback/1`` |
+| ``coop/v1/S/offset/<name>`` | live bridge -> service | ``coop.clock-offset/1`` |
 | ``coop/v1/S/bridge/<name>`` | liveliness token of a bridge | |
 | ``coop/v1/S/service/cosim`` | liveliness token of the service | |
 | ``coop/v1/S/hmi/viewer`` | liveliness token: a browser has the HMI page open | |
@@ -37,15 +38,21 @@ SESSION_SCHEMA = "coop.gaze-session/1"
 """Header line of a recorded gaze session file (``gaze/*.gaze.jsonl``)."""
 HMI_STATUS_SCHEMA = "coop.hmi-status/1"
 REPLAY_SCHEMA = "coop.replay/1"
+OFFSET_SCHEMA = "coop.clock-offset/1"
+"""A live bridge's offset of its device clock to the simulation clock (``coop/v1/S/offset/<name>``)."""
+DISPLAY_SCHEMA = "coop.display/1"
+"""The driver's display set-up as the HMI service serves it (``/api/display``)."""
 
 SCHEMAS = {
     "gaze": GAZE_SCHEMA, "button": BUTTON_SCHEMA, "sync": SYNC_SCHEMA, "clock": CLOCK_SCHEMA, "scene": SCENE_SCHEMA,
     "feedback": FEEDBACK_SCHEMA, "session": SESSION_SCHEMA, "hmi_status": HMI_STATUS_SCHEMA, "replay": REPLAY_SCHEMA,
+    "offset": OFFSET_SCHEMA, "display": DISPLAY_SCHEMA,
 }  # fmt: skip
 
 #: Topics under ``coop/v1/<session>/``.
 GAZE, BUTTON, SYNC, CLOCK, SCENE, FEEDBACK = "gaze", "button", "sync", "clock", "scene", "feedback"
 BRIDGE_TOKENS = "bridge/**"
+OFFSETS = "offset/*"
 SERVICE_TOKEN = "service/cosim"
 VIEWER_TOKEN = "hmi/viewer"
 HMI_TOKENS = "hmi/**"
@@ -67,6 +74,10 @@ def key(session: str, topic: str) -> str:
 
 def bridge_token(session: str, bridge_name: str) -> str:
     return key(session, f"bridge/{bridge_name}")
+
+
+def offset_key(session: str, bridge_name: str) -> str:
+    return key(session, f"offset/{check_session_name(bridge_name)}")
 
 
 # --------------------------------------------------------------------------- press feedback

@@ -21,6 +21,7 @@ from coop_sim import __version__
 from coop_sim.contracts.direction import BEHAVIOURS, behaviour_of, direction_from_side, label
 from coop_sim.control.controllers import Controller
 from coop_sim.cosim.observers import Observer
+from coop_sim.human.display import Display
 from coop_sim.human.sources import Source
 from coop_sim.human.stage import HumanStage
 from coop_sim.perception.tracker import Track
@@ -76,6 +77,7 @@ def run_scenario(
     observers: tuple[Observer, ...] = (),
     stop_on_collision: bool = True,
     foresight_in_reactive: bool = True,
+    display: Display | None = None,
 ) -> RunResult:
     """Run one scenario to its end on ``backend`` and return what was recorded.
 
@@ -119,7 +121,7 @@ def run_scenario(
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
         pending_injections = sorted(scenario.injections, key=lambda i: i.at_s)
         output = None
-        human = HumanStage(corridor, source, config=scenario.selection) if source is not None else None
+        human = HumanStage(corridor, source, display=display, config=scenario.selection) if source is not None else None
         beliefs: dict[str, dict[str, Any]] = {}
         record: dict[str, Any] = {}
         while True:

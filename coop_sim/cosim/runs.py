@@ -13,6 +13,7 @@ from coop_sim.control.controllers import Controller, make_controller
 from coop_sim.cosim.loop import run_scenario
 from coop_sim.cosim.observers import Observer
 from coop_sim.cosim.sessions import session_for
+from coop_sim.human.display import Display
 from coop_sim.human.sources import ReplaySource, Source
 from coop_sim.results.run_files import RunResult
 from coop_sim.scenario.model import Scenario
@@ -41,12 +42,15 @@ def run_mode(
     make_backend: Callable[[], Backend] = sumo_backend,
     stop_on_collision: bool = True,
     foresight_in_reactive: bool = True,
+    display: Display | None = None,
 ) -> RunResult:
-    """Run ``scenario`` in ``mode`` (reactive, automated, cooperative) and return what was recorded."""
+    """Run ``scenario`` in ``mode`` (reactive, automated, cooperative) and return what was recorded
+    (``display``: the driver's set-up the selection casts its rays through; None: the paper's)."""
     controller = controller or make_controller(mode)
     if mode == "cooperative" and source is None:
         source = default_source(scenario, make_backend)
     return run_scenario(
         scenario, mode, backend=make_backend(), controller=controller, source=source,
         observers=observers, stop_on_collision=stop_on_collision, foresight_in_reactive=foresight_in_reactive,
+        display=display,
     )  # fmt: skip

@@ -10,9 +10,14 @@ inverse maps a world point to (panel, pixel) — the virtual driver uses it.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from coop_sim.contracts.errors import DisplayError
 
 INCH_M = 0.0254
 
@@ -51,17 +56,37 @@ def default_panels(
 ) -> tuple[Panel, ...]:
     """Three 16:9 panels, the centre one ahead of the eye at ``distance_m``, the side ones turned
     about the eye's vertical axis so their inner edges touch (about 160 degrees in all)."""
+    return arc_panels(("left", "centre", "right"), eye=eye, diagonal_in=diagonal_in, distance_m=distance_m)
+
+
+def arc_panels(
+    names: tuple[str, ...] | list[str],
+    *,
+    eye: tuple[float, float, float],
+    diagonal_in: float,
+    distance_m: float,
+    aspect: tuple[float, float] = (16, 9),
+    resolution_px: tuple[int, int] = (1920, 1080),
+) -> tuple[Panel, ...]:
+    """Panels side by side around the eye, left to right: the middle one ``distance_m`` ahead, the
+    others turned about the eye's vertical axis so that their inner edges touch."""
     diag = diagonal_in * INCH_M
-    width = diag * 16 / math.hypot(16, 9)
-    height = diag * 9 / math.hypot(16, 9)
+    width = diag * aspect[0] / math.hypot(*aspect)
+    height = diag * aspect[1] / math.hypot(*aspect)
     half_angle = math.atan2(width / 2, distance_m)  # each panel spans 2 * half_angle as seen from the eye
+    mid = (len(names) - 1) / 2
     panels = []
-    for name, k in (("left", 1), ("centre", 0), ("right", -1)):
-        heading = 2 * half_angle * k  # turn of the panel's axis about the eye, CCW (left positive)
+    for i, name in enumerate(names):
+        heading = 2 * half_angle * (mid - i)  # turn of the panel's axis about the eye, CCW (left positive)
         fwd = np.array([math.cos(heading), math.sin(heading), 0.0])
         right = np.array([math.sin(heading), -math.cos(heading), 0.0])
         centre = np.asarray(eye) + distance_m * fwd
-        panels.append(Panel(name=name, centre=tuple(centre), right=tuple(right), down=(0.0, 0.0, -1.0), width_m=width, height_m=height))
+        panels.append(
+            Panel(
+                name=name, centre=tuple(float(c) for c in centre), right=tuple(float(c) for c in right), down=(0.0, 0.0, -1.0),
+                width_m=width, height_m=height, width_px=int(resolution_px[0]), height_px=int(resolution_px[1]),
+            )
+        )  # fmt: skip
     return tuple(panels)
 
 
@@ -70,6 +95,23 @@ class Display:
     eye: tuple[float, float, float] = (0.0, 0.35, 1.2)
     """Eye point in the ego frame: the driver sits left of the centre line, eyes 1.2 m up."""
     panels: tuple[Panel, ...] = field(default_factory=default_panels)
+
+    name: str = "paper3"
+    description: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        """The set-up as the driver view and the bridges get it (``coop.display/1``, explicit panels)."""
+        return {
+            "schema": "coop.display/1",
+            "name": self.name,
+            "description": self.description,
+            "eye_m": list(self.eye),
+            "panels": [
+                {"name": p.name, "centre_m": list(p.centre), "right": list(p.right), "down": list(p.down), "width_m": p.width_m,
+                 "height_m": p.height_m, "width_px": p.width_px, "height_px": p.height_px}
+                for p in self.panels
+            ],
+        }  # fmt: skip
 
     def panel(self, name: str) -> Panel:
         for p in self.panels:
@@ -117,6 +159,81 @@ class Display:
             if 0 <= x <= panel.width_px and 0 <= y <= panel.height_px:
                 return panel.name, x, y
         return None
+
+
+def _vec(table: dict[str, Any], key: str, n: int, where: str) -> tuple[float, ...]:
+    v = table.get(key)
+    if not isinstance(v, list) or len(v) != n or not all(isinstance(x, int | float) and math.isfinite(x) for x in v):
+        raise DisplayError(f"{where}: {key} must be a list of {n} numbers, got {v!r}")
+    return tuple(float(x) for x in v)
+
+
+def _pos(table: dict[str, Any], key: str, where: str) -> float:
+    v = table.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+        raise DisplayError(f"{where}: {key} must be a positive number, got {v!r}")
+    return float(v)
+
+
+def display_from_table(name: str, table: dict[str, Any], where: str = "") -> Display:
+    """A :class:`Display` from one table of ``displays.toml`` (raises :class:`DisplayError` saying what is wrong)."""
+    where = where or name
+    eye = _vec(table, "eye_m", 3, where)
+    res = table.get("resolution_px", [1920, 1080])
+    if table.get("layout", "arc" if "panels" in table else "explicit") == "arc":
+        names = table.get("panels")
+        if not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+            raise DisplayError(f"{where}: panels must be a list of distinct panel names, left to right, got {names!r}")
+        px = _vec({"r": res}, "r", 2, f"{where}: resolution_px")
+        panels = arc_panels(
+            names, eye=eye, diagonal_in=_pos(table, "diagonal_in", where), distance_m=_pos(table, "distance_m", where),
+            aspect=_vec(table, "aspect", 2, where) if "aspect" in table else (16, 9), resolution_px=(int(px[0]), int(px[1])),
+        )  # fmt: skip
+    else:
+        rows = table.get("panel")
+        if not isinstance(rows, list) or not rows:
+            raise DisplayError(f"{where}: give layout = \"arc\" with panels = [...], or [[{name}.panel]] tables")
+        out = []
+        for i, row in enumerate(rows):
+            w = f"{where}: panel {i + 1}"
+            px = _vec(row, "resolution_px", 2, w)
+            right, down = np.asarray(_vec(row, "right", 3, w)), np.asarray(_vec(row, "down", 3, w))
+            if abs(np.linalg.norm(right) - 1) > 1e-6 or abs(np.linalg.norm(down) - 1) > 1e-6 or abs(float(right @ down)) > 1e-6:
+                raise DisplayError(f"{w}: right and down must be orthogonal unit vectors")
+            out.append(
+                Panel(
+                    name=str(row.get("name", f"panel{i}")), centre=_vec(row, "centre_m", 3, w), right=tuple(right), down=tuple(down),
+                    width_m=_pos(row, "width_m", w), height_m=_pos(row, "height_m", w), width_px=int(px[0]), height_px=int(px[1]),
+                )
+            )  # fmt: skip
+        panels = tuple(out)
+    return Display(eye=eye, panels=panels, name=name, description=str(table.get("description", "")))  # type: ignore[arg-type]
+
+
+def load_display(spec: str | None = None, file: Path | None = None) -> Display:
+    """The set-up ``spec``: a table name of ``file`` (default: ``services/displays.toml``), or
+    ``PATH.toml`` / ``PATH.toml:NAME`` (a file's only table, or the one named). None: ``paper3``."""
+    from coop_sim.paths import displays_file
+
+    spec = spec or "paper3"
+    name: str | None = spec
+    if spec.endswith(".toml") or ".toml:" in spec:
+        path_text, _, name = spec.partition(".toml")
+        file, name = Path(path_text + ".toml"), name.removeprefix(":") or None
+    file = file or displays_file()
+    try:
+        tables = tomllib.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DisplayError(f"{file}: no such display file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise DisplayError(f"{file}: not a TOML display file ({exc})") from None
+    if name is None:
+        if len(tables) != 1:
+            raise DisplayError(f"{file}: {len(tables)} set-ups ({', '.join(tables)}); name one as {file}:NAME")
+        name = next(iter(tables))
+    if name not in tables or not isinstance(tables[name], dict):
+        raise DisplayError(f"no display set-up {name!r} in {file}; set-ups: {', '.join(tables)}")
+    return display_from_table(name, tables[name], f"{file} [{name}]")
 
 
 def rotate(v: np.ndarray, yaw: float) -> np.ndarray:

@@ -21,7 +21,7 @@ class InputStats:
 
 
 class HumanInput:
-    """Validated, de-duplicated gaze history and button queue, fed on the loop thread.
+    """Validated, de-duplicated gaze history and button queue, fed on the loop thread (seq counted per source).
 
     Gaze samples arriving out of order are re-sorted into the history (the selection window is by
     device time); a sample or press whose (source, seq) was seen already is dropped as a duplicate.
@@ -33,8 +33,8 @@ class HumanInput:
         self.samples: deque[GazeSample] = deque()
         self.presses: deque[ButtonPress] = deque()
         self.stats = InputStats()
-        self._seen_gaze: set[int] = set()
-        self._seen_button: set[int] = set()
+        self._seen_gaze: set[tuple[str, int]] = set()
+        self._seen_button: set[tuple[str, int]] = set()
 
     def add_gaze(self, payload: dict[str, Any] | bytes | str) -> None:
         try:
@@ -42,10 +42,10 @@ class HumanInput:
         except MessageError:
             self.stats.malformed += 1
             return
-        if s.seq in self._seen_gaze:
+        if (s.source, s.seq) in self._seen_gaze:
             self.stats.duplicate += 1
             return
-        self._seen_gaze.add(s.seq)
+        self._seen_gaze.add((s.source, s.seq))
         self.stats.gaze += 1
         if self.samples and s.t_s < self.samples[-1].t_s:
             self.stats.out_of_order += 1
@@ -62,10 +62,10 @@ class HumanInput:
         except MessageError:
             self.stats.malformed += 1
             return
-        if b.seq in self._seen_button:
+        if (b.source, b.seq) in self._seen_button:
             self.stats.duplicate += 1
             return
-        self._seen_button.add(b.seq)
+        self._seen_button.add((b.source, b.seq))
         self.stats.buttons += 1
         self.presses.append(b)
 

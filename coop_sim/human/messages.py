@@ -38,19 +38,21 @@ class GazeSample:
     x_px: float
     y_px: float
     valid: bool
+    source: str = ""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ButtonPress:
     seq: int
     t_s: float
+    source: str = ""
 
 
 def parse_gaze(payload: dict[str, Any] | bytes | str, display: Display) -> GazeSample:
     m = _load(payload)
     if m.get("schema") != GAZE_SCHEMA:
         raise MessageError(f"schema {m.get('schema')!r}, expected {GAZE_SCHEMA!r}")
-    seq, t_us = _int(m, "seq"), _int(m, "device_time_us")
+    seq, t_us = _int(m, "seq"), _sim_time_us(m)
     panel = m.get("panel")
     names = [p.name for p in display.panels]
     if panel not in names:
@@ -62,14 +64,28 @@ def parse_gaze(payload: dict[str, Any] | bytes | str, display: Display) -> GazeS
         raise MessageError("valid must be true or false")
     if valid and not (0 <= x <= p.width_px and 0 <= y <= p.height_px):
         raise MessageError(f"pixel ({x}, {y}) outside the {p.width_px}x{p.height_px} panel")
-    return GazeSample(seq=seq, t_s=t_us * 1e-6, panel=panel, x_px=x, y_px=y, valid=valid)
+    return GazeSample(seq=seq, t_s=t_us * 1e-6, panel=panel, x_px=x, y_px=y, valid=valid, source=_source(m))
 
 
 def parse_button(payload: dict[str, Any] | bytes | str) -> ButtonPress:
     m = _load(payload)
     if m.get("schema") != BUTTON_SCHEMA:
         raise MessageError(f"schema {m.get('schema')!r}, expected {BUTTON_SCHEMA!r}")
-    return ButtonPress(seq=_int(m, "seq"), t_s=_int(m, "device_time_us") * 1e-6)
+    return ButtonPress(seq=_int(m, "seq"), t_s=_sim_time_us(m) * 1e-6, source=_source(m))
+
+
+def _sim_time_us(m: dict[str, Any]) -> int:
+    """The message's time on the simulation clock: ``sim_time_us`` where the service mapped a live
+    device clock (:mod:`coop_sim.human.clocks`), else ``device_time_us`` (a replay: device = simulation time)."""
+    _int(m, "device_time_us")
+    return _int(m, "sim_time_us") if "sim_time_us" in m else _int(m, "device_time_us")
+
+
+def _source(m: dict[str, Any]) -> str:
+    src = m.get("source", "")
+    if not isinstance(src, str):
+        raise MessageError(f"source must be a string, got {src!r}")
+    return src
 
 
 def gaze_message(s: GazeSample) -> dict[str, Any]:

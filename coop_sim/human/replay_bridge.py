@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from coop_sim.human.session import Session
+from coop_sim.human.session import Session, delivery_us
 from coop_sim.transport.bus import BridgeBus
 
 
@@ -29,7 +29,7 @@ def replay(session: Session, bus: BridgeBus, *, live: bool, idle_timeout_s: floa
         if t_us < last_us:
             i = 0  # the service started a new run
         last_us = t_us
-        while i < len(msgs) and msgs[i][1]["device_time_us"] <= t_us:
+        while i < len(msgs) and delivery_us(msgs[i][1]) <= t_us:
             bus.publish(*msgs[i])
             i += 1
             published += 1

@@ -1,7 +1,11 @@
 """Recorded gaze sessions (``gaze/*.gaze.jsonl``): read and written.
 
 One JSON object per line; the first is the header ``{"schema": "coop.gaze-session/1", "scenario",
-"description"}``, the others are messages with a ``topic`` ("gaze" or "button").
+"description"}``, the others are messages with a ``topic`` ("gaze" or "button"). A live session
+recorded by the service (``coop-sim serve --out``) adds per line ``delivered_us`` (the simulation
+step the service took it in: a replay delivers it then), ``recorded_source`` and
+``recorded_device_time_us`` (the live source and its device clock); ``device_time_us`` is then
+the simulation time the service mapped it to.
 """
 
 from __future__ import annotations
@@ -56,9 +60,18 @@ def read_session(path: Path) -> Session:
         t = m.get("device_time_us")
         if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t < 2**62:
             raise SessionError(f"{path}:{i}: device_time_us must be a non-negative integer (microseconds), got {t!r}")
+        d = m.get("delivered_us", t)
+        if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d < 2**62:
+            raise SessionError(f"{path}:{i}: delivered_us must be a non-negative integer (microseconds), got {d!r}")
         msgs.append((topic, m))
-    msgs.sort(key=lambda tm: tm[1]["device_time_us"])
+    msgs.sort(key=lambda tm: delivery_us(tm[1]))
     return Session(scenario=str(header.get("scenario", "")), description=str(header.get("description", "")), messages=tuple(msgs))
+
+
+def delivery_us(message: dict[str, Any]) -> int:
+    """When a replay delivers a message: at ``delivered_us`` (a recorded live session: the step the
+    live service took it in), else at its ``device_time_us``."""
+    return int(message.get("delivered_us", message.get("device_time_us", 0)))
 
 
 def write_session(path: Path, session: Session) -> None:

@@ -8,9 +8,11 @@ clock (batch runs). :class:`BusSource` takes it from an eye-tracker bridge over 
 from __future__ import annotations
 
 import bisect
+import json
 from typing import Any, Protocol
 
-from coop_sim.human.session import Session
+from coop_sim.human.clocks import ClockMap
+from coop_sim.human.session import Session, delivery_us
 from coop_sim.transport.bus import ServiceBus
 
 
@@ -37,7 +39,7 @@ class ReplaySource:
 
     def __init__(self, session: Session) -> None:
         self._messages = list(session.messages)
-        self._times = [m.get("device_time_us", 0) * 1e-6 for _, m in self._messages]
+        self._times = [delivery_us(m) * 1e-6 for _, m in self._messages]
         self._next = 0
 
     def poll(self, t_s: float) -> list[tuple[str, Any]]:
@@ -65,10 +67,18 @@ class BusSource:
     behaviour) and picks it up again when it returns. The caller owns the bus (and closes it).
     """
 
-    def __init__(self, bus: ServiceBus, *, lockstep: bool = True, sync_timeout_s: float = 10.0) -> None:
+    def __init__(
+        self, bus: ServiceBus, *, lockstep: bool = True, sync_timeout_s: float = 10.0, clocks: ClockMap | None = None, record: bool = False
+    ) -> None:
         self.bus = bus
         self.lockstep = lockstep
         self.sync_timeout_s = sync_timeout_s
+        self.clocks = clocks or ClockMap()
+        """Live device clocks -> simulation time; refusals counted there."""
+        self.record = record
+        self.recorded: list[tuple[str, dict[str, Any]]] = []
+        """With ``record``: every message used, in simulation time, as a session file's lines
+        (``take_recording``)."""
         self._changes: list[tuple[bool, str]] = []
 
     def _note_changes(self) -> None:
@@ -81,7 +91,30 @@ class BusSource:
             if self.lockstep:
                 self.bus.wait_synced(t_s, self.sync_timeout_s)
                 self._note_changes()
-        return self.bus.drain()
+        for payload in self.bus.drain_offsets():
+            try:
+                self.clocks.note_offset(json.loads(payload))
+            except ValueError:
+                pass
+        out: list[tuple[str, Any]] = []
+        for topic, payload in self.bus.drain():
+            try:
+                msg: Any = json.loads(payload)
+            except ValueError:
+                out.append((topic, payload))  # the parser counts it as malformed
+                continue
+            mapped = self.clocks.to_sim(topic, msg, t_s)
+            if mapped is None:
+                continue
+            out.append((topic, payload if mapped is msg else mapped))  # unchanged: the bytes as they came
+            if self.record and isinstance(mapped, dict):
+                self.recorded.append((topic, session_line(mapped, t_s)))
+        return out
+
+    def take_recording(self) -> list[tuple[str, dict[str, Any]]]:
+        """The messages recorded since the last call (one run's), for :func:`~coop_sim.human.session.write_session`."""
+        out, self.recorded = self.recorded, []
+        return out
 
     def online(self) -> bool:
         return self.bus.bridges_online()
@@ -94,3 +127,17 @@ class BusSource:
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
         """The press feedback for the HMI (``coop/v1/<session>/feedback``)."""
         self.bus.publish_feedback(feedback)
+
+
+def session_line(message: dict[str, Any], delivered_s: float) -> dict[str, Any]:
+    """A received message as a recorded session's line: its time on the simulation clock as
+    ``device_time_us`` (what the selection used), the step it was taken in as ``delivered_us`` (the
+    replay bridge delivers it at that step again), where it came from as ``recorded_source`` and
+    ``recorded_device_time_us``."""
+    m = {k: v for k, v in message.items() if k not in ("source", "clock_offset_us", "sim_time_us")}
+    if "sim_time_us" in message:
+        m["device_time_us"] = message["sim_time_us"]
+        m["recorded_device_time_us"] = message.get("device_time_us")
+    m["recorded_source"] = message.get("source", message.get("recorded_source", "replay"))
+    m["delivered_us"] = round(delivered_s * 1e6)
+    return m

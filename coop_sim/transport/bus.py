@@ -25,6 +25,10 @@ class ServiceBus(Protocol):
         """(topic, payload) of the gaze samples and buttons that arrived since the last drain."""
         ...
 
+    def drain_offsets(self) -> list[bytes]:
+        """``coop.clock-offset/1`` payloads the live bridges published since the last call."""
+        ...
+
     def take_presence_changes(self) -> list[tuple[str, bool]]:
         """Bridges that came (True) or went (False) since the last call, as (token key, online)."""
         ...

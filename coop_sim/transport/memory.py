@@ -92,6 +92,9 @@ class MemoryServiceBus:
     def has_viewer(self) -> bool:
         return self.viewer
 
+    def drain_offsets(self) -> list[bytes]:
+        return []
+
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
         self.feedback.append(feedback)
 

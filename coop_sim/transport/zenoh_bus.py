@@ -53,6 +53,7 @@ class ServiceBus:
             self.gaze_sub = self.session.declare_subscriber(key(session_name, wire.GAZE), zenoh.handlers.RingChannel(512))
             self.button_sub = self.session.declare_subscriber(key(session_name, wire.BUTTON), zenoh.handlers.FifoChannel(1024))
             self.sync_sub = self.session.declare_subscriber(key(session_name, wire.SYNC), zenoh.handlers.FifoChannel(1024))
+            self.offset_sub = self.session.declare_subscriber(key(session_name, wire.OFFSETS), zenoh.handlers.RingChannel(64))
             self.alive_sub = self.session.liveliness().declare_subscriber(
                 key(session_name, wire.BRIDGE_TOKENS), history=True, handler=zenoh.handlers.FifoChannel(64)
             )
@@ -167,6 +168,12 @@ class ServiceBus:
         """What arrived since the last drain: gaze samples (latest-wins channel) and buttons."""
         self._pull()
         out, self._inbox = self._inbox, []
+        return out
+
+    def drain_offsets(self) -> list[bytes]:
+        out = []
+        while (s := self.offset_sub.try_recv()) is not None:
+            out.append(s.payload.to_bytes())
         return out
 
     def publish_feedback(self, feedback: dict[str, Any]) -> None:

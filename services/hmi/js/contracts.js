@@ -8,7 +8,9 @@ export const SCHEMAS = Object.freeze({
   "feedback": "coop.feedback/1",
   "session": "coop.gaze-session/1",
   "hmi_status": "coop.hmi-status/1",
-  "replay": "coop.replay/1"
+  "replay": "coop.replay/1",
+  "offset": "coop.clock-offset/1",
+  "display": "coop.display/1"
 });
 export const FEEDBACK_REASONS = Object.freeze({
   "selected": "prediction injected",
