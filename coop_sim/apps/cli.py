@@ -108,15 +108,31 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return serve(
         args.scenario, args.mode, session=args.session, zenoh_port=args.zenoh_port, speed=args.speed, scene_hz=args.scene_hz,
         repeat=args.repeat, seed=args.seed, overrides=args.set or [], out=Path(args.out) if args.out else None, wait_s=args.wait,
+        display=_display(args.display), zenoh_config=args.zenoh_config, clock_tolerance_s=args.clock_tolerance,
     )  # fmt: skip
+
+
+def _display(spec: str | None):  # type: ignore[no-untyped-def]
+    from coop_sim.human.display import load_display
+
+    return load_display(spec)
 
 
 def cmd_hmi(args: argparse.Namespace) -> int:
     from coop_sim.hmi.server import run
 
     return run(
-        host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port
-    )
+        host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port,
+        display=_display(args.display), pointer_gaze=args.pointer_gaze, zenoh_config=args.zenoh_config,
+    )  # fmt: skip
+
+
+def _live_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--display", default=None, metavar="NAME|FILE.toml[:NAME]",
+        help="the driver's display set-up: paper3 (default), monitor, laptop (services/displays.toml) or a table of another file",
+    )  # fmt: skip
+    p.add_argument("--zenoh-config", default=None, metavar="FILE", help="a Zenoh config (JSON5) used as it is instead of services/*.json5")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -186,6 +202,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=10.0,
         help="seconds to wait at the start for the bridge and an HMI page open in a browser (0: start at once)",
     )
+    _live_options(sv)
+    sv.add_argument(
+        "--clock-tolerance",
+        type=float,
+        default=0.5,
+        help="refuse live gaze and presses whose simulation time is further than this from the clock (s)",
+    )
     sv.set_defaults(func=cmd_serve)
     h = sub.add_parser("hmi", help="the driver HMI in the browser: live over Zenoh, or --replay RUN_DIR")
     h.add_argument("--port", type=int, default=8080, help="HTTP port of the page")
@@ -198,6 +221,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     h.add_argument("--session", default="demo", help="live: Zenoh session name")
     h.add_argument("--zenoh-port", type=int, default=7447, help="live: loopback port of the co-simulation service's Zenoh peer")
+    _live_options(h)
+    h.add_argument("--pointer-gaze", action="store_true", help="the driver view's pointer stands in for gaze (source 'pointer')")
     h.set_defaults(func=cmd_hmi)
     return p
 

@@ -14,6 +14,9 @@ from typing import Any
 
 from coop_sim.cosim.runs import run_mode
 from coop_sim.hmi.scene import ScenePublisher
+from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, ClockMap
+from coop_sim.human.display import Display
+from coop_sim.human.session import Session, write_session
 from coop_sim.human.sources import BusSource
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader
@@ -73,6 +76,21 @@ def wait_for_peers(bus: ServiceBus, *, bridge: bool, timeout_s: float) -> None:
     print("co-simulation service: starting without them (the HMI shows what is offline)", flush=True)
 
 
+LIVE_SESSION_FILE = "session.gaze.jsonl"
+
+
+def write_live_session(run_dir: Path, scenario: str, source: BusSource, clocks: ClockMap) -> Path:
+    """The driver input the run used, in simulation time with its sources (``RUN/session.gaze.jsonl``):
+    the replay bridge plays it in lockstep and gives the same presses at the same steps."""
+    msgs = source.take_recording()
+    sources = sorted({m.get("recorded_source", "") for _, m in msgs})
+    refused = ", ".join(f"{n} {k}" for k, n in clocks.refused.items()) or "none"
+    desc = f"live session: {len(msgs)} messages from {', '.join(sources) or 'no source'}; refused: {refused}"
+    path = run_dir / LIVE_SESSION_FILE
+    write_session(path, Session(scenario=scenario, description=desc, messages=tuple(msgs)))
+    return path
+
+
 def serve(
     scenario_name: str,
     mode: str,
@@ -86,14 +104,18 @@ def serve(
     overrides: list[str] | None = None,
     out: Path | None = None,
     wait_s: float = 10.0,
+    display: Display | None = None,
+    zenoh_config: str | None = None,
+    clock_tolerance_s: float = DEFAULT_TOLERANCE_S,
 ) -> int:
     from coop_sim.transport.zenoh_bus import ServiceBus as ZenohServiceBus
 
     if not 1.0 <= scene_hz <= 50.0:
         raise ValueError(f"--scene-hz must be within 1-50 (got {scene_hz:g})")
     sc = loader.load(scenario_name, seed=seed, overrides=overrides or [])
-    bus = ZenohServiceBus(session, zenoh_port)
-    source = BusSource(bus, lockstep=False) if mode == "cooperative" else None
+    bus = ZenohServiceBus(session, zenoh_port, zenoh_config)
+    clocks = ClockMap(clock_tolerance_s)
+    source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == "cooperative" else None
     online = source.online if source is not None else (lambda: None)
     publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
     pacer = WallClockPacer(speed)
@@ -108,12 +130,14 @@ def serve(
             wait_for_peers(bus, bridge=source is not None, timeout_s=wait_s)
             bus.take_presence_changes()  # who was there at the start is not an event of the run
         while True:
-            result = run_mode(sc, mode, source=source, observers=(publisher, pacer))
+            result = run_mode(sc, mode, source=source, observers=(publisher, pacer), display=display)
             s = result.summary
             where = ""
             if out is not None:
                 run_dir = out / f"run={run}"
                 write_result(result, run_dir)
+                if source is not None:
+                    write_live_session(run_dir, sc.name, source, clocks)
                 where = f" -> {run_dir}/"
             print(
                 f"run {run}: {s['sim_time_s']:.1f} s, peak decel {s['peak_decel_mps2']:.2f} m/s^2, "
@@ -124,6 +148,13 @@ def serve(
             if not repeat:
                 return 0
     except KeyboardInterrupt:
+        if out is not None and source is not None and source.recorded:
+            path = (
+                write_live_session(out / f"run={run}", sc.name, source, clocks)
+                if (out / f"run={run}").mkdir(parents=True, exist_ok=True) is None
+                else None
+            )
+            print(f"co-simulation service: the interrupted run's driver input -> {path}", flush=True)
         print("co-simulation service: stopped", flush=True)
         return 0
     finally:

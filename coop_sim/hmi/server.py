@@ -10,6 +10,19 @@ Replay (``coop-sim hmi --replay RUN_DIR --port P``): the run's Parquet files bec
 messages (:mod:`coop_sim.hmi.replay`), served once at ``/api/replay``; the page plays them on a
 timeline. A directory that is not a finished run gets an error page that says why.
 
+The driver view (``/driver``, ``?panel=N`` for one panel per window) renders the world from the
+eye point through the display set-up served at ``/api/display`` (``--display``, the same table the
+co-simulation service selects with). It is also an input device: its presses (space, a mouse
+button, a gamepad or wheel button) and, with ``--pointer-gaze``, its pointer as gaze come up the
+WebSocket; this service publishes them on Zenoh as a bridge would (``coop.button/1`` with source
+``hmi-button``, ``coop.gaze/1`` with source ``pointer`` and ``"pointer": true``), each with its
+liveliness token (``bridge/hmi-button``, ``bridge/pointer``) while a driver view is connected. Their
+device time is the page's clock; the offset to the simulation clock is the page's clock against
+this service's (WebSocket ping-pong, the exchange of least round trip of the last eight) plus this
+service's against the clock messages of the co-simulation service (``coop.clock-offset/1`` on
+``offset/<source>``, and in every message as ``clock_offset_us``). Before a clock message has
+arrived nothing is published (counted as ``input_waiting_for_clock``).
+
 It binds to loopback unless told otherwise (``--host``). Only this module imports aiohttp.
 """
 
@@ -18,6 +31,7 @@ from __future__ import annotations
 import asyncio
 import html
 import json
+import math
 import sys
 import time
 from collections import deque
@@ -28,9 +42,11 @@ from typing import Any
 from aiohttp import WSMsgType, web
 
 from coop_sim.contracts.errors import RunDirError
+from coop_sim.contracts.wire import BUTTON_SCHEMA, GAZE_SCHEMA, OFFSET_SCHEMA
 from coop_sim.contracts.wire import HMI_STATUS_SCHEMA as STATUS_SCHEMA
 from coop_sim.hmi.replay import batch_runs, load_batch_run, load_replay
 from coop_sim.hmi.scene import validate_feedback, validate_scene
+from coop_sim.human.display import Display
 from coop_sim.paths import hmi_page_dir
 
 WEB_DIR = hmi_page_dir()
@@ -46,6 +62,52 @@ class HmiStats:
     last_error: str = ""
     clients: int = 0
     presence: dict[str, bool] = field(default_factory=dict)
+    buttons_published: int = 0
+    gaze_published: int = 0
+    bad_input: int = 0
+    input_waiting_for_clock: int = 0
+
+
+class DriverClock:
+    """The driver view's clock against this service's (ping-pong) and this service's against the
+    simulation clock (the co-simulation service's clock messages): device time -> simulation time."""
+
+    def __init__(self) -> None:
+        self.exchanges: deque[tuple[int, int]] = deque(maxlen=8)
+        """(round trip, page offset = service - page) in us, of the last pongs."""
+        self.sim_offsets: deque[tuple[float, int]] = deque()
+        """(wall s, simulation - service clock us) of the clock messages of the last second."""
+
+    @staticmethod
+    def now_us() -> int:
+        return round(time.time() * 1e6)
+
+    def pong(self, sent_us: int, page_us: int) -> None:
+        now = self.now_us()
+        rtt = now - sent_us
+        if 0 <= rtt < 5_000_000:
+            self.exchanges.append((rtt, (sent_us + now) // 2 - page_us))
+
+    def clock(self, t_us: int) -> None:
+        now = time.monotonic()
+        off = t_us - self.now_us()
+        if self.sim_offsets and abs(off - self.sim_offsets[-1][1]) > 1_000_000:
+            self.sim_offsets.clear()  # a new run (the clock went back) or a re-based pace
+        self.sim_offsets.append((now, off))
+        while self.sim_offsets and self.sim_offsets[0][0] < now - 1.0:
+            self.sim_offsets.popleft()
+
+    def page_offset_us(self) -> tuple[int, int] | None:
+        """(service - page offset, its round trip) of the best recent exchange."""
+        return min(self.exchanges)[::-1] if self.exchanges else None
+
+    def offset_us(self) -> int | None:
+        """simulation time - page time (us), or None before both clocks are known."""
+        page = self.page_offset_us()
+        if page is None or not self.sim_offsets or time.monotonic() - self.sim_offsets[-1][0] > 2.0:
+            return None
+        # the least delayed clock message gives the largest simulation - service offset
+        return page[0] + max(o for _, o in self.sim_offsets)
 
 
 class _Client:
@@ -56,6 +118,10 @@ class _Client:
         self.scene: str | None = None
         self.queue: deque[str] = deque()
         self.wake = asyncio.Event()
+        self.driver = False
+        """A driver view (its presses are published)."""
+        self.pointer = False
+        """... whose pointer is published as gaze."""
 
     def offer_scene(self, text: str) -> None:
         self.scene = text
@@ -85,6 +151,12 @@ class Hub:
         self.clients: set[_Client] = set()
 
         self.stats = HmiStats()
+        self.clock = DriverClock()
+        self.bus: Any = None
+        self.pointer_gaze = False
+        self.panel_names: set[str] = set()
+        self.seqs: dict[str, int] = {}
+        self.offsets_sent: dict[str, int] = {}
         self.latest_scene: str | None = None
         self.latest_bridge_online: bool | None = None
 
@@ -136,6 +208,66 @@ class Hub:
         for c in self.clients:
             c.offer(text)
 
+    # the driver view's input (on the event loop)
+    def on_clock(self, t_us: int) -> None:
+        self.loop.call_soon_threadsafe(self.clock.clock, t_us)
+
+    def driver_message(self, client: _Client, text: str) -> None:
+        """A message from a driver view: hello, pong, button or gaze (malformed: counted, dropped)."""
+        try:
+            m = json.loads(text)
+            kind = m["type"]
+            if kind == "hello":
+                client.driver = True
+                client.pointer = bool(m.get("pointer")) and self.pointer_gaze
+                self._update_tokens()
+            elif kind == "pong":
+                self.clock.pong(_uint(m, "sent_us"), _uint(m, "page_us"))
+            elif kind == "button":
+                self._publish_input("button", {"schema": BUTTON_SCHEMA, "device_time_us": _uint(m, "device_time_us"),
+                                               "input": str(m.get("input", ""))[:64]}, "hmi-button")  # fmt: skip
+            elif kind == "gaze":
+                if not client.pointer:
+                    return
+                x, y = float(m["x_px"]), float(m["y_px"])
+                if not (math.isfinite(x) and math.isfinite(y)) or not isinstance(m.get("valid"), bool):
+                    raise ValueError("x_px, y_px, valid")
+                panel = str(m["panel"])
+                if panel not in self.panel_names:
+                    raise ValueError(f"panel {panel!r}")
+                self._publish_input("gaze", {"schema": GAZE_SCHEMA, "device_time_us": _uint(m, "device_time_us"), "panel": panel,
+                                             "x_px": round(x, 2), "y_px": round(y, 2), "valid": m["valid"], "pointer": True}, "pointer")  # fmt: skip
+            else:
+                raise ValueError(f"type {kind!r}")
+        except (ValueError, KeyError, TypeError) as exc:
+            self.stats.bad_input += 1
+            self.stats.last_error = f"driver input: {exc}"
+
+    def _publish_input(self, topic: str, msg: dict[str, Any], source: str) -> None:
+        off = self.clock.offset_us()
+        if off is None or self.bus is None:
+            self.stats.input_waiting_for_clock += 1
+            return
+        seq = self.seqs.get(source, 0)
+        self.seqs[source] = seq + 1
+        page = self.clock.page_offset_us()
+        if source not in self.offsets_sent or abs(self.offsets_sent[source] - off) > 2000:
+            self.offsets_sent[source] = off
+            self.bus.publish_offset(
+                source, {"schema": OFFSET_SCHEMA, "source": source, "offset_us": off, "rtt_us": page[1] if page else None}
+            )
+        self.bus.publish_input(topic, {**msg, "seq": seq, "source": source, "clock_offset_us": off})
+        if topic == "button":
+            self.stats.buttons_published += 1
+        else:
+            self.stats.gaze_published += 1
+
+    def _update_tokens(self) -> None:
+        if self.bus is None:
+            return
+        self.bus.set_bridge("hmi-button", any(c.driver for c in self.clients))
+        self.bus.set_bridge("pointer", any(c.pointer for c in self.clients))
+
     def status(self) -> dict[str, Any]:
         s = self.stats
         return {
@@ -152,6 +284,11 @@ class Hub:
             "bad_feedback": s.bad_feedback,
             "last_error": s.last_error,
             "clients": len(self.clients),
+            "buttons_published": s.buttons_published,
+            "gaze_published": s.gaze_published,
+            "bad_input": s.bad_input,
+            "input_waiting_for_clock": s.input_waiting_for_clock,
+            "driver_clock_offset_us": self.clock.offset_us(),
         }
 
     def _presence(self, name: str, online: bool) -> None:
@@ -159,6 +296,13 @@ class Hub:
         text = json.dumps(self.status())
         for c in self.clients:
             c.offer(text)
+
+
+def _uint(m: dict[str, Any], k: str) -> int:
+    v = m[k]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+        raise ValueError(f"{k} must be a non-negative number")
+    return round(v)
 
 
 def error_page(title: str, message: str) -> str:
@@ -197,9 +341,18 @@ def _missing_assets() -> str | None:
     return None
 
 
-def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: int = 7447) -> web.Application:
+def make_app(
+    *,
+    replay: Path | None = None,
+    session: str = "demo",
+    zenoh_port: int = 7447,
+    display: Display | None = None,
+    pointer_gaze: bool = False,
+    zenoh_config: Path | None = None,
+) -> web.Application:
     """The web application; live (Zenoh) unless ``replay`` names a run directory."""
     app = web.Application()
+    display = display or Display()
     replay_data: dict[str, Any] | None = None
     replay_error: RunDirError | None = None
     batch = replay is not None and (replay / "summary").is_dir()
@@ -213,7 +366,7 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         except RunDirError as exc:
             replay_error = exc
             print(f"coop-sim hmi: error: {exc}", file=sys.stderr, flush=True)
-    config = {"mode": "replay" if replay is not None else "live", "session": session}
+    config = {"mode": "replay" if replay is not None else "live", "session": session, "pointer_gaze": pointer_gaze, "display": display.name}
     replay_body = json.dumps(replay_data).encode() if replay_data is not None else b""
 
     async def index(request: web.Request) -> web.StreamResponse:
@@ -227,6 +380,15 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
             status = 404 if not Path(replay or "").exists() else 422
             return web.Response(text=error_page("This run cannot be replayed", str(replay_error)), content_type="text/html", status=status)
         return web.FileResponse(WEB_DIR / "index.html", headers={"Cache-Control": "no-store"})
+
+    async def driver_page(request: web.Request) -> web.StreamResponse:
+        missing = _missing_assets()
+        if missing:
+            return web.Response(text=error_page("The HMI page is not installed", missing), content_type="text/html", status=500)
+        return web.FileResponse(WEB_DIR / "driver.html", headers={"Cache-Control": "no-store"})
+
+    async def api_display(request: web.Request) -> web.Response:
+        return web.json_response(display.to_json())
 
     async def style_sheet(request: web.Request) -> web.StreamResponse:
         return web.FileResponse(WEB_DIR / "style.css")
@@ -270,22 +432,40 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         if hub.latest_scene is not None:
             client.offer_scene(hub.latest_scene)
         pump = asyncio.create_task(client.pump())
+        pinger = asyncio.create_task(_ping(client))
         try:
-            async for msg in ws:  # the page sends nothing we act on; reading notices the close
+            async for msg in ws:  # the GUI sends nothing; a driver view its input
                 if msg.type == WSMsgType.ERROR:
                     break
+                if msg.type == WSMsgType.TEXT:
+                    hub.driver_message(client, msg.data)
         finally:
             hub.clients.discard(client)
+            hub._update_tokens()
             app["bus"].set_viewing(bool(hub.clients))
             pump.cancel()
+            pinger.cancel()
         return ws
+
+    async def _ping(client: _Client) -> None:
+        """Clock exchanges with a driver view: five at once, then one a second."""
+        n = 0
+        while not client.ws.closed:
+            if client.driver:
+                client.offer(json.dumps({"schema": "coop.ping/1", "sent_us": DriverClock.now_us()}))
+                n += 1
+            await asyncio.sleep(0.1 if n < 5 else 1.0)
 
     async def start_bus(app: web.Application) -> None:
         from coop_sim.transport.zenoh_bus import HmiBus
 
         hub = Hub(asyncio.get_running_loop(), session)
+        hub.pointer_gaze = pointer_gaze
+        hub.panel_names = {p.name for p in display.panels}
         app["hub"] = hub
-        app["bus"] = HmiBus(session, zenoh_port, hub.on_scene, hub.on_feedback, hub.on_presence)
+        app["bus"] = HmiBus(session, zenoh_port, hub.on_scene, hub.on_feedback, hub.on_presence, zenoh_config)
+        app["bus"].enable_input(hub.on_clock)
+        hub.bus = app["bus"]
 
     async def stop_bus(app: web.Application) -> None:
         for c in list(app["hub"].clients):
@@ -293,6 +473,8 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
         app["bus"].close()
 
     app.router.add_get("/", index)
+    app.router.add_get("/driver", driver_page)
+    app.router.add_get("/api/display", api_display)
     app.router.add_get("/api/config", api_config)
     app.router.add_get("/api/replay", api_replay)
     app.router.add_get("/api/status", api_status)
@@ -309,12 +491,27 @@ def make_app(*, replay: Path | None = None, session: str = "demo", zenoh_port: i
     return app
 
 
-def run(*, host: str, port: int, replay: Path | None, session: str, zenoh_port: int) -> int:
-    app = make_app(replay=replay, session=session, zenoh_port=zenoh_port)
+def run(
+    *,
+    host: str,
+    port: int,
+    replay: Path | None,
+    session: str,
+    zenoh_port: int,
+    display: Display | None = None,
+    pointer_gaze: bool = False,
+    zenoh_config: Path | None = None,
+) -> int:
+    app = make_app(
+        replay=replay, session=session, zenoh_port=zenoh_port, display=display, pointer_gaze=pointer_gaze, zenoh_config=zenoh_config
+    )
     what = f"replay of {replay}" if replay is not None else f"live, Zenoh session {session!r} via tcp/127.0.0.1:{zenoh_port}"
 
     def started(_: str) -> None:  # called by aiohttp once the port is bound
         print(f"HMI: http://{host}:{port}/ ({what}); Ctrl-C stops", flush=True)
+        if replay is None:
+            panels = ", ".join(f"http://{host}:{port}/driver?panel={i}" for i in range(len((display or Display()).panels)))
+            print(f"driver view: http://{host}:{port}/driver (one window per panel: {panels})", flush=True)
 
     web.run_app(app, host=host, port=port, print=started, handle_signals=True, shutdown_timeout=2.0)
     return 0

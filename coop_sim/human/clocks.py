@@ -67,7 +67,9 @@ class ClockMap:
             return message  # malformed: the parser says so
         off = message.get("clock_offset_us", self.offsets.get(str(src)))
         if isinstance(off, bool) or not isinstance(off, int):
-            self._refuse("no offset", f"{topic} from {src!r} has no clock offset to the simulation clock (no clock_offset_us, none published)")
+            self._refuse(
+                "no offset", f"{topic} from {src!r} has no clock offset to the simulation clock (no clock_offset_us, none published)"
+            )
             return None
         sim_us = device + off
         now_us = round(now_s * 1e6)

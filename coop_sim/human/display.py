@@ -192,7 +192,7 @@ def display_from_table(name: str, table: dict[str, Any], where: str = "") -> Dis
     else:
         rows = table.get("panel")
         if not isinstance(rows, list) or not rows:
-            raise DisplayError(f"{where}: give layout = \"arc\" with panels = [...], or [[{name}.panel]] tables")
+            raise DisplayError(f'{where}: give layout = "arc" with panels = [...], or [[{name}.panel]] tables')
         out = []
         for i, row in enumerate(rows):
             w = f"{where}: panel {i + 1}"

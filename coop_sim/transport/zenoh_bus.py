@@ -15,6 +15,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -24,8 +25,16 @@ from coop_sim.contracts.wire import CLOCK_SCHEMA, FEEDBACK_SCHEMA, SYNC_SCHEMA, 
 from coop_sim.paths import zenoh_config_file
 
 
-def config(role: str, port: int) -> zenoh.Config:
-    """The config of ``services/<role>.json5`` with the loopback port replaced."""
+def config(role: str, port: int, file: Path | str | None = None) -> zenoh.Config:
+    """The config of ``services/<role>.json5`` with the loopback port replaced, or ``file`` as it is
+    (``--zenoh-config FILE``: e.g. the LAN pair in ``services/lan/``)."""
+    if file is not None:
+        try:
+            return zenoh.Config.from_json5(Path(file).read_text())
+        except OSError as exc:
+            raise ValueError(f"--zenoh-config {file}: cannot read it ({exc})") from None
+        except Exception as exc:  # zenoh raises its own error type for a bad config
+            raise ValueError(f"--zenoh-config {file}: not a valid Zenoh config ({exc})") from None
     text = zenoh_config_file(role).read_text()
     return zenoh.Config.from_json5(text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{port}"))
 
@@ -41,9 +50,9 @@ class BusStats:
 class ServiceBus:
     """The co-simulation side: publishes the clock, receives gaze, buttons and sync; sees the bridge."""
 
-    def __init__(self, session_name: str, port: int) -> None:
+    def __init__(self, session_name: str, port: int, config_file: Path | str | None = None) -> None:
         self.name = session_name
-        self.session = zenoh.open(config("cosim", port))
+        self.session = zenoh.open(config("cosim", port, config_file))
         try:
             self.clock_pub = self.session.declare_publisher(
                 key(session_name, wire.CLOCK), express=True, congestion_control=zenoh.CongestionControl.BLOCK
@@ -194,8 +203,9 @@ class HmiBus:
         on_scene: Callable[[bytes], None],
         on_feedback: Callable[[bytes], None],
         on_presence: Callable[[str, bool], None],
+        config_file: Path | str | None = None,
     ) -> None:
-        self.session = zenoh.open(config("hmi", port))
+        self.session = zenoh.open(config("hmi", port, config_file))
         try:
             self.scene_sub = self.session.declare_subscriber(key(session_name, wire.SCENE), lambda s: on_scene(s.payload.to_bytes()))
             self.feedback_sub = self.session.declare_subscriber(
@@ -210,8 +220,43 @@ class HmiBus:
         except Exception:
             self.session.close()
             raise
+        self._session_name = session_name
         self._viewer_key = key(session_name, wire.VIEWER_TOKEN)
         self._viewer_token: Any = None
+
+    def enable_input(self, on_clock: Callable[[int], None]) -> None:
+        """Be the bridge of the driver view's input: publish its presses (and, as the pointer-as-gaze
+        source, its pointer) on ``button``/``gaze`` and the clock offsets on ``offset/<name>``;
+        ``on_clock(t_us)`` gets the service's clock (on Zenoh's thread)."""
+        s = self.session
+        self._input_pubs = {
+            "gaze": s.declare_publisher(key(self._session_name, wire.GAZE), express=True),
+            "button": s.declare_publisher(
+                key(self._session_name, wire.BUTTON), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            ),
+        }
+
+        def clock(sample: zenoh.Sample) -> None:
+            try:
+                on_clock(int(json.loads(sample.payload.to_bytes())["t_us"]))
+            except (ValueError, KeyError, TypeError):
+                pass
+
+        self.clock_sub = s.declare_subscriber(key(self._session_name, wire.CLOCK), clock)
+        self._tokens: dict[str, Any] = {}
+
+    def set_bridge(self, name: str, online: bool) -> None:
+        """Declare (or undeclare) the liveliness token ``bridge/<name>`` of an input source."""
+        if online and name not in self._tokens:
+            self._tokens[name] = self.session.liveliness().declare_token(bridge_token(self._session_name, name))
+        elif not online and name in self._tokens:
+            self._tokens.pop(name).undeclare()
+
+    def publish_input(self, topic: str, message: dict[str, Any]) -> None:
+        self._input_pubs[topic].put(json.dumps(message))
+
+    def publish_offset(self, name: str, message: dict[str, Any]) -> None:
+        self.session.put(wire.offset_key(self._session_name, name), json.dumps(message))
 
     def set_viewing(self, viewing: bool) -> None:
         """Announce (liveliness token ``hmi/viewer``) whether a browser has the page open."""
@@ -228,8 +273,9 @@ class HmiBus:
 class BridgeBus:
     """The eye-tracker bridge side: publishes gaze, buttons and sync; follows the clock."""
 
-    def __init__(self, session_name: str, port: int, bridge_name: str = "replay") -> None:
-        self.session = zenoh.open(config("bridge", port))
+    def __init__(self, session_name: str, port: int, bridge_name: str = "replay", config_file: Path | str | None = None) -> None:
+        self.session = zenoh.open(config("bridge", port, config_file))
+        self.session_name, self.bridge_name = session_name, bridge_name
         try:
             # express: sent at once, not batched (a press must not wait for a batch to fill);
             # buttons and syncs block rather than drop under congestion, gaze may drop (latest wins)
@@ -261,6 +307,11 @@ class BridgeBus:
         else:
             self.button_pub.put(payload)
             self.unsynced[1] += 1
+
+    def publish_offset(self, offset_us: int, **extra: Any) -> None:
+        """This bridge's device clock offset to the simulation clock (``coop/v1/S/offset/<name>``)."""
+        msg = {"schema": wire.OFFSET_SCHEMA, "source": self.bridge_name, "offset_us": int(offset_us), **extra}
+        self.session.put(wire.offset_key(self.session_name, self.bridge_name), json.dumps(msg))
 
     def sync(self, up_to_us: int) -> None:
         """Everything up to ``up_to_us`` is published: that many gaze samples and buttons since the

@@ -60,7 +60,9 @@ function lampParts(e, p, isEgo) {
 
 // The fleet in `scene3`: draw(msg, state) redraws it (the ego's indicators as state.indicatorLit
 // says, so the ego layer draws first); project() and nameOf() answer about what was drawn.
-export function createVehicles(scene3, shared) {
+// options.ego = false leaves the ego out (the driver view sits inside it).
+export function createVehicles(scene3, shared, options = {}) {
+  const withEgo = options.ego !== false;
   const dummy = new THREE.Object3D();
   const tmpColor = new THREE.Color();
   const fleet = {
@@ -89,7 +91,7 @@ export function createVehicles(scene3, shared) {
     state.vehicles = {};
     drawn.clear();
     let nl = 0, na = 0;
-    for (const [i, e] of [...list, egoEntry].entries()) {
+    for (const [i, e] of (withEgo ? [...list, egoEntry] : list).entries()) {
       const isEgo = e === egoEntry;
       const x = -e.d_m, z = -(e.s_m - egoS), yaw = e.yaw_rad; // yaw CCW from +s is a +y rotation here
       const p = parts(e.vtype, e.length_m, e.width_m, isEgo);
@@ -119,7 +121,7 @@ export function createVehicles(scene3, shared) {
         state.vehicles[e.id] = { vtype: e.vtype, selected: e.selected, predicted: e.predicted, p_change_left: e.p_change_left, p_change_right: e.p_change_right };
       }
     }
-    fleet.bodies.count = fleet.cabins.count = list.length + 1;
+    fleet.bodies.count = fleet.cabins.count = list.length + (withEgo ? 1 : 0);
     fleet.lamps.count = nl;
     fleet.arrows.count = na;
     for (const m of Object.values(fleet)) {
