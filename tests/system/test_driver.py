@@ -17,7 +17,7 @@ from PIL import Image
 from coop_sim.apps import headless
 from coop_sim.hmi.scene import validate_scene
 from coop_sim.human.display import load_display
-from tests.helpers import Process
+from tests.helpers import Process, wait_until
 
 VIEWPORT = {"width": 1536, "height": 288}  # three 16:9 panels of 512 x 288 side by side
 
@@ -130,3 +130,81 @@ def test_the_service_serves_the_display_and_refuses_a_bad_one(tmp_path) -> None:
     bad = Process("coop-sim", "hmi", "--display", "nope", log=tmp_path / "bad.log")
     assert bad.proc.wait(timeout=30) == 2
     assert "no display set-up 'nope'" in bad.output()
+
+
+# ------------------------------------------------------------------ a person's path, live
+S2_SHORT = ("--set", "duration_s=12")
+
+
+def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_same_injection(browser, tmp_path) -> None:
+    """s2 live at wall-clock pace: the pointer (as gaze) follows the sports car on the driver view, the
+    space key goes down about 4 s before its cut-in. The run records the press, the selection of the
+    sports car, the injection and the ego's lane change before the cut-in; the recorded session,
+    replayed in lockstep through the replay bridge, gives the injection at the same step."""
+    from coop_sim.apps.bridge import bridged_source
+    from coop_sim.cosim.runs import run_mode
+    from coop_sim.scenario import loader
+    from tests.helpers import events_of, first_event
+
+    zport, session = headless.free_port(), "person"
+    out = tmp_path / "live"
+    serve = Process("coop-sim", "serve", "s2_sports_car", "--session", session, "--zenoh-port", str(zport), "--out", str(out),
+                    "--wait", "60", *S2_SHORT, log=tmp_path / "serve.log")  # fmt: skip
+    port = headless.free_port()
+    hmi = Process("coop-sim", "hmi", "--port", str(port), "--session", session, "--zenoh-port", str(zport), "--pointer-gaze",
+                  log=tmp_path / "hmi.log")  # fmt: skip
+    model = load_display("paper3")
+    try:
+        url = f"http://127.0.0.1:{port}/"
+        headless.wait_http(url + "api/config")
+        ctx, page, errors = open_driver(browser, url, VIEWPORT)
+        pressed_at = None
+        deadline_ok = wait_until(lambda: page.evaluate("window.driver.state.t_s") is not None, 90, "the first scene on the driver view")
+        assert deadline_ok
+        import time
+
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            st = page.evaluate("({t: window.driver.state.t_s, ego: window.driver.state.ego, shown: window.driver.state.shown})")
+            car = next((v for v in st["shown"] if v["id"] == "sports_car"), None)
+            if car is not None:
+                ego = st["ego"]
+                hit = model.project((car["s_m"], car["d_m"], 0.75), ego["s_m"], ego["d_m"], ego["yaw_rad"])
+                if hit is not None:
+                    where = page.evaluate("([p, x, y]) => window.driver.pagePixel(p, x, y)", list(hit))
+                    page.mouse.move(where["x"], where["y"])
+            if pressed_at is None and st["t"] >= 1.3:
+                page.keyboard.press("Space")
+                pressed_at = st["t"]
+            if st["t"] >= 3.0:
+                break
+            time.sleep(0.02)
+        assert pressed_at is not None, "the scenario never reached 1.3 s on the driver view"
+        serve.wait_for_output("run 0:", 90)
+        ctx.close()
+        assert not errors, errors
+    finally:
+        hmi.stop()
+        serve.stop()
+    run = out / "run=0"
+    ev = events_of(run)
+    kinds = [e["kind"] for e in ev]
+    assert "button" in kinds, serve.output()
+    sel = first_event(ev, "selection", "sports_car")
+    inj = first_event(ev, "injection", "sports_car")
+    lc = first_event(ev, "lane_change_start", "ego")
+    cut = first_event(ev, "cut_in_start", "sports_car")
+    assert sel["direction"] == "left" and inj["t_s"] < lc["t_s"] < cut["t_s"], (sel, inj, lc, cut)
+    assert 3.0 < cut["t_s"] - inj["t_s"] < 5.0, "pressed about 4 s before the cut-in"
+    lines = [json.loads(x) for x in (run / "session.gaze.jsonl").read_text().splitlines()]
+    assert {m.get("recorded_source") for m in lines[1:]} == {"pointer", "hmi-button"}
+    assert all(m.get("pointer") for m in lines[1:] if m["topic"] == "gaze"), "pointer samples are marked as such"
+    # the recorded session through the replay bridge, in lockstep
+    sc = loader.load("s2_sports_car", overrides=list(S2_SHORT[1:]))
+    with bridged_source(run / "session.gaze.jsonl", "person-replay", headless.free_port()) as bridged:
+        again = run_mode(sc, "cooperative", source=bridged.source)
+    cols = again.recorder.events
+    ev2 = [dict(zip(cols, row, strict=True)) for row in zip(*cols.values(), strict=True)]
+    inj2 = [e for e in ev2 if e["kind"] == "injection" and e["vehicle_id"] == "sports_car"]
+    assert inj2 and inj2[0]["t_s"] == pytest.approx(inj["t_s"], abs=1e-9), (inj2, inj)
+    assert [e["t_s"] for e in ev2 if e["kind"] == "button"] == [e["t_s"] for e in ev if e["kind"] == "button"]

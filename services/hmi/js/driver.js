@@ -18,7 +18,7 @@ import * as THREE from "three";
 function createDriverState() {
   return {
     ready: false, display: null, config: null, t_s: null, scenesReceived: 0, scenesDrawn: 0, framesRendered: 0, fps: 0,
-    wsConnected: false, presses: [], pointerSamples: 0, lastPointer: null, feedback: [], vehicles: {}, error: null,
+    ego: null, shown: [], wsConnected: false, presses: [], pointerSamples: 0, lastPointer: null, feedback: [], vehicles: {}, error: null,
   };
 }
 
@@ -50,6 +50,8 @@ async function main() {
 
   function draw(msg) {
     state.t_s = msg.t_s;
+    state.ego = msg.ego;
+    state.shown = msg.vehicles.map((v) => ({ id: v.id, vtype: v.vtype, s_m: v.s_m, d_m: v.d_m, selected: v.selected }));
     road.draw(msg);
     vehicles.draw(msg, gui);
     state.vehicles = gui.vehicles;
