@@ -40,3 +40,7 @@ class DisplayError(CoopSimError, ValueError):
 
 class ClockError(CoopSimError, ValueError):
     """A device clock that cannot be mapped to the simulation clock (no offset, or beyond the tolerance)."""
+
+
+class ConfigError(CoopSimError, ValueError):
+    """A configuration file (e.g. an LSL mapping) that is malformed; the message says what to fix."""
