@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes eval-claims eval-selection eval-cooperative docs clean
+.PHONY: help install browser run batch study demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-prediction eval-modes eval-claims eval-selection eval-cooperative docs clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -46,6 +46,11 @@ batch: $(STAMP) ## the full families (21 seeds each, all modes), the interventio
 	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 21 --jobs 2 --out results/batch
 	$(VENV)/bin/coop-sim sweep --scenarios s2_sports_car,s3_ramp_merge --seeds 3 --out results/batch
 	$(VENV)/bin/coop-sim report results/batch
+
+GAZE ?= pointer
+STUDY_OUT ?= results/study
+study: $(STAMP) $(HMI_DEPS) ## a live session with a person: GAZE=pointer|lsl|replay, the GUI and the driver view; results and the recorded session in results/study/
+	$(PY) services/demo.py --gaze $(GAZE) --out $(STUDY_OUT) --session study
 
 demo: $(STAMP) $(HMI_DEPS) ## live demo: co-simulation (s2, wall clock), replay bridge and HMI; prints the URL, Ctrl-C stops all three
 	$(PY) services/demo.py
@@ -81,6 +86,7 @@ bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction
 	$(PY) benchmarks/bench_cooperative.py
 	$(PY) benchmarks/bench_batch.py
 	$(PY) benchmarks/bench_hmi.py
+	$(PY) benchmarks/bench_driver.py
 
 screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
 	$(PY) -m coop_sim.apps.screenshots --out docs/hmi

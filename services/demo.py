@@ -1,4 +1,10 @@
-"""The live demo (``make demo``): three processes on loopback, stopped together.
+"""The live study (``make study GAZE=pointer|lsl|replay``) and the demo (``make demo``): processes on loopback, stopped together.
+
+``--gaze pointer`` (study): the HMI service with ``--pointer-gaze``: the driver view's pointer is the
+gaze, its space key / mouse / gamepad the button; ``--gaze lsl``: the LSL bridge on
+``gaze/lsl_mapping.toml`` (buttons from the driver view); ``--gaze replay`` (the demo): the replay
+bridge on the recorded session. With ``--out`` the co-simulation writes each run and its recorded
+live session (``session.gaze.jsonl``) to ``OUT/run=N/``; Ctrl-C leaves them on disk.
 
 1. the HMI web service (``coop-sim hmi``), the page at http://127.0.0.1:8080/;
 2. the co-simulation service (``coop-sim serve s2_sports_car --repeat``) at wall-clock pace,
@@ -32,17 +38,43 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--http-port", type=int, default=8080)
     ap.add_argument("--zenoh-port", type=int, default=7447)
     ap.add_argument("--session", default="demo")
+    ap.add_argument("--gaze", choices=("replay", "pointer", "lsl"), default="replay")
+    ap.add_argument("--out", default=None, help="results and recorded sessions (study)")
+    ap.add_argument("--display", default=None)
     args = ap.parse_args(argv)
     gaze = REPO / "gaze" / f"{args.scenario}.gaze.jsonl"
-    if not gaze.exists():
+    if args.gaze == "replay" and not gaze.exists():
         print(f"demo: no recorded gaze session {gaze}; record one with `coop-sim make-gaze --scenarios {args.scenario}`", file=sys.stderr)
         return 2
     zenoh = ["--session", args.session, "--zenoh-port", str(args.zenoh_port)]
+    disp = ["--display", args.display] if args.display else []
+    serve = [str(BIN / "coop-sim"), "serve", args.scenario, "--mode", "cooperative", "--wait", "600", *zenoh, *disp]
+    serve += ["--out", args.out] if args.out else ["--repeat"]
     commands = {
-        "hmi": [str(BIN / "coop-sim"), "hmi", "--port", str(args.http_port), *zenoh],
-        "co-simulation": [str(BIN / "coop-sim"), "serve", args.scenario, "--mode", "cooperative", "--repeat", "--wait", "600", *zenoh],
-        "bridge": [sys.executable, str(REPO / "gaze" / "replay_bridge.py"), str(gaze), "--session", args.session, "--port", str(args.zenoh_port), "--live"],
-    }  # fmt: skip
+        "hmi": [
+            str(BIN / "coop-sim"),
+            "hmi",
+            "--port",
+            str(args.http_port),
+            *zenoh,
+            *disp,
+            *(["--pointer-gaze"] if args.gaze == "pointer" else []),
+        ],
+        "co-simulation": serve,
+    }
+    if args.gaze == "replay":
+        commands["bridge"] = [
+            sys.executable,
+            str(REPO / "gaze" / "replay_bridge.py"),
+            str(gaze),
+            "--session",
+            args.session,
+            "--port",
+            str(args.zenoh_port),
+            "--live",
+        ]
+    elif args.gaze == "lsl":
+        commands["bridge"] = [sys.executable, str(REPO / "gaze" / "lsl_bridge.py"), "--session", args.session, "--port", str(args.zenoh_port), *disp]  # fmt: skip
     stop = {"now": False}
 
     def on_signal(*_: object) -> None:
@@ -56,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
             # own process groups: a Ctrl-C in the terminal reaches this launcher only, which stops them in order
             procs[name] = subprocess.Popen(cmd, cwd=REPO, start_new_session=True)
         print(
-            f"\ndemo: open http://127.0.0.1:{args.http_port}/ in a browser: the scenario starts when the page is open (Ctrl-C stops all three)\n",
+            f"\ndemo: the GUI (second screen) http://127.0.0.1:{args.http_port}/ and the driver view http://127.0.0.1:{args.http_port}/driver "
+            f"(one window per panel: /driver?panel=N); the scenario starts when a page is open (Ctrl-C stops all)\n",
             flush=True,
         )
         while not stop["now"]:

@@ -149,11 +149,8 @@ def serve(
                 return 0
     except KeyboardInterrupt:
         if out is not None and source is not None and source.recorded:
-            path = (
-                write_live_session(out / f"run={run}", sc.name, source, clocks)
-                if (out / f"run={run}").mkdir(parents=True, exist_ok=True) is None
-                else None
-            )
+            (out / f"run={run}").mkdir(parents=True, exist_ok=True)
+            path = write_live_session(out / f"run={run}", sc.name, source, clocks)
             print(f"co-simulation service: the interrupted run's driver input -> {path}", flush=True)
         print("co-simulation service: stopped", flush=True)
         return 0

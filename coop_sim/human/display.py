@@ -83,7 +83,8 @@ def arc_panels(
         centre = np.asarray(eye) + distance_m * fwd
         panels.append(
             Panel(
-                name=name, centre=tuple(float(c) for c in centre), right=tuple(float(c) for c in right), down=(0.0, 0.0, -1.0),
+                name=name, centre=(float(centre[0]), float(centre[1]), float(centre[2])), right=(float(right[0]), float(right[1]), 0.0),
+                down=(0.0, 0.0, -1.0),
                 width_m=width, height_m=height, width_px=int(resolution_px[0]), height_px=int(resolution_px[1]),
             )
         )  # fmt: skip
@@ -161,7 +162,7 @@ class Display:
         return None
 
 
-def _vec(table: dict[str, Any], key: str, n: int, where: str) -> tuple[float, ...]:
+def _vec(table: dict[str, Any], key: str, n: int, where: str) -> Any:
     v = table.get(key)
     if not isinstance(v, list) or len(v) != n or not all(isinstance(x, int | float) and math.isfinite(x) for x in v):
         raise DisplayError(f"{where}: {key} must be a list of {n} numbers, got {v!r}")

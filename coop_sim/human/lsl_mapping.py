@@ -65,7 +65,7 @@ def gaze_from_sample(
     """The gaze message of one sample (None: a sample that cannot be one, e.g. a panel index out of range)."""
     if len(sample) < m.channels_needed:
         return None
-    k = int(round(sample[m.panel])) if m.panel is not None else m.panel_index
+    k = round(sample[m.panel]) if m.panel is not None else m.panel_index
     if not 0 <= k < len(display.panels):
         return None
     p = display.panels[k]
