@@ -86,7 +86,6 @@ bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction
 	$(PY) benchmarks/bench_cooperative.py
 	$(PY) benchmarks/bench_batch.py
 	$(PY) benchmarks/bench_hmi.py
-	$(PY) benchmarks/bench_driver.py
 
 screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
 	$(PY) -m coop_sim.apps.screenshots --out docs/hmi
