@@ -88,8 +88,9 @@ def main(argv: list[str] | None = None) -> int:
             # own process groups: a Ctrl-C in the terminal reaches this launcher only, which stops them in order
             procs[name] = subprocess.Popen(cmd, cwd=REPO, start_new_session=True)
         print(
-            f"\ndemo: the GUI (second screen) http://127.0.0.1:{args.http_port}/ and the driver view http://127.0.0.1:{args.http_port}/driver "
-            f"(one window per panel: /driver?panel=N); the scenario starts when a page is open (Ctrl-C stops all)\n",
+            f"\ndemo: open http://127.0.0.1:{args.http_port}/ in a browser (the GUI, second screen) and the driver view "
+            f"http://127.0.0.1:{args.http_port}/driver (one window per panel: /driver?panel=N): the scenario starts when the page is open "
+            f"(Ctrl-C stops all)\n",
             flush=True,
         )
         while not stop["now"]:
