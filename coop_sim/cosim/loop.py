@@ -21,6 +21,7 @@ from coop_sim import __version__
 from coop_sim.contracts.direction import BEHAVIOURS, behaviour_of, direction_from_side, label
 from coop_sim.control.controllers import Controller
 from coop_sim.cosim.observers import Observer
+from coop_sim.human.display import Display
 from coop_sim.human.input import input_summary
 from coop_sim.human.sources import Source
 from coop_sim.human.stage import HumanStage
@@ -77,6 +78,7 @@ def run_scenario(
     observers: tuple[Observer, ...] = (),
     stop_on_collision: bool = True,
     foresight_in_reactive: bool = True,
+    display: Display | None = None,
 ) -> RunResult:
     """Run one scenario to its end on ``backend`` and return what was recorded.
 
@@ -120,7 +122,7 @@ def run_scenario(
         foresight = Foresight(corridor, scenario.controller_period_s, scenario.sensor, scenario.prediction, scenario.seed)
         pending_injections = sorted(scenario.injections, key=lambda i: i.at_s)
         output = None
-        human = HumanStage(corridor, source, config=scenario.selection) if source is not None else None
+        human = HumanStage(corridor, source, display=display, config=scenario.selection) if source is not None else None
         beliefs: dict[str, dict[str, Any]] = {}
         record: dict[str, Any] = {}
         while True:

@@ -54,7 +54,7 @@ class InputLimits:
 
 
 class HumanInput:
-    """Validated, de-duplicated gaze history and button queue, fed on the loop thread.
+    """Validated, de-duplicated gaze history and button queue, fed on the loop thread (seq counted per source).
 
     Gaze samples arriving out of order are sorted into the history (the selection window is by
     device time).

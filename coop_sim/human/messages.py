@@ -60,7 +60,7 @@ MAX_OFF_PANEL_PX = 1e5
 def parse_gaze(payload: dict[str, Any] | bytes | str, display: Display) -> GazeSample:
     m = decode(payload, "gaze")
     schema(m, GAZE_SCHEMA)
-    source, seq, t_us = name(m, "source"), integer(m, "seq"), integer(m, "device_time_us")
+    source, seq, t_us = name(m, "source"), integer(m, "seq"), sim_time_us(m)
     panel = m.get("panel")
     names = [p.name for p in display.panels]
     if not isinstance(panel, str) or panel not in names:
@@ -77,7 +77,14 @@ def parse_gaze(payload: dict[str, Any] | bytes | str, display: Display) -> GazeS
 def parse_button(payload: dict[str, Any] | bytes | str) -> ButtonPress:
     m = decode(payload, "button")
     schema(m, BUTTON_SCHEMA)
-    return ButtonPress(source=name(m, "source"), seq=integer(m, "seq"), t_s=integer(m, "device_time_us", 0, MAX_INT) * 1e-6)
+    return ButtonPress(source=name(m, "source"), seq=integer(m, "seq"), t_s=sim_time_us(m) * 1e-6)
+
+
+def sim_time_us(m: dict[str, Any]) -> int:
+    """The message's time on the simulation clock: ``sim_time_us`` where the service mapped a live
+    device clock (:mod:`coop_sim.human.clocks`), else ``device_time_us`` (a replay: device = simulation time)."""
+    device = integer(m, "device_time_us", 0, MAX_INT)
+    return integer(m, "sim_time_us", 0, MAX_INT) if "sim_time_us" in m else device
 
 
 def gaze_message(s: GazeSample) -> dict[str, Any]:

@@ -34,6 +34,7 @@ LIMITS: dict[str, tuple[int, int]] = {
     "button": (4096, 2),
     "sync": (4096, 2),
     "clock": (4096, 2),
+    "offset": (4096, 2),
     "feedback": (16384, 3),
     "scene": (1 << 20, 6),
 }

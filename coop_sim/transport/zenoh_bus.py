@@ -19,6 +19,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -47,11 +48,20 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def config(role: str, port: int) -> zenoh.Config:
-    """The config of ``services/<role>.json5`` with the loopback port replaced and the role's
-    password (and, for the listening service, the dictionary of the users it accepts) inserted."""
-    path = zenoh_config_file(role)
-    text = path.read_text().replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{check_port(port)}")
+def config(role: str, port: int, file: Path | str | None = None) -> zenoh.Config:
+    """The config of ``services/<role>.json5`` with the loopback port replaced, or ``file``
+    (``--zenoh-config FILE``, e.g. the LAN pair in ``services/lan/``) with its endpoints as they
+    are; in both the role's password (and, for the listening service, the dictionary of the users
+    it accepts) inserted."""
+    if file is not None:
+        path = Path(file)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise PeerError(f"--zenoh-config {file}: cannot read it ({exc.strerror or exc}); give a Zenoh config file (JSON5)") from None
+    else:
+        path = zenoh_config_file(role)
+        text = path.read_text().replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{check_port(port)}")
     if role == "cosim":
         pw = credentials.load()
         users = credentials.dictionary_file({r: pw[r] for r in ("bridge", "hmi")})
@@ -61,17 +71,20 @@ def config(role: str, port: int) -> zenoh.Config:
         secret = credentials.password(role)
     if '"$PASSWORD"' not in text:
         raise PeerError(f'{path}: no transport.auth.usrpwd.password "$PASSWORD" to fill in; restore the file from the repository')
-    return zenoh.Config.from_json5(text.replace('"$PASSWORD"', json.dumps(secret)))
+    try:
+        return zenoh.Config.from_json5(text.replace('"$PASSWORD"', json.dumps(secret)))
+    except Exception as exc:  # zenoh raises its own error type for a bad config
+        raise PeerError(f"{path}: not a valid Zenoh config ({str(exc).splitlines()[0][:200]})") from None
 
 
 class PortInUse(PeerError):
     """The Zenoh port to listen on is taken."""
 
 
-def open_session(role: str, port: int) -> zenoh.Session:
+def open_session(role: str, port: int, file: Path | str | None = None) -> zenoh.Session:
     """A Zenoh session of ``role``; a port in use or refused config becomes a :class:`PeerError`
     that says what to do."""
-    cfg = config(role, port)
+    cfg = config(role, port, file)
     try:
         return zenoh.open(cfg)
     except zenoh.ZError as exc:
@@ -127,10 +140,14 @@ class ServiceBus:
     counted in its syncs must have arrived; a sync past the last published clock is refused.
     """
 
-    def __init__(self, session_name: str, port: int | None) -> None:
-        """Listens on ``port``; None: a free loopback port (``self.port``)."""
+    def __init__(self, session_name: str, port: int | None, config_file: Path | str | None = None) -> None:
+        """Listens on ``port``; None: a free loopback port (``self.port``); ``config_file``: a Zenoh
+        config used with its own endpoints (``--zenoh-config``)."""
         self.name = session_name
-        if port is None:
+        if config_file is not None:
+            self.port = port or 0
+            self.session = open_session("cosim", self.port, config_file)
+        elif port is None:
             for attempt in range(5):  # another process may take the free port before we listen
                 self.port = free_port()
                 try:
@@ -152,6 +169,7 @@ class ServiceBus:
             self.gaze_sub = self.session.declare_subscriber(key(session_name, wire.GAZE), lambda s: self._arrived.put("gaze", s))
             self.button_sub = self.session.declare_subscriber(key(session_name, wire.BUTTON), lambda s: self._arrived.put("button", s))
             self.sync_sub = self.session.declare_subscriber(key(session_name, wire.SYNC), lambda s: self._arrived.put("sync", s))
+            self.offset_sub = self.session.declare_subscriber(key(session_name, wire.OFFSETS), zenoh.handlers.RingChannel(64))
             self.alive_sub = self.session.liveliness().declare_subscriber(
                 key(session_name, wire.BRIDGE_TOKENS), history=True, handler=zenoh.handlers.FifoChannel(64)
             )
@@ -325,6 +343,13 @@ class ServiceBus:
         out, self._inbox = self._inbox, []
         return out
 
+    def drain_offsets(self) -> list[bytes]:
+        """The bridges' clock-offset messages since the last call (decoded by the caller)."""
+        out = []
+        while (s := self.offset_sub.try_recv()) is not None:
+            out.append(s.payload.to_bytes())
+        return out
+
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
         self.feedback_pub.put(json.dumps({"schema": FEEDBACK_SCHEMA, **feedback}))
 
@@ -343,8 +368,10 @@ class HmiBus:
         on_scene: Callable[[bytes], None],
         on_feedback: Callable[[bytes], None],
         on_presence: Callable[[str, bool], None],
+        config_file: Path | str | None = None,
     ) -> None:
-        self.session = open_session("hmi", port)
+        self._port, self._config_file = port, config_file
+        self.session = open_session("hmi", port, config_file)
         try:
             self.scene_sub = self.session.declare_subscriber(key(session_name, wire.SCENE), lambda s: on_scene(s.payload.to_bytes()))
             self.feedback_sub = self.session.declare_subscriber(
@@ -359,8 +386,50 @@ class HmiBus:
         except Exception:
             self.session.close()
             raise
+        self._session_name = session_name
         self._viewer_key = key(session_name, wire.VIEWER_TOKEN)
         self._viewer_token: Any = None
+        self._input: zenoh.Session | None = None
+        self._tokens: dict[str, Any] = {}
+
+    def enable_input(self, on_clock: Callable[[int], None]) -> None:
+        """Be the bridge of the driver view's input: its presses (and, as the pointer-as-gaze source,
+        its pointer) go out on ``button``/``gaze`` and the clock offsets on ``offset/<name>``, from a
+        session of the *bridge* role (only the bridge may speak for the driver: the access-control
+        list of the service); ``on_clock(t_us)`` gets the service's clock (on Zenoh's thread)."""
+        s = self._input = open_session("bridge", self._port, self._config_file)
+        self._input_pubs = {
+            "gaze": s.declare_publisher(key(self._session_name, wire.GAZE), express=True),
+            "button": s.declare_publisher(
+                key(self._session_name, wire.BUTTON), express=True, congestion_control=zenoh.CongestionControl.BLOCK
+            ),
+        }
+
+        def clock(sample: zenoh.Sample) -> None:
+            try:
+                m = decode(sample.payload.to_bytes(), "clock")
+                schema(m, CLOCK_SCHEMA)
+                on_clock(integer(m, "t_us"))
+            except BadMessage:
+                pass
+
+        self.clock_sub = s.declare_subscriber(key(self._session_name, wire.CLOCK), clock)
+
+    def set_bridge(self, name: str, online: bool) -> None:
+        """Declare (or undeclare) the liveliness token ``bridge/<name>`` of an input source."""
+        if self._input is None:
+            return
+        if online and name not in self._tokens:
+            self._tokens[name] = self._input.liveliness().declare_token(bridge_token(self._session_name, name))
+        elif not online and name in self._tokens:
+            self._tokens.pop(name).undeclare()
+
+    def publish_input(self, topic: str, message: dict[str, Any]) -> None:
+        self._input_pubs[topic].put(json.dumps(message))
+
+    def publish_offset(self, name: str, message: dict[str, Any]) -> None:
+        if self._input is not None:
+            self._input.put(wire.offset_key(self._session_name, name), json.dumps(message))
 
     def set_viewing(self, viewing: bool) -> None:
         """Announce (liveliness token ``hmi/viewer``) whether a browser has the page open."""
@@ -371,6 +440,8 @@ class HmiBus:
             self._viewer_token = None
 
     def close(self) -> None:
+        if self._input is not None:
+            self._input.close()
         self.session.close()
 
 
@@ -378,9 +449,9 @@ class BridgeBus:
     """The eye-tracker bridge side: publishes gaze, buttons and sync (each stamped with ``source``,
     the bridge's name); follows the clock (checked: bad clock messages are counted in ``bad``)."""
 
-    def __init__(self, session_name: str, port: int, bridge_name: str = "replay") -> None:
-        self.bridge_name = bridge_name
-        self.session = open_session("bridge", port)
+    def __init__(self, session_name: str, port: int, bridge_name: str = "replay", config_file: Path | str | None = None) -> None:
+        self.session_name, self.bridge_name = session_name, bridge_name
+        self.session = open_session("bridge", port, config_file)
         try:
             # express: sent at once, not batched (a press must not wait for a batch to fill);
             # everything blocks rather than drops under congestion (lockstep counts every message)
@@ -415,6 +486,11 @@ class BridgeBus:
         else:
             self.button_pub.put(payload)
             self.unsynced[1] += 1
+
+    def publish_offset(self, offset_us: int, **extra: Any) -> None:
+        """This bridge's device clock offset to the simulation clock (``coop/v1/S/offset/<name>``)."""
+        msg = {"schema": wire.OFFSET_SCHEMA, "source": self.bridge_name, "offset_us": int(offset_us), **extra}
+        self.session.put(wire.offset_key(self.session_name, self.bridge_name), json.dumps(msg))
 
     def sync(self, up_to_us: int) -> None:
         """Everything up to ``up_to_us`` is published: that many gaze samples and buttons since the
