@@ -8,10 +8,11 @@ messages; the pointer: the page's clock against the HMI service's, plus the HMI 
 to the clock messages), and publishes the same offset on ``coop/v1/S/offset/<source>``
 (``coop.clock-offset/1``). The service maps ``sim_time_us = device_time_us + clock_offset_us``.
 
-A message without ``source`` is the replay bridge's: its device times are simulation times (a
-recorded session). A message with a source but no offset, or one whose simulation time is more
-than ``tolerance_s`` from the service's clock, is refused: counted per reason and logged (the first
-of each reason, then every 100th), never used.
+A message with no offset (none in it, none published for its source) is taken as stamped in
+simulation time: the replay bridge's (a recorded session); the human input's clock window then
+refuses it if it is from the future or too old. A message whose mapped simulation time is more
+than ``tolerance_s`` from the service's clock, or whose offset is not an integer, is refused:
+counted per reason and logged (the first of each reason, then every 100th), never used.
 """
 
 from __future__ import annotations
@@ -66,10 +67,12 @@ class ClockMap:
         if isinstance(device, bool) or not isinstance(device, int):
             return message  # malformed: the parser says so
         off = message.get("clock_offset_us", self.offsets.get(str(src)))
+        if off is None:
+            # no offset in the message and none published for its source: stamped in simulation time
+            # (the replay bridge, a recorded session); the human input's own clock window judges it
+            return message
         if isinstance(off, bool) or not isinstance(off, int):
-            self._refuse(
-                "no offset", f"{topic} from {src!r} has no clock offset to the simulation clock (no clock_offset_us, none published)"
-            )
+            self._refuse("bad offset", f"{topic} from {src!r}: clock_offset_us must be an integer (microseconds), got {off!r}")
             return None
         sim_us = device + off
         now_us = round(now_s * 1e6)

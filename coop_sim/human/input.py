@@ -66,6 +66,8 @@ class HumanInput:
         self.history_s = self.limits.history_s
         self.samples: list[GazeSample] = []
         self._times: list[float] = []
+        self._gaze_sources: set[str] = set()
+        """The sources that sent gaze (a press of one of them is read with its own gaze)."""
         self.presses: deque[ButtonPress] = deque()
         self.stats = InputStats()
         self.bad = BadCounts()
@@ -107,6 +109,7 @@ class HumanInput:
         if not self._clock("gaze", s.t_s, now_s, past_s=self.history_s) or not self._first_time("gaze", s.source, s.seq):
             return
         self.stats.gaze += 1
+        self._gaze_sources.add(s.source)
         if self.samples and s.t_s < self._times[-1]:
             self.stats.out_of_order += 1
         i = bisect.bisect_right(self._times, s.t_s)
@@ -134,11 +137,16 @@ class HumanInput:
         return press.t_s < now_s - self.limits.max_press_age_s
 
     def window(self, t_press_s: float, window_s: float, source: str | None = None) -> list[GazeSample]:
-        """Valid samples in [t - window, t] (of ``source`` only, when given: a press is read with its
-        own bridge's gaze)."""
+        """Valid samples in [t - window, t]. With ``source``: a press is read with its own bridge's
+        gaze when that bridge sends gaze (the replay bridge, a tracker with its own button); a press
+        from a button-only source (the driver view's button, a console button) with the gaze of the
+        other sources (the eye tracker). Only the bridge may publish either (access control)."""
         lo = bisect.bisect_left(self._times, t_press_s - window_s)
         hi = bisect.bisect_right(self._times, t_press_s + 1e-9)
-        return [s for s in self.samples[lo:hi] if s.valid and (source is None or s.source == source)]
+        valid = [s for s in self.samples[lo:hi] if s.valid]
+        if source is None or source not in self._gaze_sources:
+            return valid
+        return [s for s in valid if s.source == source]
 
 
 def input_summary(*counts: BadCounts, duplicates: int = 0) -> dict[str, Any]:
