@@ -13,6 +13,11 @@ hash); done runs are skipped, failed ones retried. The workers are processes the
   kept, a run in progress leaves no visible file (and is redone next time);
 - a worker dies with the batch process, even when that is killed with SIGKILL (Linux
   ``PR_SET_PDEATHSIG``), and never waits on a pipe nobody writes.
+
+``--engine ray`` runs the same jobs as Ray tasks instead (:mod:`coop_sim.apps.ray_engine`); what is
+to do, a run's files and the combined summary are decided here for both engines. A job is one run:
+a scenario (with ``--set``-style overrides for a sweep's point), a mode and a seed, and the extra
+summary columns a sweep gives it (:class:`Job`).
 """
 
 from __future__ import annotations
@@ -24,15 +29,17 @@ import signal
 import sys
 import time
 from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
 from coop_sim import __version__
+from coop_sim.apps.jobs import Job, _params, execute_job, is_done
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import ScenarioError
-from coop_sim.results.run_files import BatchLayout, RunKey, variant_parameters
+from coop_sim.results.run_files import BatchLayout, RunKey
 from coop_sim.scenario import loader
 
 _PR_SET_PDEATHSIG = 1
@@ -49,20 +56,11 @@ def _die_with(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _params(source: str, seed: int) -> dict[str, Any]:
-    try:
-        return variant_parameters(loader.load(source, seed=seed))
-    except Exception:
-        return {}
-
-
 def worker_main(conn: Connection, parent_pid: int, root: str, sumo_outputs: tuple[str, ...]) -> None:
     """A worker process: runs the jobs it receives until told to stop (None) or the pipe closes."""
     _die_with(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the batch decides what a Ctrl-C does
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    from coop_sim.apps.runner import run_in_batch
-
     layout = BatchLayout(Path(root))
     while True:
         try:
@@ -71,21 +69,14 @@ def worker_main(conn: Connection, parent_pid: int, root: str, sumo_outputs: tupl
             return
         if job is None:
             return
-        source, key = job
-        try:
-            summary = run_in_batch(source, key, layout, sumo_outputs)
-            conn.send(("ok", key, float(summary["peak_decel_mps2"]), ""))
-        except Exception as exc:  # a failed run is recorded and the batch goes on
-            error = f"{type(exc).__name__}: {exc}"
-            layout.write_failed(key, error, _params(source, key.seed))
-            conn.send(("failed", key, None, error))
+        conn.send(execute_job(job, layout, sumo_outputs))
 
 
 @dataclass
 class _Worker:
     proc: Any
     conn: Connection
-    job: tuple[str, RunKey] | None = None
+    job: Job | None = None
 
 
 def _death_reason(exitcode: int | None) -> str:
@@ -164,43 +155,116 @@ def plan(scenarios: list[str], modes: list[str], seeds: int, jobs: int) -> list[
     return out
 
 
-def run_batch(
-    scenarios: list[str], modes: list[str], seeds: int, out: Path, jobs: int, force: bool = False, sumo_outputs: tuple[str, ...] = ()
-) -> int:
-    layout = BatchLayout(out)
-    todo: list[tuple[str, RunKey]] = []
-    skipped = 0
-    for source, name, sha in plan(scenarios, modes, seeds, jobs):
-        for m in modes:
-            for seed in range(seeds):
-                key = RunKey(name, m, seed)
-                if not force and layout.done(key, sha):
-                    skipped += 1  # resumable: a completed run is not redone (a failed or stale one is)
-                    continue
-                todo.append((source, key))
-    jobs = min(jobs, max(len(todo), 1))
-    print(f"batch: {len(todo)} runs to do, {skipped} already done, {jobs} worker process(es) -> {out}/", flush=True)
-    t0 = time.perf_counter()
-    failed = finished = 0
-    queue = deque(todo)
-    pool = _Pool(jobs, out, sumo_outputs)
+ENGINES = ("local", "ray")
 
-    def report(key: RunKey, status: str, peak: float | None, error: str) -> None:
-        nonlocal failed, finished
-        finished += 1
-        failed += status != "ok"
-        elapsed = time.perf_counter() - t0
-        eta = elapsed / finished * (len(todo) - finished)
+
+class Progress:
+    """One line per finished run (either engine), with the elapsed time and an estimate of what is left."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.finished = self.failed = 0
+        self.t0 = time.perf_counter()
+
+    def __call__(self, key: RunKey, status: str, peak: float | None, error: str) -> None:
+        self.finished += 1
+        self.failed += status != "ok"
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / self.finished * (self.total - self.finished)
         what = f"peak decel {peak:.2f} m/s^2" if status == "ok" and peak is not None else f"FAILED: {error}"
         print(
-            f"[{finished}/{len(todo)}] {key.scenario} {key.mode} seed {key.seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)",
+            f"[{self.finished}/{self.total}] {key.scenario} {key.mode} seed {key.seed}: {what} ({elapsed:.0f} s elapsed, ~{eta:.0f} s left)",
             flush=True,
         )
+
+
+def batch_jobs(scenarios: list[str], modes: list[str], seeds: int, jobs: int) -> list[Job]:
+    """scenarios x modes x seeds as jobs (checked as :func:`plan` checks them)."""
+    return [
+        Job(source, RunKey(name, m, seed), sha)
+        for source, name, sha in plan(scenarios, modes, seeds, jobs)
+        for m in modes
+        for seed in range(seeds)
+    ]
+
+
+def run_batch(
+    scenarios: list[str],
+    modes: list[str],
+    seeds: int,
+    out: Path,
+    jobs: int,
+    force: bool = False,
+    sumo_outputs: tuple[str, ...] = (),
+    engine: str = "local",
+    address: str | None = None,
+) -> int:
+    return run_jobs(batch_jobs(scenarios, modes, seeds, jobs), out, jobs, force, sumo_outputs, engine=engine, address=address)
+
+
+def run_jobs(
+    all_jobs: Sequence[Job],
+    out: Path,
+    jobs: int,
+    force: bool = False,
+    sumo_outputs: tuple[str, ...] = (),
+    *,
+    engine: str = "local",
+    address: str | None = None,
+    what: str = "batch",
+) -> int:
+    """Run what is not done yet on an engine, then the combined summary; the exit code (0 ok, 1 a
+    run failed, 130 interrupted)."""
+    if engine not in ENGINES:
+        raise ScenarioError(f"--engine {engine!r}: use one of {', '.join(ENGINES)}")
+    if jobs < 1:
+        raise ScenarioError(f"--jobs {jobs}: give at least 1 worker process")
+    out = out.resolve()  # the workers (Ray: on other nodes) write here
+    layout = BatchLayout(out)
+    todo = [j for j in all_jobs if force or not is_done(layout, j)]  # resumable: a completed run is not redone (a failed or stale one is)
+    skipped = len(all_jobs) - len(todo)
+    progress = Progress(len(todo))
+    if engine == "ray":
+        from coop_sim.apps.ray_engine import run_on_ray
+
+        print(
+            f"{what}: {len(todo)} runs to do, {skipped} already done, Ray tasks on {address or 'a local Ray instance'} -> {out}/",
+            flush=True,
+        )
+        interrupted = run_on_ray(todo, out, sumo_outputs, progress, address=address, max_workers=jobs if address is None else None)
+    else:
+        jobs = min(jobs, max(len(todo), 1))
+        print(f"{what}: {len(todo)} runs to do, {skipped} already done, {jobs} worker process(es) -> {out}/", flush=True)
+        interrupted = _run_local(todo, out, jobs, sumo_outputs, layout, progress)
+    rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
+    if interrupted:
+        print(
+            f"{what}: interrupted; {progress.finished} finished runs are kept ({rows} in {layout.combined}), run the same command again to resume",
+            file=sys.stderr,
+            flush=True,
+        )
+        return 130
+    print(
+        f"results: {out}/summary/, ego/, vehicles/, events/ (hive-partitioned scenario=/mode=/seed=), {rows} runs in {layout.combined}, {progress.failed} failed"
+    )
+    return 1 if progress.failed else 0
+
+
+def _run_local(
+    todo: Sequence[Job],
+    out: Path,
+    jobs: int,
+    sumo_outputs: tuple[str, ...],
+    layout: BatchLayout,
+    report: Callable[[RunKey, str, float | None, str], None],
+) -> bool:
+    """The jobs on this machine's worker processes; True if interrupted (Ctrl-C, SIGTERM)."""
+    queue = deque(todo)
+    pool = _Pool(jobs, out, sumo_outputs)
 
     def assign(w: _Worker) -> None:
         w.job = queue.popleft() if queue else None
         if w.job is not None:
-            layout.clear(w.job[1])  # what an interrupted attempt left
             w.conn.send(w.job)
 
     interrupted = False
@@ -223,10 +287,9 @@ def run_batch(
                 if w.proc.sentinel in ready or not w.proc.is_alive():
                     w.proc.join()
                     assert w.job is not None
-                    source, key = w.job
                     error = _death_reason(w.proc.exitcode)
-                    layout.write_failed(key, error, _params(source, key.seed))
-                    report(key, "failed", None, error)
+                    layout.write_failed(w.job.key, error, _params(w.job))
+                    report(w.job.key, "failed", None, error)
                     w.conn.close()
                     pool.workers.remove(w)
                     if queue:
@@ -235,15 +298,4 @@ def run_batch(
         interrupted = True
     finally:
         pool.stop(now=interrupted or sys.exc_info()[0] is not None)
-    rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
-    if interrupted:
-        print(
-            f"batch: interrupted; {finished} finished runs are kept ({rows} in {layout.combined}), run the same command again to resume",
-            file=sys.stderr,
-            flush=True,
-        )
-        return 130
-    print(
-        f"results: {out}/summary/, ego/, vehicles/, events/ (hive-partitioned scenario=/mode=/seed=), {rows} runs in {layout.combined}, {failed} failed"
-    )
-    return 1 if failed else 0
+    return interrupted

@@ -53,7 +53,22 @@ def cmd_batch(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the batch as Ctrl-C does
     scenarios = [s for s in args.scenarios.split(",") if s]
     modes = [m for m in args.modes.split(",") if m]
-    return run_batch(scenarios, modes, args.seeds, Path(args.out), args.jobs, args.force, _sumo_outputs(args.sumo_output))
+    outputs = _sumo_outputs(args.sumo_output)
+    return run_batch(scenarios, modes, args.seeds, Path(args.out), args.jobs, args.force, outputs, engine=args.engine, address=args.address)
+
+
+def _engine_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--engine",
+        choices=("local", "ray"),
+        default="local",
+        help="local: this machine's worker processes (--jobs); ray: one Ray task per run (pip install 'coop-sim[ray]')",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="--engine ray: the Ray cluster to join (e.g. auto, or HEAD_IP:6379); default: a Ray instance of this machine with --jobs CPUs",
+    )
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -147,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--sumo-output", default=None, metavar="fcd,ssm,lanechange", help=SUMO_OUTPUT_HELP + " (OUT/sumo/scenario=/mode=/seed=/)"
     )
+    _engine_arguments(b)
     b.set_defaults(func=cmd_batch)
     ex = sub.add_parser(
         "export-sumocfg", help="write a scenario as a .sumocfg with its network, vehicle types and routes (sumo-gui opens it)"

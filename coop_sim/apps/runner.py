@@ -84,9 +84,19 @@ def run_one(
     return result.summary
 
 
-def run_in_batch(path: str, key: RunKey, layout: BatchLayout, sumo_outputs: Sequence[str] = ()) -> dict[str, Any]:
-    """One run of a batch, written into the batch's datasets (the summary last); returns its summary row."""
+def run_in_batch(
+    path: str,
+    key: RunKey,
+    layout: BatchLayout,
+    sumo_outputs: Sequence[str] = (),
+    *,
+    overrides: Sequence[str] = (),
+    columns: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """One run of a batch, written into the batch's datasets (the summary last); returns its summary
+    row. ``overrides`` as ``--set`` gives them; ``columns`` are added to the summary (a sweep's point)."""
     with _sumo_output_files(sumo_outputs, layout.root / "sumo") as files:
-        result = execute(path, key.mode, key.seed, [], sumo_outputs=files)
+        result = execute(path, key.mode, key.seed, overrides, sumo_outputs=files)
+        result.summary.update(columns or {})
         layout.write(result, key, files)
     return result.summary

@@ -88,6 +88,11 @@ def _kinds(row: dict[str, Any]) -> dict[str, str]:
     for k, v in row.items():
         if k.startswith(PARAM_PREFIX) and isinstance(v, str):
             kinds[k] = "str"
+        elif k.startswith("sweep"):  # the columns a sweep adds (its name, point and scenario)
+            if isinstance(v, str):
+                kinds[k] = "str"
+            elif isinstance(v, int) and not isinstance(v, bool):
+                kinds[k] = "int"
     return kinds
 
 

@@ -33,6 +33,7 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "aiohttp": "coop_sim.hmi.server",
     "playwright": "coop_sim.apps.screenshots",
     "sumolib": "coop_sim.sim.sumo_files",
+    "ray": "coop_sim.apps.ray_engine",
 }
 #: Pure stages: never import an adapter library, even through a lower layer's adapter module.
 PURE = ("world", "perception", "prediction", "planning", "human", "results.metrics", "results.recording")

@@ -1,0 +1,101 @@
+"""``coop-sim batch|sweep --engine ray [--address ADDR]``: the batch's jobs as Ray tasks.
+
+Ray schedules, retries and shows them (its dashboard, where installed with ``ray[default]``); this
+module only submits one task per run and reports each as it finishes. What is to do (resume), a
+run's files and the combined summary are :mod:`coop_sim.apps.batch`'s, the same as the local pool's.
+
+- One run per task, one CPU per task: a Ray worker process runs one task at a time, so one libsumo
+  simulation per process. Each run closes its simulation when it ends, failed or not (the loop's
+  ``finally``), so the next task on that worker starts from a reset libsumo, as a worker of the
+  local pool does. ``fresh_workers=True`` (``max_calls=1``) gives every task a new process instead.
+- The workers write the run into the output dataset themselves (``OUT`` must be a filesystem every
+  node mounts at the same path: NFS, CephFS, a hostPath or a ReadWriteMany volume under KubeRay);
+  only the status and the peak deceleration travel back through Ray. Files appear complete, the
+  summary last, so a run is either done or invisible.
+- A worker process killed mid-run (OOM killer, a node lost, ``kill -9``) is a system failure: Ray
+  runs the task again (``max_retries``) on a fresh worker, which first removes what the killed
+  attempt left. When the retries are spent, the run is recorded as failed, as the local pool
+  records a dead worker's run.
+- Ctrl-C, SIGTERM or a killed driver: Ray cancels the job's tasks; finished runs are kept and the
+  same command resumes.
+
+An object store instead of a shared filesystem would plug in where the files are written
+(:func:`coop_sim.results.parquet_io.write_files`): ``pyarrow.fs.S3FileSystem`` /
+``GcsFileSystem`` (or ``FileSystem.from_uri("s3://bucket/out")``) and ``pq.write_table(...,
+filesystem=fs)``, the atomic rename replaced by writing each object once (an object appears whole)
+with the summary still last, and :class:`~coop_sim.results.run_files.BatchLayout`'s ``exists`` /
+``glob`` / ``rmtree`` done through ``fs.get_file_info`` / ``fs.delete_dir``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import ray
+
+from coop_sim.apps.jobs import Job, _params, execute_job
+from coop_sim.results.run_files import BatchLayout, RunKey
+
+#: Ray runs a task again this many times when its worker process dies (not when the run raises:
+#: a run that raises is recorded as failed, as the local pool does).
+MAX_RETRIES = 3
+
+
+def _run_task(job: Job, root: str, sumo_outputs: tuple[str, ...]) -> tuple[str, RunKey, float | None, str]:
+    return execute_job(job, BatchLayout(Path(root)), sumo_outputs)
+
+
+def _runtime_env() -> dict[str, Any] | None:
+    """This checkout's modules for the workers when it is put first with PYTHONPATH (a development tree)."""
+    path = os.environ.get("PYTHONPATH")
+    return {"env_vars": {"PYTHONPATH": path}} if path else None
+
+
+def run_on_ray(
+    todo: Sequence[Job],
+    out: Path,
+    sumo_outputs: tuple[str, ...],
+    report: Callable[[RunKey, str, float | None, str], None],
+    *,
+    address: str | None = None,
+    max_workers: int | None = None,
+    fresh_workers: bool = False,
+) -> bool:
+    """Run the jobs as Ray tasks on the cluster at ``address`` (None: a Ray instance of this machine
+    with ``max_workers`` CPUs); True if interrupted. Each run is reported as it finishes."""
+    if not todo:
+        return False
+    ray.init(
+        address=address,
+        num_cpus=max_workers if address is None else None,
+        runtime_env=_runtime_env(),
+        log_to_driver=False,
+        include_dashboard=False if address is None else None,
+    )
+    try:
+        task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False, max_calls=1 if fresh_workers else 0)(_run_task)
+        pending: dict[Any, Job] = {task.remote(job, str(out), sumo_outputs): job for job in todo}
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    job = pending.pop(ref)
+                    try:
+                        status, key, peak, error = ray.get(ref)
+                    except ray.exceptions.RayError as exc:  # the retries are spent (the worker died each time) or the task was lost
+                        error = (
+                            f"WorkerDied: {type(exc).__name__} after {MAX_RETRIES} retries: {str(exc).splitlines()[0] if str(exc) else ''}"
+                        )
+                        BatchLayout(out).write_failed(job.key, error, _params(job))
+                        status, key, peak = "failed", job.key, None
+                    report(key, status, peak, error)
+        except KeyboardInterrupt:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            return True
+        return False
+    finally:
+        ray.shutdown()
