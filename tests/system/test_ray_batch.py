@@ -1,0 +1,124 @@
+"""``coop-sim batch --engine ray`` on a real Ray cluster of two nodes on this machine: the same
+dataset as the local pool (timing columns aside), resumable the same way, and a worker killed in
+the middle of a run is retried by Ray and leaves no partial run.
+
+No sleeps race a process: the kill waits (with a deadline) for a worker process whose title says it
+is running a run, and the batch is waited for to its end.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from coop_sim.contracts.columns import TIMING_COLUMNS
+from tests.helpers import wait_until
+from tests.system.test_batch import long_scenario
+
+ray = pytest.importorskip("ray")
+from ray.cluster_utils import Cluster  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+CLI = [sys.executable, "-m", "coop_sim.apps.cli"]
+TABLES = ("summary", "ego", "vehicles", "events")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A head node and a worker node, one CPU each (two raylets: tasks are spread over both)."""
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    c.add_node(num_cpus=1)
+    c.wait_for_nodes()
+    try:
+        yield c
+    finally:
+        c.shutdown()
+
+
+def batch(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [*CLI, "batch", "--out", str(out), *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=600)
+
+
+def dataset(out: Path) -> dict[str, list[tuple]]:
+    """Every file of every run, its rows sorted, the timing columns left out."""
+    found: dict[str, list[tuple]] = {}
+    for table in TABLES:
+        for p in sorted((out / table).glob("scenario=*/mode=*/seed=*/*.parquet")):
+            tab = pq.ParquetFile(p).read()
+            tab = tab.drop_columns([c for c in tab.column_names if c in TIMING_COLUMNS])
+            found[p.relative_to(out).as_posix()] = sorted(tuple(r.values()) for r in tab.to_pylist())
+    return found
+
+
+def same(a: list[tuple], b: list[tuple]) -> bool:
+    return pa.array([repr(r) for r in a]).equals(pa.array([repr(r) for r in b]))
+
+
+def test_ray_engine_writes_the_local_pools_dataset_and_resumes(cluster, tmp_path) -> None:
+    args = ("--scenarios", "s2_sports_car", "--modes", "reactive,automated", "--seeds", "2")
+    local = batch(tmp_path / "local", *args, "--jobs", "2")
+    assert local.returncode == 0, local.stdout + local.stderr
+    on_ray = batch(tmp_path / "ray", *args, "--engine", "ray", "--address", cluster.address)
+    assert on_ray.returncode == 0, on_ray.stdout + on_ray.stderr
+    assert "4 runs to do, 0 already done" in on_ray.stdout
+    assert on_ray.stdout.count("peak decel") == 4, "progress: one line per finished run"
+    a, b = dataset(tmp_path / "local"), dataset(tmp_path / "ray")
+    assert sorted(a) == sorted(b) and len(a) == 16
+    differ = [k for k in a if not same(a[k], b[k])]
+    assert not differ, f"files that differ between the engines: {differ}"
+    rows = pq.ParquetFile(tmp_path / "ray" / "runs.parquet").read()
+    assert rows.num_rows == 4 and set(rows.column("status").to_pylist()) == {"ok"}
+    # resumable exactly as the local pool: done runs are skipped, one more seed is run
+    again = batch(tmp_path / "ray", "--scenarios", "s2_sports_car", "--modes", "reactive,automated", "--seeds", "3", "--engine", "ray",
+                  "--address", cluster.address)  # fmt: skip
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "2 runs to do, 4 already done" in again.stdout
+
+
+def _running_task_pids() -> list[int]:
+    """Ray worker processes that are running a run now (Ray titles them ``ray::<function>``)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                cmd = Path(f"/proc/{entry}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if cmd.startswith(b"ray::_run_task"):
+                out.append(int(entry))
+    return out
+
+
+def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, tmp_path) -> None:
+    scenario = long_scenario(tmp_path)  # many seconds of wall time: the kill finds it running
+    out = tmp_path / "killed"
+    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(scenario), "--modes", "automated", "--engine", "ray",
+           "--address", cluster.address]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        pids = wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run")
+        os.kill(pids[0], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stdout + stderr
+    assert "[1/1] long_s2 automated seed 0: peak decel" in stdout, stdout
+    rows = pq.ParquetFile(out / "runs.parquet").read().to_pylist()
+    assert [r["status"] for r in rows] == ["ok"], "Ray ran the task again and it finished"
+    assert not list(out.rglob("*.tmp")), "the killed attempt left no temporary file"
+    assert sorted(p.name for p in out.rglob("*.parquet") if p.name != "runs.parquet") == [
+        "ego.parquet",
+        "events.parquet",
+        "summary.parquet",
+        "vehicles.parquet",
+    ]
