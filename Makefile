@@ -44,7 +44,7 @@ run: $(STAMP) ## the main job: the paper's three scenarios in all modes (3 seeds
 
 batch: $(STAMP) ## the full families (21 seeds each, all modes), the intervention-timing sweep and the report, in results/batch/
 	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 21 --jobs 2 --out results/batch
-	$(VENV)/bin/coop-sim sweep --scenarios s2_sports_car,s3_ramp_merge --seeds 3 --out results/batch
+	$(VENV)/bin/coop-sim sweep sweeps/intervention_timing.toml --out results/batch --jobs 2
 	$(VENV)/bin/coop-sim report results/batch
 
 demo: $(STAMP) $(HMI_DEPS) ## live demo: co-simulation (s2, wall clock), replay bridge and HMI; prints the URL, Ctrl-C stops all three

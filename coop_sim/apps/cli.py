@@ -2,7 +2,8 @@
 
 coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
 coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
-coop-sim report DATASET | sweep ... | make-gaze
+coop-sim sweep FILE --out DIR [--engine local|ray] [--address ADDR]
+coop-sim report DATASET | make-gaze
 coop-sim serve [SCENARIO] --session S --zenoh-port P [--repeat]   (live co-simulation service)
 coop-sim hmi --port H [--replay RUN_DIR|BATCH_OUT]                 (the driver HMI web service; a batch: a run picker)
 coop-sim export-sumocfg SCENARIO --out DIR                         (the scenario for sumo-gui)
@@ -106,12 +107,13 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """Cooperative runs with the press moved earlier and later: the benefit against the press time."""
+    """A sweep file (scenarios, modes, seeds, parameter axes) as runs of a batch dataset."""
+    import signal
+
     from coop_sim.apps.sweep import run_sweep
 
-    path = run_sweep(args.scenarios.split(","), [float(x) for x in args.leads.split(",")], args.seeds, Path(args.out))
-    print(f"sweep: {path}")
-    return 0
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the sweep as Ctrl-C does
+    return run_sweep(Path(args.file), Path(args.out), args.jobs, engine=args.engine, address=args.address, force=args.force)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -175,11 +177,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="HTML report of a batch dataset (DATASET/report/index.html)")
     rp.add_argument("dataset")
     rp.set_defaults(func=cmd_report)
-    sw = sub.add_parser("sweep", help="intervention timing: cooperative runs with the press earlier and later")
-    sw.add_argument("--scenarios", default="s2_sports_car,s3_ramp_merge")
-    sw.add_argument("--leads", default="0,1,2,3,4,5,6", help="press this many seconds before the cut-in")
-    sw.add_argument("--seeds", type=int, default=1)
-    sw.add_argument("--out", required=True)
+    sw = sub.add_parser(
+        "sweep", help="a sweep file (TOML: scenarios, modes, seeds, grid or Latin hypercube axes) as runs of a batch dataset"
+    )
+    sw.add_argument("file", help="the sweep file, e.g. sweeps/intervention_timing.toml")
+    sw.add_argument("--out", required=True, help="the batch dataset to add the runs to")
+    sw.add_argument("--jobs", type=int, default=2, help="local: worker processes (one libsumo each); ray without --address: CPUs")
+    sw.add_argument("--force", action="store_true", help="redo runs that are already done")
+    _engine_arguments(sw)
     sw.set_defaults(func=cmd_sweep)
     g = sub.add_parser("make-gaze", help="record the virtual driver's gaze sessions (gaze/<scenario>.gaze.jsonl)")
     g.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))

@@ -12,7 +12,7 @@ from typing import Any
 from coop_sim.cosim.runs import default_source, run_mode, sumo_backend
 from coop_sim.cosim.sessions import session_for
 from coop_sim.human.session import write_session
-from coop_sim.results.run_files import BatchLayout, RunKey, RunResult, write_result
+from coop_sim.results.run_files import BatchLayout, RunKey, RunResult, param_column, value_at, write_result
 from coop_sim.scenario import loader
 
 
@@ -97,6 +97,12 @@ def run_in_batch(
     row. ``overrides`` as ``--set`` gives them; ``columns`` are added to the summary (a sweep's point)."""
     with _sumo_output_files(sumo_outputs, layout.root / "sumo") as files:
         result = execute(path, key.mode, key.seed, overrides, sumo_outputs=files)
-        result.summary.update(columns or {})
+        extra = dict(columns or {})
+        for axis in str(extra.get("sweep_axes") or "").split(","):  # a sweep's axes: the value this run used
+            if axis:
+                value = value_at(result.scenario.resolved, axis)
+                is_number = isinstance(value, int | float) and not isinstance(value, bool)
+                extra.setdefault(param_column(axis), float(value) if is_number else None if value is None else str(value))
+        result.summary.update(extra)
         layout.write(result, key, files)
     return result.summary

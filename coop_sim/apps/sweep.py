@@ -1,32 +1,192 @@
-"""``coop-sim sweep``: the intervention-timing experiment, cooperative runs with the press moved
-earlier and later, and the benefit (automated minus cooperative peak braking) against the press time."""
+"""``coop-sim sweep FILE``: a sweep file (TOML) expanded into the runs of a batch dataset.
+
+A sweep names scenarios, modes, seeds and parameter axes over any dotted scenario path (``--set``
+paths: ``driver.press_before_cut_in_s``, ``sensor.position_noise_m``, ``ego.speed_mps``, ...)::
+
+    name = "intervention_timing"
+    scenarios = ["s2_sports_car", "s3_ramp_merge"]
+    modes = ["cooperative"]
+    seeds = 3                        # seeds 0..2 (0 is the nominal scenario), or a list [0, 4, 7]
+    baseline_modes = ["automated"]   # each scenario and seed once more, without the axes (the reference)
+    design = "grid"                  # every combination of the axes' values; "lhs": a Latin hypercube
+    [set]                            # overrides of every run (e.g. duration_s = 12.0)
+    [axes]
+    "driver.press_before_cut_in_s" = [0.0, 1.0, 2.0]          # grid: the values
+    # "sensor.position_noise_m" = { low = 0.0, high = 1.0 }   # lhs: the range (samples = N, sample_seed = 0)
+
+Each point of the design is a variant of each scenario: its runs go into the batch layout as
+scenario ``<scenario>~p<point>`` (the baseline: ``<scenario>~base``), so the dataset, the resume
+and the engines (``--engine local|ray``) are the batch's. Their summaries carry ``sweep`` (its
+name), ``sweep_scenario`` (the scenario), ``sweep_point`` (-1 for the baseline), ``sweep_axes``
+(the paths, comma-separated) and one ``param_*`` column per axis with the value the run used. A run
+is done if its summary says so and has the same axis values: change an axis and those points run again.
+"""
 
 from __future__ import annotations
 
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from coop_sim.cosim.runs import run_mode, sumo_backend
-from coop_sim.cosim.sessions import generate_session
-from coop_sim.human.sources import ReplaySource
-from coop_sim.results import parquet_io
+import numpy as np
+
+from coop_sim.apps.jobs import Job
+from coop_sim.contracts.columns import MODES
+from coop_sim.contracts.errors import ScenarioError
+from coop_sim.results.run_files import RunKey, param_column
 from coop_sim.scenario import loader
 
+DESIGNS = ("grid", "lhs")
+_KEYS = {"name", "scenarios", "modes", "seeds", "baseline_modes", "design", "samples", "sample_seed", "set", "axes"}
 
-def run_sweep(scenarios: list[str], leads_s: list[float], seeds: int, out: Path) -> Path:
-    rows = []
-    for name in scenarios:
-        for seed in range(seeds):
-            auto = run_mode(loader.load(name, seed=seed), "automated")
-            for lead in leads_s:
-                sc = loader.load(name, seed=seed, overrides=[f"driver.press_before_cut_in_s={lead}"])
-                coop = run_mode(sc, "cooperative", source=ReplaySource(generate_session(sc, sumo_backend())))
-                benefit = auto.summary["peak_decel_mps2"] - coop.summary["peak_decel_mps2"]
-                rows.append({"scenario": name, "seed": seed, "press_minus_cut_in_s": -lead, "peak_decel_automated_mps2": auto.summary["peak_decel_mps2"],
-                             "peak_decel_cooperative_mps2": coop.summary["peak_decel_mps2"], "benefit_mps2": benefit})  # fmt: skip
-                print(
-                    f"{name} seed {seed}: press {lead:g} s before the cut-in -> peak decel {coop.summary['peak_decel_mps2']:.2f} m/s^2 (saves {benefit:.2f})",
-                    flush=True,
-                )
-    path = out / "sweep.parquet"
-    parquet_io.write_rows(path, rows, {"scenario": "str", "seed": "int"}, {"coop_sim.sweep": "press time vs benefit"})
-    return path
+
+@dataclass(frozen=True, slots=True)
+class Sweep:
+    name: str
+    scenarios: tuple[str, ...]
+    modes: tuple[str, ...]
+    seeds: tuple[int, ...]
+    baseline_modes: tuple[str, ...]
+    fixed: tuple[str, ...]  # --set overrides of every run
+    axes: tuple[str, ...]
+    points: tuple[tuple[Any, ...], ...]  # one value per axis
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def latin_hypercube(ranges: list[tuple[float, float]], samples: int, seed: int) -> list[tuple[float, ...]]:
+    """``samples`` points: each axis's range cut into ``samples`` equal strata, one point in each
+    (a uniform draw within it), the strata of the axes paired by independent permutations."""
+    rng = np.random.default_rng(seed)
+    cols = []
+    for low, high in ranges:
+        u = (rng.permutation(samples) + rng.random(samples)) / samples
+        cols.append(low + u * (high - low))
+    return [tuple(round(float(c[i]), 9) for c in cols) for i in range(samples)]
+
+
+def load_sweep(path: Path) -> Sweep:
+    """Read and check a sweep file (every error names the file and the key)."""
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(f"{path}: {exc}") from exc
+    unknown = set(raw) - _KEYS
+    if unknown:
+        raise ScenarioError(f"{path}: unknown keys {sorted(unknown)}; a sweep file has {sorted(_KEYS)}")
+    name = str(raw.get("name") or path.stem)
+    scenarios = raw.get("scenarios")
+    if not isinstance(scenarios, list) or not scenarios or not all(isinstance(s, str) for s in scenarios):
+        raise ScenarioError(f"{path}: scenarios = [...] names at least one scenario")
+    modes = tuple(raw.get("modes", ["cooperative"]))
+    baseline = tuple(raw.get("baseline_modes", []))
+    for m in (*modes, *baseline):
+        if m not in MODES:
+            raise ScenarioError(f"{path}: unknown mode {m!r}; use any of {', '.join(MODES)}")
+    seeds_raw = raw.get("seeds", 1)
+    if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool) and seeds_raw >= 1:
+        seeds = tuple(range(seeds_raw))
+    elif isinstance(seeds_raw, list) and seeds_raw and all(isinstance(s, int) and s >= 0 for s in seeds_raw):
+        seeds = tuple(seeds_raw)
+    else:
+        raise ScenarioError(f"{path}: seeds = N (seeds 0..N-1, N >= 1) or a list of seeds >= 0, not {seeds_raw!r}")
+    fixed = tuple(f"{k}={_toml_value(v)}" for k, v in _flatten(raw.get("set", {}), path))
+    axes_raw = raw.get("axes", {})
+    if not isinstance(axes_raw, dict) or not axes_raw:
+        raise ScenarioError(f'{path}: [axes] names at least one dotted scenario path, e.g. "driver.press_before_cut_in_s" = [0.0, 2.0]')
+    axes = tuple(axes_raw)
+    design = raw.get("design", "grid")
+    if design == "grid":
+        values = []
+        for a in axes:
+            v = axes_raw[a]
+            if not isinstance(v, list) or not v:
+                raise ScenarioError(f"{path}: axes.{a}: a grid axis is a list of values, e.g. [0.0, 1.0, 2.0]")
+            values.append(v)
+        points = tuple(itertools.product(*values))
+    elif design == "lhs":
+        samples = raw.get("samples")
+        if not isinstance(samples, int) or samples < 1:
+            raise ScenarioError(f'{path}: design = "lhs" needs samples = N (N >= 1)')
+        ranges = []
+        for a in axes:
+            v = axes_raw[a]
+            if not isinstance(v, dict) or set(v) != {"low", "high"} or not float(v["low"]) <= float(v["high"]):
+                raise ScenarioError(f"{path}: axes.{a}: an lhs axis is {{ low = L, high = H }} with L <= H")
+            ranges.append((float(v["low"]), float(v["high"])))
+        points = tuple(latin_hypercube(ranges, samples, int(raw.get("sample_seed", 0))))
+    else:
+        raise ScenarioError(f"{path}: design {design!r}: use one of {', '.join(DESIGNS)}")
+    return Sweep(name, tuple(scenarios), modes, seeds, baseline, fixed, axes, points)
+
+
+def _flatten(table: Any, path: Path, prefix: str = "") -> list[tuple[str, Any]]:
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{path}: [set] is a table of scenario values")
+    out = []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out += _flatten(v, path, f"{prefix}{k}.")
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+def _column_value(v: Any) -> Any:
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else str(v)
+
+
+def sweep_jobs(sweep: Sweep) -> list[Job]:
+    """Every run of the sweep: scenarios x points x modes x seeds, and the baselines. Each point is
+    loaded once (seed 0) here, so a bad path or value fails before any run starts."""
+    width = len(str(max(len(sweep.points) - 1, 0)))
+    axes_text = ",".join(sweep.axes)
+    jobs: list[Job] = []
+    seen: set[str] = set()
+    for source in sweep.scenarios:
+        sc = loader.load(source, overrides=list(sweep.fixed))
+        if sc.name in seen:
+            raise ScenarioError(f"sweep {sweep.name}: scenario {sc.name!r} is given twice")
+        seen.add(sc.name)
+        base = {"sweep": sweep.name, "sweep_scenario": sc.name, "sweep_axes": axes_text}
+        for m in sweep.baseline_modes:
+            cols = (*base.items(), ("sweep_point", -1))
+            jobs += [Job(source, RunKey(f"{sc.name}~base", m, s), sc.file_sha256, sweep.fixed, cols) for s in sweep.seeds]
+        for i, point in enumerate(sweep.points):
+            overrides = (*sweep.fixed, *(f"{a}={_toml_value(v)}" for a, v in zip(sweep.axes, point, strict=True)))
+            try:
+                loader.load(source, seed=0, overrides=list(overrides))
+            except ScenarioError as exc:
+                raise ScenarioError(f"sweep {sweep.name}, point {i} ({', '.join(overrides)}): {exc}") from exc
+            cols = (
+                *base.items(),
+                ("sweep_point", i),
+                *((param_column(a), _column_value(v)) for a, v in zip(sweep.axes, point, strict=True)),
+            )
+            name = f"{sc.name}~p{i:0{width}d}"
+            jobs += [Job(source, RunKey(name, m, s), sc.file_sha256, overrides, cols) for m in sweep.modes for s in sweep.seeds]
+    return jobs
+
+
+def run_sweep(path: Path, out: Path, jobs: int, *, engine: str = "local", address: str | None = None, force: bool = False) -> int:
+    from coop_sim.apps.batch import run_jobs
+
+    sweep = load_sweep(path)
+    todo = sweep_jobs(sweep)
+    print(
+        f"sweep {sweep.name}: {len(sweep.points)} points x {len(sweep.scenarios)} scenarios x {len(sweep.modes)} modes x "
+        f"{len(sweep.seeds)} seeds, {len(todo)} runs (baselines included)",
+        flush=True,
+    )
+    return run_jobs(todo, out, jobs, force, engine=engine, address=address, what=f"sweep {sweep.name}")

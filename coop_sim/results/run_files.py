@@ -52,7 +52,7 @@ def param_column(path: str) -> str:
     return PARAM_PREFIX + path.replace(".", "_")
 
 
-def _value_at(raw: Any, path: str) -> Any:
+def value_at(raw: Any, path: str) -> Any:
     """The value at a dotted path of a resolved scenario (lists indexed by number or ``id``); None if absent."""
     node = raw
     for part in path.split("."):
@@ -75,7 +75,7 @@ def variant_parameters(scenario: Scenario) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for joined in sorted(spec) if isinstance(spec, dict) else []:
         for path in joined.split("+"):
-            value = _value_at(scenario.resolved, path)
+            value = value_at(scenario.resolved, path)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 out[param_column(path)] = None if value is None else str(value)
             else:
