@@ -244,6 +244,143 @@ def plot_sweep(sweep: dict[str, list[Any]], out: Path) -> None:
     _save(fig, out)
 
 
+#: A swept axis with more distinct values than this (a Latin hypercube) is cut into this many bins.
+SWEEP_BINS = 8
+
+
+@dataclass(frozen=True, slots=True)
+class SweepCurve:
+    """Peak deceleration against one axis of a sweep, for one scenario and mode: per x (a value or
+    a bin's centre), the quartiles and n over the runs there (seeds, and the other axes' values)."""
+
+    sweep: str
+    axis: str
+    scenario: str
+    mode: str
+    x: tuple[float, ...]
+    q1: tuple[float, ...]
+    median: tuple[float, ...]
+    q3: tuple[float, ...]
+    n: tuple[int, ...]
+    binned: bool
+
+
+def _subset(runs: dict[str, list[Any]], idx: list[int]) -> dict[str, list[Any]]:
+    return {k: [v[i] for i in idx] for k, v in runs.items()}
+
+
+def split_sweeps(runs: dict[str, list[Any]]) -> tuple[dict[str, list[Any]], dict[str, list[Any]]]:
+    """(the batch's own runs, the sweeps' runs) of a combined summary."""
+    sweep = runs.get("sweep") or [None] * len(runs["status"])
+    plain = [i for i, s in enumerate(sweep) if s is None]
+    swept = [i for i, s in enumerate(sweep) if s is not None]
+    return _subset(runs, plain), _subset(runs, swept)
+
+
+def sweep_curves(
+    swept: dict[str, list[Any]], column: str = "peak_decel_mps2"
+) -> tuple[list[SweepCurve], dict[tuple[str, str, str], float]]:
+    """The curves of every swept axis (finished runs of the sweep's points), and the baselines'
+    medians per (sweep, scenario, mode)."""
+    ok = [i for i in _ok(swept) if swept[column][i] is not None and math.isfinite(swept[column][i])]
+    curves = []
+    baselines: dict[tuple[str, str, str], float] = {}
+    groups: dict[tuple[str, str, str], list[int]] = defaultdict(list)
+    for i in ok:
+        key = (swept["sweep"][i], swept["sweep_scenario"][i], swept["mode"][i])
+        if swept["sweep_point"][i] < 0:
+            baselines.setdefault(key, math.nan)
+        groups[key].append(i)
+    for key in list(baselines):
+        vals = [swept[column][i] for i in groups[key] if swept["sweep_point"][i] < 0]
+        baselines[key] = float(np.median(vals))
+    for (name, scenario, mode), idx in sorted(groups.items()):
+        idx = [i for i in idx if swept["sweep_point"][i] >= 0]
+        if not idx:
+            continue
+        axes = [a for a in str(swept["sweep_axes"][idx[0]]).split(",") if a]
+        for axis in axes:
+            col = "param_" + axis.replace(".", "_")
+            pairs = [(swept[col][i], swept[column][i]) for i in idx if isinstance(swept.get(col, [None] * (i + 1))[i], float)]
+            if not pairs:
+                continue
+            xs = sorted({x for x, _ in pairs})
+            binned = len(xs) > SWEEP_BINS + 4
+            if binned:
+                lo, hi = xs[0], xs[-1]
+                width = (hi - lo) / SWEEP_BINS or 1.0
+                centre = {x: lo + width * (min(int((x - lo) / width), SWEEP_BINS - 1) + 0.5) for x in xs}
+                pairs = [(centre[x], y) for x, y in pairs]
+                xs = sorted({x for x, _ in pairs})
+            stats = [quartiles([y for x, y in pairs if x == v]) for v in xs]
+            curves.append(
+                SweepCurve(
+                    name,
+                    axis,
+                    scenario,
+                    mode,
+                    tuple(xs),
+                    tuple(q[0] for q in stats),
+                    tuple(q[1] for q in stats),
+                    tuple(q[2] for q in stats),
+                    tuple(q[3] for q in stats),
+                    binned,
+                )
+            )
+    return curves, baselines
+
+
+def plot_sweep_axis(curves: list[SweepCurve], baselines: dict[tuple[str, str, str], float], out: Path) -> None:
+    """One axis of one sweep: median peak deceleration (IQR band) against it, a line per scenario and
+    mode; the baselines dashed."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    styles = ["-", "--", ":", "-."]
+    scenarios = sorted({c.scenario for c in curves})
+    for c in curves:
+        ls = styles[scenarios.index(c.scenario) % len(styles)]
+        colour = COLOURS.get(c.mode, "#000")
+        ax.plot(c.x, c.median, ls, marker="o", ms=3, color=colour, label=f"{c.scenario} {c.mode}")
+        ax.fill_between(c.x, c.q1, c.q3, color=colour, alpha=0.12)
+    for (name, scenario, mode), med in sorted(baselines.items()):
+        if curves and name == curves[0].sweep and scenario in scenarios:
+            ax.axhline(med, color=COLOURS.get(mode, "#000"), lw=0.9, ls=(0, (4, 3)), label=f"{scenario} {mode} (baseline)")
+    axis = curves[0].axis
+    ax.set_xlabel(axis + (f" ({SWEEP_BINS} bins)" if curves[0].binned else ""))
+    ax.set_ylabel("peak deceleration (m/s^2): median, IQR")
+    ax.set_title(f"{curves[0].sweep}: peak braking against {axis}", fontsize=10)
+    ax.legend(fontsize=7, loc="best")
+    _save(fig, out)
+
+
+def sweep_section(swept: dict[str, list[Any]], out: Path) -> list[str]:
+    """The report's part for the sweeps: per sweep and axis, the curve and its table."""
+    curves, baselines = sweep_curves(swept)
+    parts: list[str] = []
+    for name in sorted({c.sweep for c in curves}):
+        n_runs = sum(1 for s in swept["sweep"] if s == name)
+        parts.append(f"<h2>Sweep {html.escape(name)}</h2><p>{n_runs} runs; peak deceleration (m/s^2): median [Q1, Q3] (n) over the seeds "
+                     "and the other axes' values at each value of the axis; dashed: the baseline runs (no axis set).</p>")  # fmt: skip
+        for axis in dict.fromkeys(c.axis for c in curves if c.sweep == name):
+            mine = [c for c in curves if c.sweep == name and c.axis == axis]
+            png = f"sweep_{name}_{axis.replace('.', '_')}.png"
+            plot_sweep_axis(mine, baselines, out / png)
+            parts.append(f'<img src="{html.escape(png)}" alt="{html.escape(axis)}">')
+            head = "".join(f"<th>{html.escape(f'{c.scenario} {c.mode}')}</th>" for c in mine)
+            xs = sorted({x for c in mine for x in c.x})
+            body = ""
+            for x in xs:
+                cells = []
+                for c in mine:
+                    if x in c.x:
+                        j = c.x.index(x)
+                        cells.append(f"{c.median[j]:.2f} [{c.q1[j]:.2f}, {c.q3[j]:.2f}] ({c.n[j]})")
+                    else:
+                        cells.append("-")
+                body += f"<tr><td>{x:g}</td>" + "".join(f"<td>{v}</td>" for v in cells) + "</tr>"
+            parts.append(f"<table border=1 cellpadding=3><tr><th>{html.escape(axis)}</th>{head}</tr>{body}</table>")
+    return parts
+
+
 def _fmt(v: Any, digits: int = 2) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
@@ -311,14 +448,15 @@ def paper_table(runs: dict[str, list[Any]]) -> list[dict[str, str]]:
 
 
 def write_report(dataset: Path) -> Path:
-    runs = load_runs(dataset)
+    every_run = load_runs(dataset)
+    runs, swept = split_sweeps(every_run)  # the sweeps' runs have their own section (curves against the axes)
     keys = BatchLayout(dataset).run_keys()
     out = dataset / "report"
     out.mkdir(parents=True, exist_ok=True)
-    n_failed = sum(1 for s in runs["status"] if s != "ok")
+    n_failed = sum(1 for s in every_run["status"] if s != "ok")
     parts = [
         f"<h1>coop-sim report: {html.escape(str(dataset))}</h1>",
-        f"<p>{len(runs['status'])} runs, {n_failed} failed. Quantiles: numpy's linear method (the default of numpy, pandas, "
+        f"<p>{len(every_run['status'])} runs, {n_failed} failed. Quantiles: numpy's linear method (the default of numpy, pandas, "
         "Polars and DuckDB's quantile_cont); n = seeds per cell. Intervals: percentile bootstrap of the mean of the per-seed "
         f"differences ({BOOTSTRAP['n_resamples']} resamples, seed {BOOTSTRAP_SEED}, scipy.stats.bootstrap). "
         "Colours: " + ", ".join(f"<span style='color:{COLOURS[m]}'>{m}</span>" for m in MODES) + ".</p>",
@@ -348,8 +486,9 @@ def write_report(dataset: Path) -> Path:
         parts.append("</table>")
         plot_paired(diffs, out / "paired.png")
         parts.append('<img src="paired.png" alt="paired differences">')
-    plot_distributions(runs, out / "peak_decel.png")
-    parts.append('<h2>Peak deceleration per scenario and mode</h2><img src="peak_decel.png" alt="peak deceleration">')
+    if runs["status"]:
+        plot_distributions(runs, out / "peak_decel.png")
+        parts.append('<h2>Peak deceleration per scenario and mode</h2><img src="peak_decel.png" alt="peak deceleration">')
     parts.append("<h2>The ego around the cut-in (every seed)</h2>")
     for sc in sorted(set(runs["scenario"])):
         if plot_aligned(dataset, sc, keys, out / f"{sc}.png"):
@@ -358,9 +497,16 @@ def write_report(dataset: Path) -> Path:
         sweep = parquet_io.read_columns(dataset / "sweep.parquet")
         plot_sweep(sweep, out / "sweep.png")
         parts.append('<h2>Intervention timing</h2><img src="sweep.png" alt="sweep">')
+    if swept["status"]:
+        parts += sweep_section(swept, out)
     failed = [
-        (runs["scenario"][i], runs["mode"][i], runs["seed"][i], (runs.get("error") or [""] * len(runs["status"]))[i])
-        for i, s in enumerate(runs["status"])
+        (
+            every_run["scenario"][i],
+            every_run["mode"][i],
+            every_run["seed"][i],
+            (every_run.get("error") or [""] * len(every_run["status"]))[i],
+        )
+        for i, s in enumerate(every_run["status"])
         if s != "ok"
     ]
     if failed:
@@ -370,7 +516,7 @@ def write_report(dataset: Path) -> Path:
     parts.append(
         f"<h2>The runs</h2><p>Replay any finished run in the HMI: <code>coop-sim hmi --replay {html.escape(str(dataset))}</code> opens a run picker; the links below open one run directly.</p>"
     )
-    parts.append(runs_table(dataset, runs))
+    parts.append(runs_table(dataset, every_run))
     page = out / "index.html"
     tmp = page.with_name(".index.html.tmp")
     tmp.write_text(
