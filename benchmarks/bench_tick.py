@@ -93,7 +93,7 @@ def profile(sc: loader.Scenario, mode: str) -> tuple[dict[str, float], float, in
             write = time.perf_counter() - t1
     finally:
         st.restore()
-    ticks = max(int(round(result.summary["sim_time_s"] / sc.step_length_s)), 1)
+    ticks = max(round(result.summary["sim_time_s"] / sc.step_length_s), 1)
     rows = {k: v * 1e3 / ticks for k, v in st.own.items()}
     rows["the loop's bookkeeping (the rest)"] = loop * 1e3 / ticks - sum(rows.values())
     rows["writing the files (after the run)"] = write * 1e3 / ticks

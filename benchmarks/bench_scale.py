@@ -1,0 +1,76 @@
+"""Batch scaling and dense traffic, each figure a ratio measured in this one run:
+
+- local pool, 2 workers against 1 worker, on the same batch of 16+ runs (throughput; ideal 2x on 2 cores);
+- Ray (a two-node cluster of this machine, one CPU per node, started before the clock runs) against
+  the local pool with 2 workers, the same batch (wall time of the whole ``coop-sim batch`` command:
+  its start, connecting to Ray, the runs, the combined summary);
+- ``bg_traffic`` automated against bare SUMO stepping of the same scene (``bench_tick.measure``).
+
+    python benchmarks/bench_scale.py [--seeds 8] [--no-ray] [--no-dense]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+
+def batch(out: Path, seeds: int, *extra: str) -> float:
+    cmd = [sys.executable, "-m", "coop_sim.apps.cli", "batch", "--scenarios", "s1_truck_overtake,s2_sports_car", "--modes", "automated",
+           "--seeds", str(seeds), "--out", str(out), *extra]  # fmt: skip
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
+    if done.returncode != 0:
+        raise SystemExit(f"batch failed: {done.stdout}{done.stderr}")
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=8, help="seeds per scenario (2 scenarios, automated): 2 x seeds runs")
+    ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--no-dense", action="store_true")
+    ap.add_argument("--repeats", type=int, default=2, help="dense: runs of each (best of)")
+    args = ap.parse_args()
+    n = 2 * args.seeds
+    lines = []
+    with tempfile.TemporaryDirectory() as tmp:
+        one = batch(Path(tmp) / "one", args.seeds, "--jobs", "1")
+        two = batch(Path(tmp) / "two", args.seeds, "--jobs", "2")
+        lines.append(
+            f"local pool, {n} automated runs: 1 worker {one:.1f} s, 2 workers {two:.1f} s -> 2 workers / 1 worker throughput x{one / two:.2f}"
+        )
+        if not args.no_ray:
+            from ray.cluster_utils import Cluster
+
+            cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+            cluster.add_node(num_cpus=1)
+            cluster.wait_for_nodes()
+            try:
+                on_ray = batch(Path(tmp) / "ray", args.seeds, "--engine", "ray", "--address", cluster.address)
+                local = batch(Path(tmp) / "local", args.seeds, "--jobs", "2")
+            finally:
+                cluster.shutdown()
+            lines.append(
+                f"the same {n} runs: Ray (two nodes, 1 CPU each) {on_ray:.1f} s, local pool (2 workers) {local:.1f} s -> Ray / local pool wall time x{on_ray / local:.2f}"
+            )
+    if not args.no_dense:
+        from bench_tick import measure
+
+        m = measure("bg_traffic", "automated", args.repeats)
+        lines.append(
+            f"bg_traffic automated / bare SUMO stepping: x{m['ratio_best']:.2f} (median pairwise x{m['ratio_median']:.2f}); "
+            f"automated {m['rtf']:.1f}x real time, bare {m['bare_rtf']:.1f}x"
+        )
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
