@@ -98,7 +98,7 @@ def run_in_batch(
     with _sumo_output_files(sumo_outputs, layout.root / "sumo") as files:
         result = execute(path, key.mode, key.seed, overrides, sumo_outputs=files)
         extra = dict(columns or {})
-        for axis in str(extra.get("sweep_axes") or "").split(","):  # a sweep's axes: the value this run used
+        for axis in str(extra.get("sweep_axes") or "").replace("+", ",").split(","):  # a sweep's axes: the value this run used
             if axis:
                 value = value_at(result.scenario.resolved, axis)
                 is_number = isinstance(value, int | float) and not isinstance(value, bool)

@@ -13,6 +13,7 @@ paths: ``driver.press_before_cut_in_s``, ``sensor.position_noise_m``, ``ego.spee
     [axes]
     "driver.press_before_cut_in_s" = [0.0, 1.0, 2.0]          # grid: the values
     # "sensor.position_noise_m" = { low = 0.0, high = 1.0 }   # lhs: the range (samples = N, sample_seed = 0)
+    # "ego.speed_mps+ego.desired_speed_mps" = [26.0, 30.0]    # paths joined by "+": one axis, the same value in each
 
 Each point of the design is a variant of each scenario: its runs go into the batch layout as
 scenario ``<scenario>~p<point>`` (the baseline: ``<scenario>~base``), so the dataset, the resume
@@ -164,7 +165,8 @@ def sweep_jobs(sweep: Sweep) -> list[Job]:
             cols = (*base.items(), ("sweep_point", -1))
             jobs += [Job(source, RunKey(f"{sc.name}~base", m, s), sc.file_sha256, sweep.fixed, cols) for s in sweep.seeds]
         for i, point in enumerate(sweep.points):
-            overrides = (*sweep.fixed, *(f"{a}={_toml_value(v)}" for a, v in zip(sweep.axes, point, strict=True)))
+            pairs = [(path, v) for a, v in zip(sweep.axes, point, strict=True) for path in a.split("+")]  # a+b: both paths, one value
+            overrides = (*sweep.fixed, *(f"{path}={_toml_value(v)}" for path, v in pairs))
             try:
                 loader.load(source, seed=0, overrides=list(overrides))
             except ScenarioError as exc:
@@ -172,7 +174,7 @@ def sweep_jobs(sweep: Sweep) -> list[Job]:
             cols = (
                 *base.items(),
                 ("sweep_point", i),
-                *((param_column(a), _column_value(v)) for a, v in zip(sweep.axes, point, strict=True)),
+                *((param_column(path), _column_value(v)) for path, v in pairs),
             )
             name = f"{sc.name}~p{i:0{width}d}"
             jobs += [Job(source, RunKey(name, m, s), sc.file_sha256, overrides, cols) for m in sweep.modes for s in sweep.seeds]

@@ -300,7 +300,7 @@ def sweep_curves(
             continue
         axes = [a for a in str(swept["sweep_axes"][idx[0]]).split(",") if a]
         for axis in axes:
-            col = "param_" + axis.replace(".", "_")
+            col = "param_" + axis.split("+")[0].replace(".", "_")  # a linked axis: its first path's column
             pairs = [(swept[col][i], swept[column][i]) for i in idx if isinstance(swept.get(col, [None] * (i + 1))[i], float)]
             if not pairs:
                 continue
