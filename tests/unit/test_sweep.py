@@ -120,3 +120,11 @@ def test_curves_group_by_each_axis_and_baselines_apart() -> None:
     noise = next(c for c in curves if c.axis == "sensor.position_noise_m")
     assert noise.x == (0.0, 0.5) and noise.median == (2.5, 1.0)
     assert all(math.isfinite(v) for c in curves for v in c.median)
+
+
+def test_a_linked_axis_sets_each_path_to_the_one_value(tmp_path) -> None:
+    text = 'scenarios = ["s2_sports_car"]\nmodes = ["automated"]\n[axes]\n"ego.speed_mps+ego.desired_speed_mps" = [26.0, 33.0]'
+    jobs = sweep_jobs(load_sweep(write(tmp_path, text)))  # 33 m/s alone would be above the desired speed: refused
+    assert jobs[1].overrides == ("ego.speed_mps=33.0", "ego.desired_speed_mps=33.0")
+    cols = dict(jobs[1].columns)
+    assert cols["param_ego_speed_mps"] == cols["param_ego_desired_speed_mps"] == 33.0
