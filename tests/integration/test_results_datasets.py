@@ -16,7 +16,7 @@ import pytest
 
 from coop_sim.contracts.columns import EGO_COLUMNS, EVENT_COLUMNS, RUN_TABLES, VEHICLE_COLUMNS
 from coop_sim.evaluation import report
-from coop_sim.results.run_files import BatchLayout, _value_at, param_column
+from coop_sim.results.run_files import BatchLayout, param_column, value_at
 from coop_sim.scenario import loader
 
 TABLES = RUN_TABLES
@@ -102,7 +102,7 @@ def test_variant_parameters_are_summary_columns_for_every_run(small_batch: Path)
         for mode in MODES:
             r0 = rows.filter((pl.col("seed") == 0) & (pl.col("mode") == mode)).row(0, named=True)
             for path in paths:
-                assert r0[param_column(path)] == pytest.approx(float(_value_at(nominal.resolved, path))), path
+                assert r0[param_column(path)] == pytest.approx(float(value_at(nominal.resolved, path))), path
         assert rows.filter(pl.col("seed") > 0)[params[0]].n_unique() == 2, "two variants, two values"
         # both modes of a seed ran the same variant
         assert rows.group_by("seed").agg(pl.col(params[0]).n_unique())[params[0]].max() == 1
