@@ -38,29 +38,38 @@ def main() -> None:
     ap.add_argument("--no-ray", action="store_true")
     ap.add_argument("--no-dense", action="store_true")
     ap.add_argument("--repeats", type=int, default=2, help="dense: runs of each (best of)")
+    ap.add_argument("--rounds", type=int, default=2, help="batches: rounds of the four batches, alternating (best of)")
     args = ap.parse_args()
     n = 2 * args.seeds
     lines = []
-    with tempfile.TemporaryDirectory() as tmp:
-        one = batch(Path(tmp) / "one", args.seeds, "--jobs", "1")
-        two = batch(Path(tmp) / "two", args.seeds, "--jobs", "2")
-        lines.append(
-            f"local pool, {n} automated runs: 1 worker {one:.1f} s, 2 workers {two:.1f} s -> 2 workers / 1 worker throughput x{one / two:.2f}"
-        )
-        if not args.no_ray:
-            from ray.cluster_utils import Cluster
+    times: dict[str, list[float]] = {"one": [], "two": [], "ray": [], "local": []}
+    cluster = None
+    if not args.no_ray:
+        from ray.cluster_utils import Cluster
 
-            cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
-            cluster.add_node(num_cpus=1)
-            cluster.wait_for_nodes()
-            try:
-                on_ray = batch(Path(tmp) / "ray", args.seeds, "--engine", "ray", "--address", cluster.address)
-                local = batch(Path(tmp) / "local", args.seeds, "--jobs", "2")
-            finally:
-                cluster.shutdown()
-            lines.append(
-                f"the same {n} runs: Ray (two nodes, 1 CPU each) {on_ray:.1f} s, local pool (2 workers) {local:.1f} s -> Ray / local pool wall time x{on_ray / local:.2f}"
-            )
+        cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for r in range(args.rounds):  # alternating, best of each: a shared machine's noise only adds time
+                times["one"].append(batch(Path(tmp) / f"one{r}", args.seeds, "--jobs", "1"))
+                times["two"].append(batch(Path(tmp) / f"two{r}", args.seeds, "--jobs", "2"))
+                if cluster is not None:
+                    times["ray"].append(batch(Path(tmp) / f"ray{r}", args.seeds, "--engine", "ray", "--address", cluster.address))
+                    times["local"].append(batch(Path(tmp) / f"local{r}", args.seeds, "--jobs", "2"))
+    finally:
+        if cluster is not None:
+            cluster.shutdown()
+    one, two = min(times["one"]), min(times["two"])
+    lines.append(
+        f"local pool, {n} automated runs (best of {args.rounds}): 1 worker {one:.1f} s, 2 workers {two:.1f} s -> 2 workers / 1 worker throughput x{one / two:.2f}"
+    )
+    if cluster is not None:
+        on_ray, local = min(times["ray"]), min(times["local"] + times["two"])
+        lines.append(
+            f"the same {n} runs (best of {args.rounds}): Ray (two nodes, 1 CPU each) {on_ray:.1f} s, local pool (2 workers) {local:.1f} s -> Ray / local pool wall time x{on_ray / local:.2f}"
+        )
     if not args.no_dense:
         from bench_tick import measure
 
