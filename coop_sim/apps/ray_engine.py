@@ -48,10 +48,15 @@ def _run_task(job: Job, root: str, sumo_outputs: tuple[str, ...]) -> tuple[str, 
     return execute_job(job, BatchLayout(Path(root)), sumo_outputs)
 
 
-def _runtime_env() -> dict[str, Any] | None:
-    """This checkout's modules for the workers when it is put first with PYTHONPATH (a development tree)."""
+def _runtime_env(address: str | None) -> dict[str, Any] | None:
+    """A development tree put first with PYTHONPATH, for the workers of a cluster started elsewhere
+    (a Ray instance this driver starts inherits its environment). Workers of a runtime env of their
+    own are started for it (a second or two per node, once per batch); ``COOP_SIM_RAY_ENV=0`` skips
+    it when the nodes were started with the same PYTHONPATH."""
     path = os.environ.get("PYTHONPATH")
-    return {"env_vars": {"PYTHONPATH": path}} if path else None
+    if address is None or not path or os.environ.get("COOP_SIM_RAY_ENV") == "0":
+        return None
+    return {"env_vars": {"PYTHONPATH": path}}
 
 
 def run_on_ray(
@@ -71,7 +76,7 @@ def run_on_ray(
     ray.init(
         address=address,
         num_cpus=max_workers if address is None else None,
-        runtime_env=_runtime_env(),
+        runtime_env=_runtime_env(address),
         log_to_driver=False,
         include_dashboard=False if address is None else None,
     )
