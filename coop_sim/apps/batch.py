@@ -225,7 +225,10 @@ def run_jobs(
     skipped = len(all_jobs) - len(todo)
     progress = Progress(len(todo))
     if engine == "ray":
-        from coop_sim.apps.ray_engine import run_on_ray
+        try:
+            from coop_sim.apps.ray_engine import run_on_ray
+        except ImportError as exc:
+            raise ScenarioError(f"--engine ray needs Ray ({exc}): pip install 'coop-sim[ray]'") from exc
 
         print(
             f"{what}: {len(todo)} runs to do, {skipped} already done, Ray tasks on {address or 'a local Ray instance'} -> {out}/",
