@@ -45,7 +45,7 @@ run: $(STAMP) ## the main job: the paper's three scenarios in all modes (3 seeds
 
 batch: $(STAMP) ## the full families (21 seeds each, all modes), the intervention-timing sweep and the report, in results/batch/
 	$(VENV)/bin/coop-sim batch --scenarios s1_truck_overtake,s2_sports_car,s3_ramp_merge --modes reactive,automated,cooperative --seeds 21 --jobs 2 --out results/batch
-	$(VENV)/bin/coop-sim sweep --scenarios s2_sports_car,s3_ramp_merge --seeds 3 --out results/batch
+	$(VENV)/bin/coop-sim sweep sweeps/intervention_timing.toml --out results/batch --jobs 2
 	$(VENV)/bin/coop-sim report results/batch
 
 GAZE ?= pointer
@@ -80,12 +80,14 @@ lint: $(STAMP) $(HMI_DEPS) ## ruff (lint and format check), mypy, and ESLint on 
 	$(VENV)/bin/mypy coop_sim
 	cd services/hmi && npx --no-install eslint js
 
-bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling, HMI frame rate and latency
+bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling (local, Ray), the dense tick profile, HMI frame rate and latency
 	$(PY) benchmarks/bench_loop.py
 	$(PY) benchmarks/bench_prediction.py
 	$(PY) benchmarks/bench_planning.py --dense
 	$(PY) benchmarks/bench_cooperative.py
 	$(PY) benchmarks/bench_batch.py
+	$(PY) benchmarks/bench_tick.py
+	$(PY) benchmarks/bench_scale.py
 	$(PY) benchmarks/bench_hmi.py
 
 screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
