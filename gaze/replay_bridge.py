@@ -47,7 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", default=True)
     mode.add_argument("--live", action="store_true")
-    ap.add_argument("--idle-timeout", type=float, default=10.0, help="lockstep: exit after this long without a clock")
+    ap.add_argument(
+        "--idle-timeout", type=float, default=60.0, help="lockstep: exit after this long without a clock (longer than the service's waits)"
+    )
+    ap.add_argument("--start-timeout", type=float, default=300.0, help="lockstep: exit if no first clock comes within this long")
     ap.add_argument("--name", default="replay", help="the bridge's name (its liveliness token and the source of its messages)")
     args = ap.parse_args(argv)
     try:
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"replay bridge: error: {exc}", file=sys.stderr)
         return 2
     try:
-        replay(session, bus, live=args.live, idle_timeout_s=args.idle_timeout, stop=lambda: stop["now"])
+        replay(session, bus, live=args.live, idle_timeout_s=args.idle_timeout, start_timeout_s=args.start_timeout, stop=lambda: stop["now"])
     finally:
         bus.close()
     if bus.bad.total:

@@ -99,19 +99,29 @@ class _Pool:
         self.workers: list[_Worker] = []
 
     def start(self) -> _Worker:
-        parent_end, child_end = self.ctx.Pipe()
-        proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")
-        # the child starts with SIGINT blocked (inherited mask): a Ctrl-C during its start-up
-        # cannot interrupt it half-way; the batch alone reacts and stops the workers
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            proc.start()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
-        child_end.close()
-        w = _Worker(proc, parent_end)
-        self.workers.append(w)
-        return w
+        for attempt in range(3):
+            parent_end, child_end = self.ctx.Pipe()
+            proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")
+            # the child starts with SIGINT blocked (inherited mask): a Ctrl-C during its start-up
+            # cannot interrupt it half-way; the batch alone reacts and stops the workers
+            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                proc.start()
+            except OSError:
+                # killed while spawn handed it its start-up data (a broken pipe): it never ran
+                # a job; start another
+                parent_end.close()
+                child_end.close()
+                if attempt == 2:
+                    raise
+                continue
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            child_end.close()
+            w = _Worker(proc, parent_end)
+            self.workers.append(w)
+            return w
+        raise AssertionError("unreachable")
 
     def stop(self, now: bool) -> None:
         for w in self.workers:
@@ -268,7 +278,10 @@ def _run_local(
     def assign(w: _Worker) -> None:
         w.job = queue.popleft() if queue else None
         if w.job is not None:
-            w.conn.send(w.job)
+            try:
+                w.conn.send(w.job)
+            except OSError:
+                pass  # the worker died before it got the job: its sentinel reports the run failed
 
     interrupted = False
     try:

@@ -189,8 +189,6 @@ class ServiceBus:
         self._seen = SeenSeqs()
         self.clock_us = -1
         """The last clock published."""
-        self._settled_us = -1
-        """The last clock every bridge was in step with (lockstep)."""
         self.synced: dict[str, int] = {}
         """Per bridge (source): everything up to this time (us) is published."""
         self.check: Callable[[str, dict[str, Any]], None] | None = None
@@ -291,9 +289,11 @@ class ServiceBus:
                 self.stats.gaze += 1
             else:
                 self.stats.buttons += 1
-            # what a sync announces was stamped after the last settled step and up to the clock: a
-            # message stamped elsewhere (the future, the past) cannot be one of them
-            if self._settled_us < t_us <= self.clock_us and self._seen.first(topic, source, seq) == "new":
+            # what a sync announces is new (a first arrival of its sequence number) and stamped up to
+            # the clock: a message from the future cannot be one of them. It may be stamped before
+            # the last settled step: a recorded live session is replayed at its delivery times, and
+            # what the person's tracker delivered late keeps its older stamp
+            if t_us <= self.clock_us and self._seen.first(topic, source, seq) == "new":
                 self._owed.setdefault(source, [0, 0])[0 if topic == "gaze" else 1] -= 1
         for topic, n in self._arrived.overflow.items():
             if n:
@@ -321,7 +321,6 @@ class ServiceBus:
             synced, arrived = self._settled(target)
             if synced:
                 if arrived:
-                    self._settled_us = max(self._settled_us, target)
                     return True
                 synced_at = synced_at or time.monotonic()
                 if time.monotonic() > synced_at + arrival_timeout_s:

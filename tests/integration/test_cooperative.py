@@ -237,3 +237,34 @@ def test_lockstep_waits_for_samples_a_sync_overtook() -> None:
             assert [topic for topic, _ in service.drain()] == ["gaze"]
         finally:
             late.join()
+
+
+@pytest.mark.timeout(300)
+def test_a_session_delivered_late_replays_through_zenoh_in_lockstep_without_a_stall(tmp_path) -> None:
+    """A recorded live session delivers each message in the step the live service took it, which
+    can be several steps after its stamp (a loaded machine, a slow tracker). Through the replay
+    bridge in lockstep every such message still counts as arrived: no step waits out its timeout,
+    and the run's input is the in-process replay's."""
+    from dataclasses import replace
+
+    from coop_sim.human.session import write_session
+
+    session = read_session(session_path("s2_sports_car"))
+    late = [(topic, {**m, "delivered_us": (m["device_time_us"] // 100_000 + 4) * 100_000}) for topic, m in session.messages]
+    path = tmp_path / "late.gaze.jsonl"
+    write_session(path, replace(session, messages=tuple(late)))
+    sc = scenario.load("s2_sports_car", overrides=["duration_s=8"])
+    inproc = run_mode(sc, "cooperative", source=ReplaySource(read_session(path)))
+    with bridged_source(path, "test-late", headless.free_port()) as bridged:
+        result = run_mode(sc, "cooperative", source=bridged.source)
+        stats = bridged.source.bus.stats
+    assert stats.waits_timed_out == 0, f"a step waited out its timeout: {stats}"
+
+    def input_events(r) -> list[tuple]:
+        ev = r.recorder.events
+        return [
+            (k, t, v) for k, t, v in zip(ev["kind"], ev["t_s"], ev["vehicle_id"], strict=True) if k in ("button", "selection", "injection")
+        ]
+
+    assert input_events(result) == input_events(inproc)
+    assert [k for k, _, _ in input_events(result)] == ["button", "selection", "injection"]

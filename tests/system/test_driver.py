@@ -203,8 +203,11 @@ def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_s
     sc = loader.load("s2_sports_car", overrides=list(S2_SHORT[1:]))
     with bridged_source(run / "session.gaze.jsonl", "person-replay", headless.free_port()) as bridged:
         again = run_mode(sc, "cooperative", source=bridged.source)
+        stats = bridged.source.bus.stats
     cols = again.recorder.events
     ev2 = [dict(zip(cols, row, strict=True)) for row in zip(*cols.values(), strict=True)]
     inj2 = [e for e in ev2 if e["kind"] == "injection" and e["vehicle_id"] == "sports_car"]
-    assert inj2 and inj2[0]["t_s"] == pytest.approx(inj["t_s"], abs=1e-9), (inj2, inj)
+    assert inj2 and inj2[0]["t_s"] == pytest.approx(inj["t_s"], abs=1e-9), (
+        f"{inj2} {inj} {stats} {[(e['kind'], round(e['t_s'], 2)) for e in ev2][:12]}"
+    )
     assert [e["t_s"] for e in ev2 if e["kind"] == "button"] == [e["t_s"] for e in ev if e["kind"] == "button"]

@@ -188,6 +188,28 @@ def test_lockstep_replay_publishes_up_to_each_clock_then_syncs_and_stops_when_th
     assert bus.synced_us == 300_000
 
 
+class WaitingBridge(RecordingBridge):
+    """Records how long the replay asked to wait for each clock (the memory bus never blocks)."""
+
+    def __init__(self, bus: MemoryServiceBus, clocks: list[int]) -> None:
+        super().__init__(bus, clocks)
+        self.waits: list[tuple[bool, float]] = []  # (a clock had come before, seconds)
+
+    def next_clock(self, timeout_s: float) -> int | None:
+        self.waits.append((bool(self.calls), timeout_s))
+        return super().next_clock(timeout_s)
+
+
+def test_lockstep_replay_waits_the_start_timeout_for_the_first_clock_then_the_idle_timeout() -> None:
+    """A service still loading its network has sent no clock yet: the idle timeout does not apply."""
+    bridge = WaitingBridge(MemoryServiceBus(), [])
+    assert replay(SESSION, bridge, live=False, idle_timeout_s=0.0, start_timeout_s=2.0, stop=lambda: False) == 0
+    assert sum(w for _, w in bridge.waits) == pytest.approx(2.0)
+    bridge = WaitingBridge(MemoryServiceBus(), [100_000])
+    replay(SESSION, bridge, live=False, idle_timeout_s=0.5, start_timeout_s=100.0, stop=lambda: False)
+    assert sum(w for after, w in bridge.waits if after) == pytest.approx(0.5), "after a clock: the idle timeout"
+
+
 def test_replay_stops_when_asked() -> None:
     bus = MemoryServiceBus()
     bridge = RecordingBridge(bus, [100_000, 200_000])
