@@ -1,6 +1,6 @@
 """The replay eye-tracker bridge: publishes a recorded gaze session on Zenoh.
 
-    python gaze/replay_bridge.py SESSION.gaze.jsonl --session NAME --port P [--lockstep | --live]
+    python gaze/replay_bridge.py SESSION.gaze.jsonl --session NAME [--port P | --zenoh-config FILE] [--lockstep | --live]
 
 The session's device times are simulation times: on each clock message of the co-simulation
 service the bridge publishes every message with device time up to that clock.
@@ -44,6 +44,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("file", type=Path)
     ap.add_argument("--session", required=True, help="Zenoh session name (key expressions coop/v1/<session>/...)")
     ap.add_argument("--port", type=port_number, default=7447, help="loopback port of the co-simulation service's Zenoh peer")
+    ap.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE",
+        help="a Zenoh config (JSON5) used as it is, e.g. services/lan/bridge.json5 (then --port is not used)",
+    )
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", default=True)
     mode.add_argument("--live", action="store_true")
@@ -74,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     try:
-        bus = BridgeBus(args.session, args.port, args.name)
+        bus = BridgeBus(args.session, args.port, args.name, args.zenoh_config)
     except CoopSimError as exc:
         print(f"replay bridge: error: {exc}", file=sys.stderr)
         return 2

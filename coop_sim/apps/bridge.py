@@ -19,8 +19,12 @@ from coop_sim.human.sources import BusSource
 from coop_sim.paths import replay_bridge_script
 
 
-def start_replay_bridge(session_file: Path, session_name: str, port: int, *, lockstep: bool) -> subprocess.Popen[bytes]:
+def start_replay_bridge(
+    session_file: Path, session_name: str, port: int, *, lockstep: bool, zenoh_config: Path | str | None = None
+) -> subprocess.Popen[bytes]:
     cmd = [sys.executable, str(replay_bridge_script()), str(session_file), "--session", session_name, "--port", str(port)]
+    if zenoh_config is not None:
+        cmd += ["--zenoh-config", str(zenoh_config)]
     return subprocess.Popen([*cmd, "--lockstep" if lockstep else "--live"])
 
 
