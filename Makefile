@@ -80,7 +80,7 @@ lint: $(STAMP) $(HMI_DEPS) ## ruff (lint and format check), mypy, and ESLint on 
 	$(VENV)/bin/mypy coop_sim
 	cd services/hmi && npx --no-install eslint js
 
-bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling (local, Ray), the dense tick profile, HMI frame rate and latency
+bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction, planning, cooperative latency, batch scaling (local, Ray), the dense tick profile, HMI frame rate and latency, the driver station's press latency and world-view frame rate
 	$(PY) benchmarks/bench_loop.py
 	$(PY) benchmarks/bench_prediction.py
 	$(PY) benchmarks/bench_planning.py --dense
@@ -89,6 +89,7 @@ bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction
 	$(PY) benchmarks/bench_tick.py
 	$(PY) benchmarks/bench_scale.py
 	$(PY) benchmarks/bench_hmi.py
+	$(PY) benchmarks/bench_driver.py
 
 screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
 	$(PY) -m coop_sim.apps.screenshots --out docs/hmi

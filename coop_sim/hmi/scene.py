@@ -273,6 +273,7 @@ def _check_feedback(m: Any) -> None:
     _finite(m, "t_s", "feedback")
     _text(m, "reason", "feedback")
     _text(m, "selected", "feedback", optional=True)
+    _finite(m, "published_unix_ms", "feedback", optional=True, bound=1e15)
     if m.get("direction") not in _DIRECTIONS:
         raise _Bad("feedback.direction not left, right or null")
     d = m.get("detail")

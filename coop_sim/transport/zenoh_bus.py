@@ -350,7 +350,8 @@ class ServiceBus:
         return out
 
     def publish_feedback(self, feedback: dict[str, Any]) -> None:
-        self.feedback_pub.put(json.dumps({"schema": FEEDBACK_SCHEMA, **feedback}))
+        now_ms = time.time() * 1e3  # wall clock when the stage handled the press (latency measurements)
+        self.feedback_pub.put(json.dumps({"schema": FEEDBACK_SCHEMA, **feedback, "published_unix_ms": now_ms}))
 
     def publish_scene(self, payload: bytes) -> None:
         self.scene_pub.put(payload)

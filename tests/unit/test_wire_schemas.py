@@ -211,7 +211,7 @@ def test_feedback_as_the_human_stage_emits_it_validates() -> None:
     for messages in cases:
         source, _, events = run_stage(messages, steps=10)
         for item in source.feedback:
-            m = bus_literal("publish_feedback", feedback=item)  # the service's envelope
+            m = bus_literal("publish_feedback", feedback=item, now_ms=1765664000123.4)  # the service's envelope
             assert_valid("feedback", json.loads(json.dumps(m)))
             assert validate_feedback(m) is None
             reasons.add(item["reason"])
@@ -507,7 +507,8 @@ def test_the_scene_schema_and_the_hmi_agree(message: dict[str, Any]) -> None:
         {}, {"selected": None, "direction": None}, {"direction": "right"}, {"direction": "up"}, {"t_s": 1e7}, {"t_s": 1e7 + 1},
         {"t_s": "1"}, {"t_s": None}, {"reason": "a reason of the future"}, {"reason": "x" * 65}, {"reason": None},
         {"selected": 3}, {"selected": "x" * 64}, {"selected": "x" * 65}, {"detail": "x" * 1000}, {"detail": "x" * 1001},
-        {"detail": None}, {"detail": 3}, {"schema": "coop.scene/1"}, {"extra": [{"a": 1}]},
+        {"detail": None}, {"detail": 3}, {"schema": "coop.scene/1"}, {"extra": [{"a": 1}]}, {"published_unix_ms": 1765664000123.4},
+        {"published_unix_ms": None}, {"published_unix_ms": "now"}, {"published_unix_ms": 1e16},
     ],
 )  # fmt: skip
 def test_the_feedback_schema_and_the_hmi_agree(changes: dict[str, Any]) -> None:

@@ -1,0 +1,183 @@
+"""Driver station benchmark: key press in the page -> injection applied in the controller, and the
+world view's frame rate at full resolution with 50 vehicles (headless Chromium, software WebGL).
+
+1. Press latency, through the real processes: ``coop-sim serve`` (the live service, wall-clock
+   pace, a 0.1 s controller tick), ``coop-sim hmi --pointer-gaze`` and the driver view (/driver,
+   the paper's three panels) in Chromium. The pointer is put on a vehicle in another lane (as the
+   person's gaze), then the space key goes down; the press travels page -> WebSocket -> HMI service
+   -> Zenoh -> the service, which takes it in at its next tick, selects, injects and plans that
+   tick with it, and publishes the press feedback. Latency: the keydown event's time on the page's
+   clock (``performance.timeOrigin + event.timeStamp``) to the feedback's ``published_unix_ms``
+   (the service's wall clock when its human stage handled the press; the injection is in the plan
+   of that same tick), both on this machine's clock. Targets (issue 13): median <= one controller
+   tick + 20 ms, p95 <= two ticks.
+2. Frame rate: the driver view drawing 50 vehicles (the synthetic 20 Hz scenes of
+   ``bench_hmi.py``) at full resolution: one panel at 1920 x 1080 (``?panel=1``, one browser
+   window per physical panel, as a study runs it) and all three panels in one 5760 x 1080 canvas.
+   Reported (software WebGL: SwiftShader on the CPU, no target).
+
+    python benchmarks/bench_driver.py [--presses 30] [--seconds 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+from bench_hmi import N_VEHICLES, Publisher  # noqa: E402
+
+from coop_sim.apps import headless  # noqa: E402
+from coop_sim.human.display import load_display  # noqa: E402
+from coop_sim.scenario import loader  # noqa: E402
+from coop_sim.transport.zenoh_bus import ServiceBus  # noqa: E402
+
+COOP_SIM = str(Path(sys.executable).parent / "coop-sim")
+SCENARIO = "s2_sports_car"
+
+
+def wait_for(page, expression: str, seconds: float, what: str) -> None:
+    try:
+        page.wait_for_function(expression, timeout=seconds * 1000)
+    except Exception as exc:
+        raise SystemExit(f"bench_driver: timed out waiting for {what}") from exc
+
+
+def aim_at_a_vehicle(page, model) -> str | None:
+    """Put the pointer on a vehicle in another lane than the ego's; its id (None: none in view)."""
+    st = page.evaluate("({ego: window.driver.state.ego, shown: window.driver.state.shown})")
+    ego = st["ego"]
+    if ego is None:
+        return None
+    for car in sorted(st["shown"], key=lambda v: abs(v["s_m"] - ego["s_m"])):
+        if abs(car["d_m"] - ego["d_m"]) < 2.0 or not 8.0 < car["s_m"] - ego["s_m"] < 120.0:
+            continue
+        hit = model.project((car["s_m"], car["d_m"], 0.75), ego["s_m"], ego["d_m"], ego["yaw_rad"])
+        where = page.evaluate("([p, x, y]) => window.driver.pagePixel(p, x, y)", list(hit)) if hit else None
+        if where is not None:
+            page.mouse.move(where["x"], where["y"])
+            return str(car["id"])
+    return None
+
+
+def press_latency(browser, presses: int, tick_s: float, work: Path) -> dict:
+    zport, http, session = headless.free_port(), headless.free_port(), "bench-driver"
+    duration_s = 40.0 + 1.2 * presses
+    logs = [open(work / "serve.log", "w"), open(work / "hmi.log", "w")]  # noqa: SIM115
+    serve = subprocess.Popen([COOP_SIM, "serve", SCENARIO, "--session", session, "--zenoh-port", str(zport), "--out", str(work / "live"),
+                              "--wait", "60", "--set", f"duration_s={duration_s:g}"], stdout=logs[0], stderr=subprocess.STDOUT)  # fmt: skip
+    hmi = subprocess.Popen([COOP_SIM, "hmi", "--port", str(http), "--session", session, "--zenoh-port", str(zport), "--pointer-gaze"],
+                           stdout=logs[1], stderr=subprocess.STDOUT)  # fmt: skip
+    model = load_display("paper3")
+    latencies_ms: list[float] = []
+    reasons: dict[str, int] = {}
+    missed = 0
+    try:
+        headless.wait_http(f"http://127.0.0.1:{http}/api/config")
+        page = browser.new_page(viewport={"width": 1536, "height": 288})
+        page.goto(f"http://127.0.0.1:{http}/driver")
+        wait_for(page, "window.driver && window.driver.state.ready && window.driver.state.t_s !== null", 90, "the first scene on /driver")
+        page.wait_for_timeout(1500)  # the page's clock measured against the service's (ping-pong)
+        for i in range(presses):
+            if aim_at_a_vehicle(page, model) is None:
+                page.wait_for_timeout(300)
+                continue
+            page.wait_for_timeout(250)  # gaze samples on the vehicle before the press
+            before = page.evaluate("window.driver.state.feedback.length")
+            page.keyboard.press("Space")
+            try:
+                page.wait_for_function(f"window.driver.state.feedback.length > {before}", timeout=3000)
+            except Exception:
+                missed += 1
+                continue
+            pressed_us = page.evaluate("window.driver.state.presses.at(-1).device_time_us")
+            fb = page.evaluate("window.driver.state.feedback.at(-1)")
+            latencies_ms.append(fb["published_unix_ms"] - pressed_us / 1000)
+            reasons[fb["reason"]] = reasons.get(fb["reason"], 0) + 1
+            print(f"  press {i + 1}/{presses}: {latencies_ms[-1]:.1f} ms ({fb['reason']})", file=sys.stderr, flush=True)
+            page.wait_for_timeout(400)
+        page.close()
+    finally:
+        hmi.terminate()
+        serve.terminate()
+        for proc in (hmi, serve):
+            proc.wait(timeout=30)
+        for f in logs:
+            f.close()
+    if not latencies_ms:
+        raise SystemExit(f"bench_driver: no press got feedback ({missed} missed); see {work}/serve.log and hmi.log")
+    return {"latencies_ms": latencies_ms, "reasons": reasons, "missed": missed}
+
+
+def frame_rate(browser, seconds: float) -> list[tuple[str, float, float, int]]:
+    zport, http = headless.free_port(), headless.free_port()
+    bus = ServiceBus("bench-driver-fps", zport)
+    hmi = subprocess.Popen([COOP_SIM, "hmi", "--port", str(http), "--session", "bench-driver-fps", "--zenoh-port", str(zport)],
+                           stdout=subprocess.DEVNULL)  # fmt: skip
+    pub = Publisher(bus)
+    out = []
+    try:
+        headless.wait_http(f"http://127.0.0.1:{http}/api/config")
+        deadline = time.monotonic() + 10
+        while not bus.scene_pub.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.05)
+        pub.start()
+        for name, query, viewport in (("one panel 1920 x 1080 (?panel=1)", "?panel=1", (1920, 1080)),
+                                      ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080))):  # fmt: skip
+            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
+            page = ctx.new_page()
+            page.goto(f"http://127.0.0.1:{http}/driver{query}")
+            wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
+            page.wait_for_timeout(3000)  # warm-up: shaders compiled
+            a = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
+            page.wait_for_timeout(seconds * 1000)
+            b = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
+            drawn = page.evaluate("window.driver.state.shown.length")
+            dt = (b[2] - a[2]) / 1000
+            out.append((name, (b[0] - a[0]) / dt, (b[1] - a[1]) / dt, drawn))
+            ctx.close()
+    finally:
+        pub.stop.set()
+        hmi.terminate()
+        hmi.wait(timeout=10)
+        bus.close()
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--presses", type=int, default=30)
+    ap.add_argument("--seconds", type=float, default=8.0)
+    args = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    tick_s = loader.load(SCENARIO).controller_period_s
+    with tempfile.TemporaryDirectory(prefix="bench-driver-") as tmp, sync_playwright() as p:
+        browser = headless.launch(p)
+        lat = press_latency(browser, args.presses, tick_s, Path(tmp))
+        fps = frame_rate(browser, args.seconds)
+        browser.close()
+    ms = sorted(lat["latencies_ms"])
+    med, p95 = statistics.median(ms), ms[int(0.95 * (len(ms) - 1))]
+    tick_ms = tick_s * 1e3
+    print(f"Driver station benchmark ({SCENARIO} live, controller tick {tick_ms:g} ms; headless Chromium, SwiftShader)")
+    print(
+        f"  key press -> injection applied: median {med:.1f} ms = {med / (tick_ms + 20):.2f} x the target (one tick + 20 ms), "
+        f"p95 {p95:.1f} ms = {p95 / (2 * tick_ms):.2f} x the target (two ticks), min {ms[0]:.1f}, max {ms[-1]:.1f} ms "
+        f"(n = {len(ms)}, {lat['missed']} without feedback; outcomes {lat['reasons']})"
+    )
+    for name, f, scenes, drawn in fps:
+        print(f"  world view, {name}: {f:.1f} frames/s with {drawn} of {N_VEHICLES} vehicles in view ({scenes:.1f} scenes drawn/s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
