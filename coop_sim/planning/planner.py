@@ -43,6 +43,24 @@ class TickPlan:
     v_plan_mps: np.ndarray = field(repr=False)
 
 
+def window_weights(window: tuple[float, ...], shared_s: float) -> tuple[float, ...]:
+    """Probability weights of a merge window's crossing times (relative, ascending), the crossing
+    time uniform over the window.
+
+    The branches follow what the ego will know when its shared first interval (``shared_s``) is
+    over: whether the vehicle has begun to move. The earliest crossing stands for the crossings
+    within ``shared_s`` of the window's start (probability ``shared_s / length``): the one the
+    executed interval cannot wait for. The later ones share the rest: if the vehicle does not move
+    meanwhile, the next tick plans the remaining window again. Every branch stays safe whatever its
+    weight, so a small weight makes the hedge against an immediate crossing cheap, never unsafe.
+    (A window no longer than one interval per branch: equal weights.)"""
+    n = len(window)
+    if n == 1:
+        return (1.0,)
+    first = min(1.0 / n, shared_s / max(window[-1] - window[0], 1e-9))
+    return (first, *([(1.0 - first) / (n - 1)] * (n - 1)))
+
+
 class Planner:
     """Candidates x compositions -> QPs (deduplicated) -> expected costs -> the selected behaviour."""
 
@@ -136,6 +154,7 @@ class Planner:
         """(weight, composition, crossing times) of the branches of a candidate: its compositions, an
         injected changer not moving yet spread over its merge window."""
         preds = prediction.vehicles.get(behaviour, {})
+        shared_s = self.config.knot_dt_s  # the tree's shared first interval (n_shared = 1)
         out: list[tuple[float, Composition, dict[str, float]]] = []
         for comp in prediction.compositions[behaviour]:
             windows = {
@@ -146,9 +165,10 @@ class Planner:
             if not windows:
                 out.append((comp.probability, comp, {}))
                 continue
-            combos = list(itertools.product(*windows.values()))
-            for times in combos:
-                out.append((comp.probability / len(combos), comp, dict(zip(windows, times, strict=True))))
+            weighted = [tuple(zip(window, window_weights(window, shared_s), strict=True)) for window in windows.values()]
+            for combo in itertools.product(*weighted):
+                w = comp.probability * math.prod(wk for _, wk in combo)
+                out.append((w, comp, dict(zip(windows, (t for t, _ in combo), strict=True))))
         return out
 
     @staticmethod

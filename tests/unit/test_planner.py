@@ -231,3 +231,49 @@ def test_without_alternatives_only_the_committed_behaviour_is_planned() -> None:
     tick = planner(solver=solver).plan(ego_state(), None, prediction(), [track("lead", 340.0, 1, 20.0)], alternatives=False)
     assert [r.candidate.name for r in tick.all] == ["keep"]
     assert len(solver.keys) == 1
+
+
+# --------------------------------------------------------------------------- merge windows of injected vehicles
+
+
+def test_window_weights_give_the_earliest_crossing_the_chance_of_crossing_within_the_shared_interval() -> None:
+    from coop_sim.planning.planner import window_weights
+
+    assert window_weights((1.5,), 0.5) == (1.0,)
+    w = window_weights((1.5, 4.75, 8.0), 0.5)
+    assert sum(w) == pytest.approx(1.0) and w[0] == pytest.approx(0.5 / 6.5) and w[1] == pytest.approx(w[2]) and w[1] > w[0]
+    # a window not much longer than the shared interval: no crossing time is favoured
+    assert window_weights((1.5, 1.7, 1.9), 0.5) == pytest.approx((1 / 3, 1 / 3, 1 / 3))
+
+
+def injected(vid: str, direction: str):
+    from coop_sim.prediction.predictor import VehiclePrediction
+
+    pred = prediction(changes=((vid, direction),))
+    vp = VehiclePrediction(vid, 1.0 if direction == "left" else 0.0, 1.0 if direction == "right" else 0.0, injected=True)
+    return type(pred)(t_s=pred.t_s, vehicles={b: {vid: vp} for b in pred.vehicles}, compositions=pred.compositions)
+
+
+def test_an_injected_car_not_moving_yet_is_hedged_safely_and_cheaply_while_the_ego_waits_out_its_indicator(monkeypatch) -> None:
+    """s2's situation: a car 45 m ahead in the lane to the right, 10 m/s slower, said to cut in (not
+    moving yet); the ego starts a lane change left. Every crossing time of the merge window is kept
+    safe (the earliest needs hard braking once it happens), but the executed interval brakes less
+    than a plan that weighted an immediate crossing like any other."""
+    from coop_sim.planning import planner as planner_module
+
+    car = track("sports", 300.0 + 45.0, 0, 21.0)
+    ego = ego_state(v=31.0)
+    pred = injected("sports", "left")
+
+    def first_accel(p: Planner) -> tuple[float, float]:
+        tick = p.plan(ego, None, pred, [car])
+        left = by_name(tick, "change_left")
+        assert left.ok and left.safety_slack_m <= 0.5 and len(left.results) == 3, left
+        a = [profile(r, p)[2] for _, r in left.results]
+        return float(a[0][1]), min(float(x.min()) for x in a)
+
+    a_first, a_branch_min = first_accel(planner())
+    assert a_branch_min < -2.0, "the earliest crossing's branch brakes hard once it crosses"
+    monkeypatch.setattr(planner_module, "window_weights", lambda window, shared_s: tuple([1.0 / len(window)] * len(window)))
+    a_first_equal, _ = first_accel(planner())
+    assert a_first_equal < a_first - 0.2 and a_first > 0.5 * a_first_equal, (a_first, a_first_equal)
