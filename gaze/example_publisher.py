@@ -16,9 +16,13 @@ import zenoh
 session, port = sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 7447
 creds = pathlib.Path(os.environ.get("COOP_SIM_ZENOH_CREDENTIALS") or pathlib.Path.home() / ".config/coop-sim/zenoh-credentials.json")
 password = os.environ.get("COOP_SIM_ZENOH_PASSWORD_BRIDGE") or json.loads(creds.read_text())["bridge"]
-conf = {"mode": "peer", "listen": {"endpoints": []}, "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
+tls = pathlib.Path(os.environ.get("COOP_SIM_ZENOH_TLS_DIR") or creds.with_name(creds.stem + ".tls"))  # ca.pem, bridge.pem, bridge.key.pem
+conf = {"mode": "peer", "listen": {"endpoints": []}, "connect": {"endpoints": [f"tls/127.0.0.1:{port}"]},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-        "transport": {"auth": {"usrpwd": {"user": "bridge", "password": password}}}}  # fmt: skip
+        "transport": {"auth": {"usrpwd": {"user": "bridge", "password": password}},
+                      "link": {"tls": {"root_ca_certificate": str(tls / "ca.pem"), "connect_certificate": str(tls / "bridge.pem"),
+                                       "connect_private_key": str(tls / "bridge.key.pem"), "enable_mtls": True,
+                                       "verify_name_on_connect": False}}}}  # fmt: skip
 k, me = f"coop/v1/{session}/", "example"
 device_us = lambda: time.monotonic_ns() // 1000  # noqa: E731 - the tracker's clock (microseconds)
 with zenoh.open(zenoh.Config.from_json5(json.dumps(conf))) as z:

@@ -120,7 +120,7 @@ def serve(
     publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
     pacer = WallClockPacer(speed)
     print(
-        f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tcp/127.0.0.1:{zenoh_port}, "
+        f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tls/127.0.0.1:{zenoh_port}, "
         f"scenes at {scene_hz:g} Hz" + (", repeating" if repeat else ""),
         flush=True,
     )

@@ -55,12 +55,14 @@ def run_one(job: tuple[str, str, int] | tuple[str, str, int, str, float]) -> dic
     t, a = np.asarray(ego["t_s"]), np.asarray(ego["accel_mps2"])
     cut = [tt for tt, k in zip(ev["t_s"], ev["kind"], strict=True) if k == "cut_in_start"]
     t_cut = cut[0] if cut else math.inf
+    indicator = [tt for tt, k, v in zip(ev["t_s"], ev["kind"], ev["vehicle_id"], strict=True) if k == "indicator_on" and v == "ego"]
     before = a[t < t_cut - 1e-9]
     i_peak = int(np.argmin(a)) if a.size else 0
     return {
         "family": family, "mode": mode, "seed": seed, "false_injection": job[3:] or None, **result.summary,
         "braking_before_cut_in_mps2": float(max(0.0, -before.min())) if before.size else 0.0,
         "peak_t_minus_cut_in_s": float(t[i_peak] - t_cut) if cut else math.nan,
+        "indicator_before_cut_in": bool(indicator and indicator[0] < t_cut),
     }  # fmt: skip
 
 
@@ -75,8 +77,9 @@ def _med(values: list[float]) -> str:
 def table(rows: list[dict[str, Any]]) -> str:
     out = [
         "| family | claim (the paper) | mode | runs | peak braking (m/s^2), median [IQR] | max peak braking | braking before the cut-in starts, max (m/s^2) | "
+        "runs braking <= 0.3 m/s^2 before the cut-in | lane change decided (indicator on) before the cut-in | "
         "lane change before the cut-in | peak braking - cut-in start (s), median | collisions |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     plain = [r for r in rows if not r.get("false_injection")]
     false = [r for r in rows if r.get("false_injection")]
@@ -87,9 +90,12 @@ def table(rows: list[dict[str, Any]]) -> str:
             if not rs:
                 continue
             lc = sum(1 for r in rs if math.isfinite(r["lane_change_minus_cut_in_s"]) and r["lane_change_minus_cut_in_s"] < 0)
+            decided = sum(1 for r in rs if r["indicator_before_cut_in"])
+            gentle = sum(1 for r in rs if r["braking_before_cut_in_mps2"] <= 0.3)
             out.append(
                 f"| {family} | {claim} | {mode} | {len(rs)} | {_med([r['peak_decel_mps2'] for r in rs])} | "
-                f"{max(r['peak_decel_mps2'] for r in rs):.2f} | {max(r['braking_before_cut_in_mps2'] for r in rs):.2f} | {lc}/{len(rs)} | "
+                f"{max(r['peak_decel_mps2'] for r in rs):.2f} | {max(r['braking_before_cut_in_mps2'] for r in rs):.2f} | "
+                f"{gentle}/{len(rs)} | {decided}/{len(rs)} | {lc}/{len(rs)} | "
                 f"{_med([r['peak_t_minus_cut_in_s'] for r in rs]).split(' ')[0]} | {sum(r['collisions'] for r in rs)} |"
             )
     pairs = []

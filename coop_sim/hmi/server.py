@@ -563,7 +563,7 @@ def run(
         replay=replay, session=session, zenoh_port=zenoh_port, allowed_hosts=extra, display=display, pointer_gaze=pointer_gaze,
         zenoh_config=zenoh_config,
     )  # fmt: skip
-    what = f"replay of {replay}" if replay is not None else f"live, Zenoh session {session!r} via tcp/127.0.0.1:{zenoh_port}"
+    what = f"replay of {replay}" if replay is not None else f"live, Zenoh session {session!r} via tls/127.0.0.1:{zenoh_port}"
 
     def started(_: str) -> None:  # called by aiohttp once the port is bound
         print(f"HMI: http://{host}:{port}/ ({what}); Ctrl-C stops", flush=True)

@@ -4,8 +4,8 @@ Implements the bus seams of :mod:`coop_sim.transport.bus` (key expressions and s
 :mod:`coop_sim.contracts.wire`).
 
 Sessions are peers on explicit loopback endpoints with multicast and gossip scouting off
-(``services/*.json5``), authenticated by user and password (:mod:`coop_sim.transport.credentials`)
-under the service's access-control list. Gaze, buttons and syncs arrive through callbacks into a
+(``services/*.json5``), on TLS links with certificates both ways and authenticated by user and
+password (:mod:`coop_sim.transport.credentials`) under the service's access-control list. Gaze, buttons and syncs arrive through callbacks into a
 bounded inbox (a flood is dropped and counted, it never blocks Zenoh's receive path), drained and
 checked on the loop thread (:mod:`coop_sim.transport.payload`). Every entity belongs to a session
 that is closed in ``close()`` (a session left open hangs the process at exit).
@@ -61,7 +61,7 @@ def config(role: str, port: int, file: Path | str | None = None) -> zenoh.Config
             raise PeerError(f"--zenoh-config {file}: cannot read it ({exc.strerror or exc}); give a Zenoh config file (JSON5)") from None
     else:
         path = zenoh_config_file(role)
-        text = path.read_text().replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{check_port(port)}")
+        text = path.read_text().replace("tls/127.0.0.1:7447", f"tls/127.0.0.1:{check_port(port)}")
     if role == "cosim":
         pw = credentials.load()
         users = credentials.dictionary_file({r: pw[r] for r in ("bridge", "hmi")})
@@ -71,6 +71,10 @@ def config(role: str, port: int, file: Path | str | None = None) -> zenoh.Config
         secret = credentials.password(role)
     if '"$PASSWORD"' not in text:
         raise PeerError(f'{path}: no transport.auth.usrpwd.password "$PASSWORD" to fill in; restore the file from the repository')
+    if '"$TLS_CA"' in text:  # mutual TLS: the authority's certificate and the role's own
+        tls = credentials.tls_files(role)
+        for placeholder, k in (('"$TLS_CA"', "ca"), ('"$TLS_CERT"', "cert"), ('"$TLS_KEY"', "key")):
+            text = text.replace(placeholder, json.dumps(tls[k]))
     try:
         return zenoh.Config.from_json5(text.replace('"$PASSWORD"', json.dumps(secret)))
     except Exception as exc:  # zenoh raises its own error type for a bad config

@@ -37,7 +37,7 @@ def test_the_lan_config_differs_from_the_loopback_one_only_in_its_endpoints(role
 def edited(tmp_path, role: str, port: int):
     """What a lab does to the pair: the simulator PC's address in the clients, the port if 7447 is taken."""
     text = (SERVICES / "lan" / f"{role}.json5").read_text()
-    text = text.replace("SIMULATOR-PC", "127.0.0.1").replace(":7447", f":{port}").replace("tcp/0.0.0.0", "tcp/127.0.0.1")
+    text = text.replace("SIMULATOR-PC", "127.0.0.1").replace(":7447", f":{port}").replace("tls/0.0.0.0", "tls/127.0.0.1")
     path = tmp_path / f"{role}.json5"
     path.write_text(text)
     return path

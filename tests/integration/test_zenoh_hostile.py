@@ -33,28 +33,62 @@ from tests.integration.test_cooperative import strip_timing
 INPUT_COLUMNS = ("bad_messages", "bad_message_reasons", "duplicate_messages")
 
 
-def raw_peer(port: int, *, user: str | None = None, password: str | None = None) -> zenoh.Session:
-    """A peer that connects to the service on ``port`` with the given credentials (None: none)."""
+def raw_peer(
+    port: int,
+    *,
+    user: str | None = None,
+    password: str | None = None,
+    tls: dict[str, str] | None = None,
+    listen: bool = False,
+    dictionary: str | None = None,
+) -> zenoh.Session:
+    """A peer that connects to (or, ``listen``, squats) ``port`` with the given credentials (None:
+    none): a password (and, listening, a users' dictionary file), and TLS files (``ca``, ``cert``,
+    ``key``: a TLS link; else plain TCP)."""
+    endpoint = f"{'tls' if tls else 'tcp'}/127.0.0.1:{port}"
     cfg: dict[str, Any] = {
         "mode": "peer",
-        "listen": {"endpoints": []},
-        "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
+        "listen": {"endpoints": [endpoint] if listen else []},
+        "connect": {"endpoints": [] if listen else [endpoint]},
         "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+        "transport": {},
     }
     if user is not None:
-        cfg["transport"] = {"auth": {"usrpwd": {"user": user, "password": password}}}
+        cfg["transport"]["auth"] = {"usrpwd": {"user": user, "password": password}}
+        if dictionary is not None:
+            cfg["transport"]["auth"]["usrpwd"]["dictionary_file"] = dictionary
+    if tls:
+        side = "listen" if listen else "connect"
+        cfg["transport"]["link"] = {"tls": {"root_ca_certificate": tls["ca"], f"{side}_certificate": tls["cert"],
+                                            f"{side}_private_key": tls["key"], "enable_mtls": True, "verify_name_on_connect": False}}  # fmt: skip
     return zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
 
 
+def foreign_authority(directory) -> dict[str, dict[str, str]]:
+    """Another private authority's complete set of files (a service certificate among them): what
+    an attacker who knows the set-up, but not our files, can make."""
+    from coop_sim.transport import credentials
+
+    directory.mkdir()
+    credentials._write_tls(directory)
+    return {r: {"ca": str(directory / "ca.pem"), "cert": str(directory / f"{r}.pem"), "key": str(directory / f"{r}.key.pem")}
+            for r in credentials.ROLES}  # fmt: skip
+
+
 @pytest.mark.timeout(120)
-def test_a_peer_without_credentials_can_neither_read_nor_inject() -> None:
+def test_a_peer_without_credentials_can_neither_read_nor_inject(tmp_path) -> None:
     from coop_sim.transport import credentials
 
     port = headless.free_port()
     service = ServiceBus("sec", port)
+    ours = credentials.tls_files("bridge")
     intruders = {
         "no credentials": raw_peer(port),
-        "wrong password": raw_peer(port, user="bridge", password="not-the-password-at-all"),
+        "no credentials, plain TCP on the TLS port": raw_peer(port, user="bridge", password=credentials.password("bridge")),
+        "wrong password, the bridge's certificate": raw_peer(port, user="bridge", password="not-the-password-at-all", tls=ours),
+        "the bridge's password, a certificate of another authority": raw_peer(
+            port, user="bridge", password=credentials.password("bridge"), tls=foreign_authority(tmp_path / "foreign")["bridge"]
+        ),
         "the HMI's credentials": zenoh.open(config("hmi", port)),
     }
     bridge = BridgeBus("sec", port)
@@ -91,18 +125,102 @@ def test_a_peer_without_credentials_can_neither_read_nor_inject() -> None:
             time.sleep(0.05)
             got.extend(service.drain())
         assert {m.get("source") for _, m in got} == {"replay"}, "only the bridge's messages arrived"
-        assert heard["no credentials"] == [] and heard["wrong password"] == [], "no clock or scene without credentials"
+        for name, got_here in heard.items():
+            if name != "the HMI's credentials":
+                assert got_here == [], f"{name}: no clock or scene without all the credentials"
         assert all(b"coop.clock/1" not in p for p in heard["the HMI's credentials"]), "the HMI may not follow the clock"
         service_zid = str(service.session.zid())
         for name, peer in intruders.items():  # a peer's own session may answer about itself; the service never does
             answered = [str(r.ok.key_expr) for r in peer.get("@/**", timeout=1.0) if r.ok is not None]
             assert not [k for k in answered if k.startswith(f"@/{service_zid}/")], f"{name}: the service's admin space answered"
         assert credentials.credentials_file().stat().st_mode & 0o077 == 0, "the credentials file is owner-only"
+        tls = credentials.tls_dir()
+        assert tls.stat().st_mode & 0o077 == 0 and all(f.stat().st_mode & 0o077 == 0 for f in tls.iterdir()), "the TLS files are owner-only"
+        assert not (tls / "ca.key.pem").exists() and {f.name for f in tls.iterdir()} == {
+            "ca.pem",
+            *(f"{r}{ext}" for r in credentials.ROLES for ext in (".pem", ".key.pem")),
+        }, "the authority's key is never written"
     finally:
         bridge.close()
         for peer in intruders.values():
             peer.close()
         service.close()
+
+
+def status_of(http_port: int) -> dict[str, Any]:
+    import urllib.request
+
+    with urllib.request.urlopen(f"http://127.0.0.1:{http_port}/api/status", timeout=5) as r:
+        return json.loads(r.read())
+
+
+@pytest.mark.timeout(180)
+def test_a_fake_service_squatting_the_port_cannot_feed_the_hmi(tmp_path) -> None:
+    """Before the service starts, a process listens on its port and plays the service: liveliness
+    token, scenes at 20 Hz. Whatever it holds (nothing, on plain TCP; every password and another
+    authority's service certificate, or none; the HMI's own password, certificate and key, as if
+    stolen from the HMI's machine), the HMI service (its real process) never links to it and shows
+    nothing; once the genuine service takes the port, its scenes arrive. (With passwords alone, a
+    squatter with the users' dictionary is believed: a password proves the connecting peer, not the
+    listener.)"""
+    from coop_sim.hmi.scene import scene_message
+    from coop_sim.transport import credentials
+    from coop_sim.world.road import Corridor
+    from tests.helpers import Process
+
+    corridor = Corridor(x0_m=0.0, y0_m=0.0, lane_width_m=3.5, main_lanes=3, length_m=1000.0, has_ramp=False,
+                        lane_end_s_m={0: 1000.0, 1: 1000.0, 2: 1000.0}, lane_start_s_m={0: 0.0, 1: 0.0, 2: 0.0})  # fmt: skip
+    ego = {"s_m": 100.0, "d_m": 3.5, "yaw_rad": 0.0, "lane": 1, "speed_mps": 30.0, "accel_mps2": 0.0, "length_m": 4.8, "width_m": 1.9,
+           "indicator_left": False, "indicator_right": False, "brake_light": False, "behaviour": "keep"}  # fmt: skip
+
+    def scene(seq: int, scenario: str) -> bytes:
+        return json.dumps(scene_message(seq=seq, t_s=0.1 * seq, scenario=scenario, mode="cooperative", corridor=corridor, ego=ego,
+                                        vehicles=[], bridge_online=None, threshold=0.5)).encode()  # fmt: skip
+
+    port, http = headless.free_port(), headless.free_port()
+    users = tmp_path / "stolen.users"  # the users' dictionary, as the service has it
+    users.write_text("".join(f"{r}:{credentials.password(r)}\n" for r in ("bridge", "hmi")))
+    stolen = {"user": "cosim", "password": "x" * 20, "dictionary": str(users)}
+    squatters = {
+        "plain TCP, no credentials": {},
+        "every password, plain TCP": stolen,
+        "every password, another authority's service certificate": {**stolen, "tls": foreign_authority(tmp_path / "foreign")["cosim"]},
+        "the HMI's password, certificate and key": {**stolen, "tls": credentials.tls_files("hmi")},
+    }
+    hmi = None
+    try:
+        for what, opts in squatters.items():
+            fake = raw_peer(port, listen=True, **opts)  # type: ignore[arg-type]
+            token = fake.liveliness().declare_token(key("squat", "service/cosim"))
+            pub = fake.declare_publisher(key("squat", "scene"))
+            if hmi is None:
+                hmi = Process(
+                    "coop-sim", "hmi", "--port", str(http), "--session", "squat", "--zenoh-port", str(port), log=tmp_path / "hmi.log"
+                )
+                headless.wait_http(f"http://127.0.0.1:{http}/api/config")
+            deadline = time.monotonic() + 3.0  # the HMI connects at once and retries every few seconds
+            while time.monotonic() < deadline:
+                pub.put(scene(1, f"fake: {what}"))
+                time.sleep(0.05)
+            status = status_of(http)
+            assert status["scenes"] == 0 and status["bad_scenes"] == 0 and not status["cosim_online"], (what, status)
+            assert not list(fake.info.peers_zid()), f"{what}: the HMI linked to the squatter"
+            token.undeclare()
+            pub.undeclare()
+            fake.close()
+        service = ServiceBus("squat", port)
+        try:
+
+            def genuine_scenes() -> bool:
+                service.publish_scene(scene(2, "genuine"))
+                return status_of(http)["scenes"] > 0
+
+            wait_until(genuine_scenes, 60, "the genuine service's scenes on the HMI", poll_s=0.1)
+        finally:
+            service.close()
+    finally:
+        if hmi is not None:
+            hmi.stop()
 
 
 def test_a_port_in_use_is_one_clear_error() -> None:

@@ -34,6 +34,7 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "playwright": "coop_sim.apps.screenshots",
     "sumolib": "coop_sim.sim.sumo_files",
     "ray": "coop_sim.apps.ray_engine",
+    "cryptography": "coop_sim.transport.credentials",
 }
 #: Pure stages: never import an adapter library, even through a lower layer's adapter module.
 PURE = ("world", "perception", "prediction", "planning", "human", "results.metrics", "results.recording")
