@@ -121,17 +121,25 @@ class Planner:
                 )
                 for upper, comfort, lower in bounds
             ]
-            if len(singles) == 1:
-                qp: QPInstance | TreeInstance = singles[0]
+            # branches with the same bounds are one branch of their summed weight (the same optimum:
+            # a composition that changes nothing in the ego's lanes adds nothing to solve)
+            unique: dict[bytes, int] = {}
+            of_branch = [unique.setdefault(single.key(), len(unique)) for single in singles]
+            merged = [singles[of_branch.index(k)] for k in range(len(unique))]
+            if len(merged) == 1:
+                qp: QPInstance | TreeInstance = merged[0]
             else:
-                qp = build_tree(self._tree(tpl, len(singles)), singles, np.array([w for w, _, _ in branches]))
-            key = qp.key() + bytes([tpl.with_follower, len(singles)])
+                weights = np.zeros(len(merged))
+                np.add.at(weights, of_branch, [w for w, _, _ in branches])
+                qp = build_tree(self._tree(tpl, len(merged)), merged, weights)
+            key = qp.key() + bytes([tpl.with_follower, len(merged)])
             hit = cache.get(key)
             if hit is None:
                 res = self.solver.solve(qp)
                 solve_ms += res.solve_time_ms
                 hit = cache[key] = (res, self._split(qp, res))
-            res, per_branch = hit
+            res, per_merged = hit
+            per_branch = tuple(per_merged[k] for k in of_branch)
             pairs = tuple((comp, r) for (_, comp, _), r in zip(branches, per_branch, strict=True))
             slack = self._safety_slack(tpl, per_branch) if res.ok else math.inf
             safe = res.ok and slack <= cfg.safety_slack_tolerance_m
