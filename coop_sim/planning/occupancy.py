@@ -192,10 +192,94 @@ class Occupancy:
         start = t_cross - 0.5 * OTHER_LANE_CHANGE_S
         return tr.d_m + (target_d - tr.d_m) * _smoothstep((self.times - start) / OTHER_LANE_CHANGE_S)
 
+    def _arrays(self) -> None:
+        """The tracks as arrays (one row each), for :meth:`bounds`."""
+        tr = self.tracks
+        n = len(self.times)
+        self._s0 = np.array([t.s_m for t in tr])
+        self._d0 = np.array([t.d_m for t in tr])
+        self._width = np.array([t.width_m for t in tr])
+        self._half = 0.5 * (np.array([t.length_m for t in tr]) + self.ego.length_m)
+        self._speed = np.array([max(t.speed_mps, 0.0) for t in tr])
+        self._lane = np.array([t.lane for t in tr], dtype=int)
+        self._pos = np.array([self.pos[t.vehicle_id] for t in tr]).reshape(len(tr), n)
+        self._row = {t.vehicle_id: i for i, t in enumerate(tr)}
+
     def bounds(
         self, lateral: LateralPlan, composition: Composition, t0_s: float, crossings: dict[str, float] | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Leader (upper: safety, and comfort) and follower (lower) bounds on the ego's centre at knots 1..N.
+
+        ``crossings``: vehicle id -> crossing time (relative) of injected vehicles not moving yet. Such
+        a vehicle is let in (the ego keeps behind it from its crossing on) when it will be ahead of the
+        ego, or beside it, at its crossing time; one clearly behind the ego then merges behind it.
+        Every vehicle at once (arrays of vehicles x knots); :meth:`bounds_reference` is the same one
+        vehicle at a time.
+        """
+        ego = self.ego
+        n_knots = len(self.times)
+        upper = np.full(n_knots, np.inf)
+        comfort = np.full(n_knots, np.inf)
+        lower = np.full(n_knots, -np.inf)
+        if not self.tracks:
+            return upper, comfort, lower
+        if not hasattr(self, "_s0"):
+            self._arrays()
+        abs_t = t0_s + self.times
+        ego_d = np.array([lateral.d_at(t, self.corridor) for t in abs_t])
+        ego_half_width = 0.5 * EGO_WIDTH_M
+        crossings = crossings or {}
+        follower_lane = lateral.to_lane if lateral.kind == "change" and lateral.to_lane != lateral.origin_lane else None
+        n = len(self.tracks)
+        d_veh = np.repeat(self._d0[:, None], n_knots, axis=1)
+        o_lane, t_lane = self._lane.copy(), self._lane.copy()
+        in_o = np.ones((n, n_knots), dtype=bool)
+        in_t = np.ones((n, n_knots), dtype=bool)
+        lead = self._s0 > ego.s_m
+        hypothetical = np.zeros(n, dtype=bool)  # a crossing time of the merge window: kept safe, not comfortable
+        for vid, direction in composition.changers().items():
+            i = self._row.get(vid)
+            if i is None:
+                continue
+            tr = self.tracks[i]
+            t_cross = crossings.get(vid)
+            o_lane[i], t_lane[i], in_o[i], in_t[i] = self.lanes_of(tr, direction, t_cross)
+            d_veh[i] = self.lateral_path(tr, direction, t_cross)
+        for vid, t_cross in crossings.items():
+            i = self._row.get(vid)
+            if i is None:
+                continue
+            hypothetical[i] = True
+            if not lead[i]:
+                k = min(int(np.searchsorted(self.times, t_cross)), n_knots - 1)
+                lead[i] = self._pos[i, k] > ego.s_m + max(ego.v_mps, 0.0) * self.times[k] - self._half[i]
+        reach = ego_half_width + 0.5 * self._width[:, None] + LATERAL_CLEARANCE_M
+        occ_ego = np.abs(ego_d[None, :] - d_veh) < reach
+        if self.no_passing_on_the_right:
+            # no passing on the right: while it is to the left of the ego, the ego's centre stays
+            # behind its centre (the safety row's headway term taken out at the ego's speed)
+            left_of_ego = (d_veh - ego_d[None, :] >= reach) & (self._s0 > ego.s_m)[:, None]
+            bound = self._pos + self.t_safe_s * max(ego.v_mps, 0.0)
+            upper = np.minimum(upper, np.where(left_of_ego, bound, np.inf).min(axis=0))
+        leading = occ_ego & lead[:, None]
+        bound = self._pos - self._half[:, None] - self.standstill_gap_m
+        upper = np.minimum(upper, np.where(leading, bound, np.inf).min(axis=0))
+        comfort = np.minimum(comfort, np.where(leading & ~hypothetical[:, None], bound, np.inf).min(axis=0))
+        if follower_lane is not None:
+            intruding = abs_t >= lateral.move_start_t_s
+            occ_f = (
+                ~lead[:, None]
+                & intruding[None, :]
+                & ((in_o & (o_lane == follower_lane)[:, None]) | (in_t & (t_lane == follower_lane)[:, None]))
+            )
+            bound = self._pos + self._half[:, None] + FOLLOWER_HEADWAY_S * self._speed[:, None]
+            lower = np.maximum(lower, np.where(occ_f, bound, -np.inf).max(axis=0))
+        return upper, comfort, lower
+
+    def bounds_reference(
+        self, lateral: LateralPlan, composition: Composition, t0_s: float, crossings: dict[str, float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`bounds` one vehicle at a time, as written first (the tests check the two agree).
 
         ``crossings``: vehicle id -> crossing time (relative) of injected vehicles not moving yet. Such
         a vehicle is let in (the ego keeps behind it from its crossing on) when it will be ahead of the
