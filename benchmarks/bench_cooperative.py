@@ -60,7 +60,7 @@ class _TimedSource:
     def poll(self, t_s: float):
         out = []
         for topic, payload in self.bus.drain():
-            m = json.loads(payload)
+            m = dict(payload)  # decoded and checked by the bus
             if topic == "button":
                 self.sent[m["seq"]] = m.pop("sent_ns")
             out.append((topic, m))
@@ -68,6 +68,12 @@ class _TimedSource:
 
     def online(self) -> bool:
         return True
+
+    def presence_changes(self) -> list[tuple[bool, str]]:
+        return []
+
+    def publish_feedback(self, feedback: dict) -> None:
+        pass
 
 
 def latency() -> list[float]:
