@@ -25,7 +25,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
 
 from coop_sim.world.types import VehicleState, WorldSnapshot
 
@@ -153,14 +152,23 @@ def _unoccluded(vehicles: list[VehicleState], ego: VehicleState) -> list[Vehicle
     return out
 
 
+def white_noise(dim: int, dt_s: float, var: float) -> np.ndarray:
+    """filterpy's discrete white-noise process covariance (imported when a tracker is made: the
+    scenario model and a batch's planning need this module's configuration, not filterpy, whose
+    import with scipy.stats takes about 0.6 s)."""
+    from filterpy.common import Q_discrete_white_noise
+
+    return np.asarray(Q_discrete_white_noise(dim=dim, dt=dt_s, var=var))
+
+
 def model_matrices(dt_s: float, config: SensorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """F, Q, H, R of the tracking model for a time step ``dt_s``."""
     F = np.zeros((5, 5))
     F[:3, :3] = [[1.0, dt_s, 0.5 * dt_s * dt_s], [0.0, 1.0, dt_s], [0.0, 0.0, 1.0]]
     F[3:, 3:] = [[1.0, dt_s], [0.0, 1.0]]
     Q = np.zeros((5, 5))
-    Q[:3, :3] = Q_discrete_white_noise(dim=3, dt=dt_s, var=config.jerk_noise_mps3**2)
-    Q[3:, 3:] = Q_discrete_white_noise(dim=2, dt=dt_s, var=config.lateral_accel_noise_mps2**2)
+    Q[:3, :3] = white_noise(3, dt_s, config.jerk_noise_mps3**2)
+    Q[3:, 3:] = white_noise(2, dt_s, config.lateral_accel_noise_mps2**2)
     H = np.zeros((3, 5))
     H[0, 0] = H[1, 1] = H[2, 3] = 1.0
     # a floor keeps R positive definite with a noise-free sensor (SUMO positions are exact)
@@ -191,8 +199,8 @@ class Tracker:
         self.F, self.Q, self.H, self.R = model_matrices(dt_s, config)
         # the extra process noise of a manoeuvre (longitudinal jerk, and lateral acceleration of a lane change)
         self.Q_manoeuvre = np.zeros((5, 5))
-        self.Q_manoeuvre[:3, :3] = Q_discrete_white_noise(dim=3, dt=dt_s, var=config.manoeuvre_jerk_noise_mps3**2)
-        self.Q_manoeuvre[3:, 3:] = Q_discrete_white_noise(dim=2, dt=dt_s, var=(4 * config.lateral_accel_noise_mps2) ** 2)
+        self.Q_manoeuvre[:3, :3] = white_noise(3, dt_s, config.manoeuvre_jerk_noise_mps3**2)
+        self.Q_manoeuvre[3:, 3:] = white_noise(2, dt_s, (4 * config.lateral_accel_noise_mps2) ** 2)
         self._lane_of_d = lane_of_d
         self.ids: list[str] = []
         self.x = np.zeros((0, 5))
