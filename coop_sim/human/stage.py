@@ -38,6 +38,9 @@ class HumanStage:
     def __init__(self, corridor: Corridor, source: Source, display: Display | None = None, config: SelectionConfig | None = None) -> None:
         self.corridor = corridor
         self.source = source
+        bus = getattr(source, "bad", None)
+        self._bus_bad_before = bus.copy() if bus is not None else None
+        """What the source's bus had refused before this run (a live service's bus outlives its runs)."""
         self.display = display or Display()
         self.config = config or SelectionConfig()
         self.input = HumanInput(self.display)
@@ -63,6 +66,8 @@ class HumanStage:
     def input_summary(self) -> dict[str, Any]:
         """Refused and duplicate messages of the run (here and on the source's bus), for the summary."""
         bus = getattr(self.source, "bad", None)
+        if bus is not None and self._bus_bad_before is not None:
+            bus = bus.since(self._bus_bad_before)
         return input_summary(self.input.bad, *([bus] if bus is not None else []), duplicates=self.input.stats.duplicate)
 
     def take_events(self) -> list[Event]:

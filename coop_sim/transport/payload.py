@@ -177,6 +177,17 @@ class BadCounts:
     def as_dict(self) -> dict[str, int]:
         return dict(sorted(self.counts.items()))
 
+    def copy(self) -> BadCounts:
+        out = BadCounts()
+        out.counts = dict(self.counts)
+        return out
+
+    def since(self, earlier: BadCounts) -> BadCounts:
+        """What was counted after ``earlier`` (a copy taken then)."""
+        out = BadCounts()
+        out.counts = {k: n - earlier.counts.get(k, 0) for k, n in self.counts.items() if n > earlier.counts.get(k, 0)}
+        return out
+
     def merged(self, *others: BadCounts) -> BadCounts:
         out = BadCounts()
         for c in (self, *others):

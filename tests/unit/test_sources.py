@@ -241,3 +241,23 @@ def test_live_replay_waits_for_a_clock_that_does_not_come_yet() -> None:
         return len(waits) > 3
 
     assert replay(SESSION, bridge, live=True, idle_timeout_s=0.0, stop=stop) == 4, "gaze at 0, 1/60 and 2/60 s, and 3/60 s = 50 ms"
+
+
+def test_each_run_of_a_live_service_reports_only_its_own_refused_messages() -> None:
+    """`coop-sim serve --repeat` keeps one bus for all its runs: a run's summary counts what the
+    bus refused during that run, not since the service started."""
+    from coop_sim.transport.payload import BadCounts
+
+    class CountingSource(ReplaySource):
+        bad = BadCounts()
+
+    source = CountingSource(SESSION)
+    source.bad.add("gaze", "not JSON")  # before the first run (the service was waiting)
+    first = HumanStage(HIGHWAY, source)
+    source.bad.add("gaze", "not JSON")
+    source.bad.add("sync", "not an object")
+    assert first.input_summary()["bad_messages"] == 2
+    assert json.loads(first.input_summary()["bad_message_reasons"]) == {"gaze: not JSON": 1, "sync: not an object": 1}
+    second = HumanStage(HIGHWAY, source)
+    source.bad.add("gaze", "not JSON")
+    assert second.input_summary()["bad_messages"] == 1 and first.input_summary()["bad_messages"] == 3
