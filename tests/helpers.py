@@ -93,3 +93,18 @@ class Process:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def start_hmi(*args: str, log: Path) -> tuple[Process, str]:
+    """``coop-sim hmi`` on a free port with ``args``, once it answers: (the process, its URL)."""
+    from coop_sim.apps import headless
+
+    port = headless.free_port()
+    proc = Process("coop-sim", "hmi", "--port", str(port), *args, log=log)
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        headless.wait_http(url + "api/config")
+    except RuntimeError:
+        proc.stop()
+        raise AssertionError(proc.output()) from None
+    return proc, url

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import io
 import json
-from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -17,7 +16,7 @@ from PIL import Image
 from coop_sim.apps import headless
 from coop_sim.hmi.scene import validate_scene
 from coop_sim.human.display import load_display
-from tests.helpers import Process, wait_until
+from tests.helpers import Process, start_hmi, wait_until
 
 VIEWPORT = {"width": 1536, "height": 288}  # three 16:9 panels of 512 x 288 side by side
 
@@ -37,28 +36,6 @@ def scene(vehicles: list[dict], ego_d_m: float = 3.5, ego_yaw_rad: float = 0.0) 
 
 def is_yellow(p: tuple[int, ...]) -> bool:
     return p[0] > 120 and p[1] > 80 and p[2] < 0.5 * p[1] and p[0] > 1.2 * p[2] + 60
-
-
-def start_hmi(tmp_path: Path, *args: str) -> tuple[Process, str]:
-    port = headless.free_port()
-    proc = Process("coop-sim", "hmi", "--port", str(port), "--zenoh-port", str(headless.free_port()), *args, log=tmp_path / "hmi.log")
-    url = f"http://127.0.0.1:{port}/"
-    try:
-        headless.wait_http(url + "api/config")
-    except RuntimeError:
-        proc.stop()
-        raise AssertionError(proc.output()) from None
-    return proc, url
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = headless.launch(p)
-        yield b
-        b.close()
 
 
 def open_driver(browser, url: str, viewport: dict, query: str = ""):
@@ -83,7 +60,7 @@ def test_the_view_draws_a_vehicle_where_the_display_model_projects_it(browser, t
     """Vehicles ahead and beside, the ego slightly turned: each one's rear face, projected by the
     Python display model, is yellow on the page's screenshot; the pixel beside the car is not."""
     model = load_display(display)
-    proc, url = start_hmi(tmp_path, "--display", display)
+    proc, url = start_hmi("--zenoh-port", str(headless.free_port()), "--display", display, log=tmp_path / "hmi.log")
     try:
         ctx, page, errors = open_driver(browser, url, viewport, query)
         cars = [{"id": "a", "vtype": "sports_car", "s_m": 135.0, "d_m": 0.0}, {"id": "b", "vtype": "sports_car", "s_m": 111.0, "d_m": 6.2},
@@ -120,7 +97,7 @@ def test_the_view_draws_a_vehicle_where_the_display_model_projects_it(browser, t
 def test_the_service_serves_the_display_and_refuses_a_bad_one(tmp_path) -> None:
     import urllib.request
 
-    proc, url = start_hmi(tmp_path, "--display", "monitor")
+    proc, url = start_hmi("--zenoh-port", str(headless.free_port()), "--display", "monitor", log=tmp_path / "hmi.log")
     try:
         d = json.loads(urllib.request.urlopen(url + "api/display").read())
         assert d["schema"] == "coop.display/1" and d["name"] == "monitor" and [p["name"] for p in d["panels"]] == ["centre"]

@@ -23,7 +23,7 @@ from coop_sim.hmi.replay import load_replay
 from coop_sim.hmi.scene import ScenePublisher, validate_feedback, validate_scene
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader as scenario
-from tests.helpers import Process, events_of, read, wait_until
+from tests.helpers import Process, events_of, read, start_hmi, wait_until
 
 REPO = Path(__file__).resolve().parents[2]
 GAZE_S2 = REPO / "gaze" / "s2_sports_car.gaze.jsonl"
@@ -48,28 +48,6 @@ def share(png: bytes, box: dict, test) -> float:
     pixels = [img.getpixel((x, y)) for x in range(x0, x1) for y in range(y0, y1)]
     assert pixels, f"empty box {box}"
     return sum(map(test, pixels)) / len(pixels)
-
-
-def start_hmi(*args: str, log: Path) -> tuple[Process, str]:
-    port = headless.free_port()
-    proc = Process("coop-sim", "hmi", "--port", str(port), *args, log=log)
-    url = f"http://127.0.0.1:{port}/"
-    try:
-        headless.wait_http(url + "api/config")
-    except RuntimeError:
-        proc.stop()
-        raise AssertionError(proc.output()) from None
-    return proc, url
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = headless.launch(p)
-        yield b
-        b.close()
 
 
 @pytest.fixture
