@@ -207,9 +207,14 @@ def tls_files(role: str, path: Path | None = None, *, create: bool = True) -> di
     files = {"ca": directory / "ca.pem", "cert": directory / f"{role}.pem", "key": directory / f"{role}.key.pem"}
     missing = [str(f) for f in files.values() if not f.is_file()]
     if missing:
+        other = (
+            f"or unset {ENV_TLS_DIR} to use (or make) this machine's own"
+            if os.environ.get(ENV_TLS_DIR)
+            else f"or delete {directory} to generate new ones (then copy them to the other machines)"
+        )
         raise CredentialsError(
             f"missing Zenoh TLS file(s) {', '.join(missing)}: copy the {role}'s files (ca.pem, {role}.pem, {role}.key.pem) from the "
-            f"machine that made them into {directory}, or delete {directory} to generate new ones (then copy them to the other machines)"
+            f"machine that made them into {directory}, {other}"
         )
     return {k: str(v) for k, v in files.items()}
 

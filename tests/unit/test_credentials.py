@@ -65,7 +65,8 @@ def test_a_copied_directory_missing_a_file_names_the_files_and_what_to_do(creds,
     (copy / "ca.pem").write_bytes((credentials.tls_dir() / "ca.pem").read_bytes())
     monkeypatch.setenv(credentials.ENV_TLS_DIR, str(copy))
     with pytest.raises(
-        credentials.CredentialsError, match=r"bridge\.pem.*copy the bridge's files \(ca\.pem, bridge\.pem, bridge\.key\.pem\)"
+        credentials.CredentialsError,
+        match=r"bridge\.pem.*copy the bridge's files \(ca\.pem, bridge\.pem, bridge\.key\.pem\).*unset COOP_SIM_ZENOH_TLS_DIR",
     ):
         credentials.tls_files("bridge")
     assert sorted(p.name for p in copy.iterdir()) == ["ca.pem"], "a directory given by the environment is never filled in"
