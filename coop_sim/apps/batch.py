@@ -31,6 +31,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from multiprocessing import resource_tracker
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
@@ -99,6 +100,9 @@ class _Pool:
         self.workers: list[_Worker] = []
 
     def start(self) -> _Worker:
+        # spawn makes sure multiprocessing's resource tracker runs, and starting it unblocks SIGINT
+        # in this thread: start it first, so that the block below holds for the worker's spawn
+        resource_tracker.ensure_running()
         for attempt in range(3):
             parent_end, child_end = self.ctx.Pipe()
             proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")

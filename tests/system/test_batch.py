@@ -8,10 +8,12 @@ simulation (many seconds of wall time) are in progress, and wait on conditions w
 
 from __future__ import annotations
 
+import ast
 import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -229,3 +231,35 @@ def test_a_scenario_by_path_and_by_name_is_one_scenario(tmp_path) -> None:
     assert [p.name for p in (out / "summary").iterdir()] == ["scenario=s2_sports_car"]
     both = batch(out, "--scenarios", f"s2_sports_car,{REPO / 'scenarios' / 's2_sports_car.toml'}", "--seeds", "1")
     assert both.returncode == 2 and "is scenario 's2_sports_car' again" in both.stderr
+
+
+def test_every_worker_starts_with_ctrl_c_blocked_even_the_first(tmp_path) -> None:
+    """A worker is spawned with SIGINT blocked (a Ctrl-C during its start-up must not kill it half
+    way with a traceback: the batch alone reacts). multiprocessing starts its resource tracker on
+    the first spawn and unblocks SIGINT in the parent while doing so; the pool starts the tracker
+    before it blocks, so the first worker's spawn, too, happens with SIGINT blocked. Checked in a
+    fresh process (no tracker running yet) by the signal mask at each spawn."""
+    probe = textwrap.dedent(
+        f"""
+        import signal, sys
+        from multiprocessing import util
+        from pathlib import Path
+        masks = []
+        original = util.spawnv_passfds
+        def spy(path, args, passfds):
+            masks.append(signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []))
+            return original(path, args, passfds)
+        util.spawnv_passfds = spy
+        from coop_sim.apps.batch import _Pool
+        pool = _Pool(2, Path({str(tmp_path)!r}), ())
+        pool.start()
+        pool.start()
+        pool.stop(now=True)
+        print(masks)
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    masks = ast.literal_eval(done.stdout.strip().splitlines()[-1])
+    assert len(masks) == 3, f"the tracker and two workers: {masks}"
+    assert masks[1:] == [True, True], f"SIGINT blocked at each worker's spawn: {masks}"
