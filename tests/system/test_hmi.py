@@ -332,7 +332,10 @@ def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, pag
     import signal
     import subprocess
 
+    import uuid
+
     http, zport = headless.free_port(), headless.free_port()
+    session = f"test-demo-{uuid.uuid4().hex[:12]}"  # its processes are found by it: another suite's demo has another
     demo = Process(
         str(REPO / "services" / "demo.py"),
         "--http-port",
@@ -340,7 +343,7 @@ def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, pag
         "--zenoh-port",
         str(zport),
         "--session",
-        "test-demo",
+        session,
         log=tmp_path / "demo.log",
     )
     try:
@@ -360,7 +363,7 @@ def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, pag
         demo.stop()
     out = demo.output()
     assert "co-simulation service: stopped" in out and "demo: stopped" in out and "killed" not in out
-    left = subprocess.run(["pgrep", "-f", "test-demo"], capture_output=True, text=True)
+    left = subprocess.run(["pgrep", "-f", session], capture_output=True, text=True)
     assert left.stdout.strip() == "", f"processes left: {left.stdout}"
 
 
