@@ -331,7 +331,6 @@ def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -
 def test_make_demo_starts_when_the_page_opens_and_ctrl_c_stops_all(tmp_path, page) -> None:
     import signal
     import subprocess
-
     import uuid
 
     http, zport = headless.free_port(), headless.free_port()
