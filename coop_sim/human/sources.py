@@ -8,6 +8,7 @@ clock (batch runs). :class:`BusSource` takes it from an eye-tracker bridge over 
 from __future__ import annotations
 
 import bisect
+import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -70,6 +71,19 @@ def _field_check(display: Display) -> Callable[[str, dict[str, Any]], None]:
     return check
 
 
+#: Live, a press is held at most this long (simulation time) for gaze of its moment or later to
+#: arrive (the button's path can be faster than the tracker's); then it goes on with what came.
+LIVE_PRESS_WAIT_S = 0.5
+
+
+def _sim_time_s(message: dict[str, Any]) -> float | None:
+    """A mapped message's time on the simulation clock (None: it has none the parser will accept)."""
+    t = message.get("device_time_us")
+    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+        return None
+    return float(t) * 1e-6
+
+
 class BusSource:
     """The driver's input from an eye-tracker bridge process over a bus.
 
@@ -87,6 +101,10 @@ class BusSource:
         if hasattr(bus, "check"):  # the bus checks every field before it counts a message as arrived
             bus.check = _field_check(Display())
         self.lockstep = lockstep
+        self._held: list[tuple[tuple[str, Any], float, Any]] = []
+        """Live: presses waiting for the gaze of their moment (item, press time, mapped message)."""
+        self._gaze_until_s = -math.inf
+        """The latest gaze time (simulation clock) taken in so far."""
         self.sync_timeout_s = sync_timeout_s
         self.clocks = clocks or ClockMap()
         """Live device clocks -> simulation time; refusals counted there."""
@@ -121,10 +139,29 @@ class BusSource:
             mapped = self.clocks.to_sim(topic, msg, t_s)
             if mapped is None:
                 continue
-            out.append((topic, payload if mapped is msg else mapped))  # unchanged: the bytes as they came
-            if self.record and isinstance(mapped, dict):
-                self.recorded.append((topic, session_line(mapped, t_s)))
+            item = (topic, payload if mapped is msg else mapped)  # unchanged: the bytes as they came
+            t_msg = _sim_time_s(mapped) if isinstance(mapped, dict) else None
+            if topic == "gaze" and t_msg is not None:
+                self._gaze_until_s = max(self._gaze_until_s, t_msg)
+            if not self.lockstep and topic == "button" and t_msg is not None:
+                self._held.append((item, t_msg, mapped))  # released below, once its gaze has come
+                continue
+            self._take(out, item, mapped, t_s)
+        # live, a press can overtake the gaze of its moment (the button and the eye tracker are two
+        # paths): it is held until gaze of its time or later has arrived, at most LIVE_PRESS_WAIT_S;
+        # it is recorded at the step it is released, so a replay of the recording gives that step
+        held, self._held = self._held, []
+        for item, t_press, mapped in held:
+            if self._gaze_until_s >= t_press - 1e-9 or t_s - t_press >= LIVE_PRESS_WAIT_S - 1e-9:
+                self._take(out, item, mapped, t_s)
+            else:
+                self._held.append((item, t_press, mapped))
         return out
+
+    def _take(self, out: list[tuple[str, Any]], item: tuple[str, Any], mapped: Any, t_s: float) -> None:
+        out.append(item)
+        if self.record and isinstance(mapped, dict):
+            self.recorded.append((item[0], session_line(mapped, t_s)))
 
     def take_recording(self) -> list[tuple[str, dict[str, Any]]]:
         """The messages recorded since the last call (one run's), for :func:`~coop_sim.human.session.write_session`."""

@@ -261,3 +261,38 @@ def test_each_run_of_a_live_service_reports_only_its_own_refused_messages() -> N
     second = HumanStage(HIGHWAY, source)
     source.bad.add("gaze", "not JSON")
     assert second.input_summary()["bad_messages"] == 1 and first.input_summary()["bad_messages"] == 3
+
+
+def arrive(bus: MemoryServiceBus, *messages: tuple[str, dict[str, Any]]) -> None:
+    bus.inbox += [(topic, json.dumps(m).encode()) for topic, m in messages]
+
+
+def test_live_a_press_that_overtakes_its_gaze_is_held_until_its_gaze_comes_and_recorded_then() -> None:
+    """Live, the button and the eye tracker are two paths: a press (0.25 s) that arrives before the
+    gaze of its moment is held until gaze of 0.25 s or later has come, then taken in and recorded
+    at that step (a replay of the recording gives the same step)."""
+    bus = MemoryServiceBus()
+    source = BusSource(bus, lockstep=False, record=True)
+    arrive(bus, *(gaze(i, i / 60) for i in range(13)), button(0, 0.25))  # gaze up to 0.2 s, then the press
+    assert [topic for topic, _ in source.poll(0.3)] == ["gaze"] * 13
+    arrive(bus, *(gaze(i, i / 60) for i in range(13, 19)))  # 0.217 .. 0.3 s
+    assert [topic for topic, _ in source.poll(0.4)] == ["gaze"] * 6 + ["button"]
+    [(_, line)] = [r for r in source.take_recording() if r[0] == "button"]
+    assert line["delivered_us"] == 400_000 and line["device_time_us"] == 250_000
+
+
+def test_live_a_press_whose_gaze_never_comes_waits_at_most_the_bound() -> None:
+    from coop_sim.human.sources import LIVE_PRESS_WAIT_S
+
+    bus = MemoryServiceBus()
+    source = BusSource(bus, lockstep=False)
+    arrive(bus, button(0, 0.25))
+    released = [t for t in (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9) if source.poll(t)]
+    assert released == [pytest.approx(0.25 + LIVE_PRESS_WAIT_S + 0.05, abs=0.051)], released  # at 0.8 s, with what came
+
+
+def test_in_lockstep_a_press_is_never_held() -> None:
+    bus = MemoryServiceBus()
+    source = BusSource(bus, lockstep=True)
+    arrive(bus, button(0, 0.25))
+    assert [topic for topic, _ in source.poll(0.3)] == ["button"]
