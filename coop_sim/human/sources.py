@@ -78,7 +78,7 @@ LIVE_PRESS_WAIT_S = 0.5
 
 def _sim_time_s(message: dict[str, Any]) -> float | None:
     """A mapped message's time on the simulation clock (None: it has none the parser will accept)."""
-    t = message.get("device_time_us")
+    t = message.get("sim_time_us", message.get("device_time_us"))  # mapped live, else already on the simulation clock
     if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
         return None
     return float(t) * 1e-6
