@@ -103,6 +103,21 @@ class _Pool:
         # spawn makes sure multiprocessing's resource tracker runs, and starting it unblocks SIGINT
         # in this thread: start it first, so that the block below holds for the worker's spawn
         resource_tracker.ensure_running()
+        # A Ctrl-C while spawn hands the worker its start-up data must not cut that short (the
+        # worker would die reading it, with a traceback): blocking SIGINT in this thread is not
+        # enough (another thread of the process can take the signal and Python still raises here),
+        # so the handler only notes it, and it is raised once the worker has started
+        interrupted: list[int] = []
+        handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+        try:
+            w = self._spawn()
+        finally:
+            signal.signal(signal.SIGINT, handler)
+        if interrupted:
+            raise KeyboardInterrupt
+        return w
+
+    def _spawn(self) -> _Worker:
         for attempt in range(3):
             parent_end, child_end = self.ctx.Pipe()
             proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")

@@ -263,3 +263,39 @@ def test_every_worker_starts_with_ctrl_c_blocked_even_the_first(tmp_path) -> Non
     masks = ast.literal_eval(done.stdout.strip().splitlines()[-1])
     assert len(masks) == 3, f"the tracker and two workers: {masks}"
     assert masks[1:] == [True, True], f"SIGINT blocked at each worker's spawn: {masks}"
+
+
+def test_a_ctrl_c_while_a_worker_is_handed_its_start_up_data_waits_until_it_has_it(tmp_path) -> None:
+    """In a fresh process with a second thread (which, not blocking SIGINT, takes the signal, as
+    libraries' threads do in a batch), a Ctrl-C arrives while spawn writes the worker's start-up
+    data: the start completes, the worker gets all of it (it starts and stops cleanly, exit 0, no
+    traceback), and the interrupt is raised after."""
+    probe = textwrap.dedent(
+        f"""
+        import os, signal, threading, time
+        from multiprocessing import reduction
+        from pathlib import Path
+        threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
+        original = reduction.dump
+        def dump(obj, file, protocol=None):
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the start-up data is written
+            time.sleep(0.2)
+            return original(obj, file, protocol)
+        reduction.dump = dump
+        from coop_sim.apps.batch import _Pool
+        pool = _Pool(1, Path({str(tmp_path)!r}), ())
+        try:
+            pool.start()
+            print("not interrupted")
+        except KeyboardInterrupt:
+            reduction.dump = original
+            w = pool.workers[0]
+            w.conn.send(None)
+            w.proc.join(60)
+            print("interrupted after the start; worker exit", w.proc.exitcode)
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "interrupted after the start; worker exit 0", done.stdout + done.stderr
+    assert "Traceback" not in done.stderr, done.stderr
