@@ -14,7 +14,7 @@ from typing import Any, Protocol
 
 from coop_sim.human.clocks import ClockMap
 from coop_sim.human.display import Display
-from coop_sim.human.messages import parse_button, parse_gaze
+from coop_sim.human.messages import parse_button, parse_gaze, sim_time_us
 from coop_sim.human.session import Session, delivery_us
 from coop_sim.transport.bus import ServiceBus
 from coop_sim.transport.payload import BadCounts, BadMessage, decode
@@ -77,11 +77,11 @@ LIVE_PRESS_WAIT_S = 0.5
 
 
 def _sim_time_s(message: dict[str, Any]) -> float | None:
-    """A mapped message's time on the simulation clock (None: it has none the parser will accept)."""
-    t = message.get("sim_time_us", message.get("device_time_us"))  # mapped live, else already on the simulation clock
-    if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+    """A mapped message's time on the simulation clock (None: one the parser will refuse)."""
+    try:
+        return sim_time_us(message) * 1e-6
+    except BadMessage:
         return None
-    return float(t) * 1e-6
 
 
 class BusSource:

@@ -96,6 +96,7 @@ class Occupancy:
         self.by_id = {t.vehicle_id: t for t in self.tracks}
         self._follow_leaders()
         self._cache: dict[tuple[str, int, float | None], tuple[int, int, np.ndarray, np.ndarray]] = {}
+        self._arrays()
 
     def _follow_leaders(self) -> None:
         """A vehicle cannot drive through the one ahead of it in its lane: its predicted positions are
@@ -213,8 +214,8 @@ class Occupancy:
         ``crossings``: vehicle id -> crossing time (relative) of injected vehicles not moving yet. Such
         a vehicle is let in (the ego keeps behind it from its crossing on) when it will be ahead of the
         ego, or beside it, at its crossing time; one clearly behind the ego then merges behind it.
-        Every vehicle at once (arrays of vehicles x knots); :meth:`bounds_reference` is the same one
-        vehicle at a time.
+        Every vehicle at once (arrays of vehicles x knots); the unit tests check it against the rules
+        applied one vehicle at a time.
         """
         ego = self.ego
         n_knots = len(self.times)
@@ -223,8 +224,6 @@ class Occupancy:
         lower = np.full(n_knots, -np.inf)
         if not self.tracks:
             return upper, comfort, lower
-        if not hasattr(self, "_s0"):
-            self._arrays()
         abs_t = t0_s + self.times
         ego_d = np.array([lateral.d_at(t, self.corridor) for t in abs_t])
         ego_half_width = 0.5 * EGO_WIDTH_M
@@ -274,56 +273,4 @@ class Occupancy:
             )
             bound = self._pos + self._half[:, None] + FOLLOWER_HEADWAY_S * self._speed[:, None]
             lower = np.maximum(lower, np.where(occ_f, bound, -np.inf).max(axis=0))
-        return upper, comfort, lower
-
-    def bounds_reference(
-        self, lateral: LateralPlan, composition: Composition, t0_s: float, crossings: dict[str, float] | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`bounds` one vehicle at a time, as written first (the tests check the two agree).
-
-        ``crossings``: vehicle id -> crossing time (relative) of injected vehicles not moving yet. Such
-        a vehicle is let in (the ego keeps behind it from its crossing on) when it will be ahead of the
-        ego, or beside it, at its crossing time; one clearly behind the ego then merges behind it.
-        """
-        ego = self.ego
-        abs_t = t0_s + self.times
-        ego_d = np.array([lateral.d_at(t, self.corridor) for t in abs_t])
-        ego_half_width = 0.5 * EGO_WIDTH_M
-        upper = np.full(len(self.times), np.inf)
-        comfort = np.full(len(self.times), np.inf)
-        lower = np.full(len(self.times), -np.inf)
-        changers = composition.changers()
-        crossings = crossings or {}
-        follower_lane = lateral.to_lane if lateral.kind == "change" and lateral.to_lane != lateral.origin_lane else None
-        intruding = abs_t >= lateral.move_start_t_s
-        for tr in self.tracks:
-            t_cross = crossings.get(tr.vehicle_id)
-            direction = changers.get(tr.vehicle_id, 0)
-            o_lane, t_lane, in_o, in_t = self.lanes_of(tr, direction, t_cross)
-            # overlapping across: the ego's and the vehicle's sides closer than the clearance
-            d_veh = self.lateral_path(tr, direction, t_cross)
-            occ_ego = np.abs(ego_d - d_veh) < ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M
-            half = 0.5 * (tr.length_m + ego.length_m)
-            lead = tr.s_m > ego.s_m
-            if not lead and t_cross is not None:
-                k = min(int(np.searchsorted(self.times, t_cross)), len(self.times) - 1)
-                lead = self.pos[tr.vehicle_id][k] > ego.s_m + max(ego.v_mps, 0.0) * self.times[k] - half
-            if self.no_passing_on_the_right and tr.s_m > ego.s_m:
-                # no passing on the right: while it is to the left of the ego, the ego's centre stays
-                # behind its centre (the safety row's headway term taken out at the ego's speed)
-                left_of_ego = d_veh - ego_d >= ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M
-                if left_of_ego.any():
-                    bound = self.pos[tr.vehicle_id] + self.t_safe_s * max(ego.v_mps, 0.0)
-                    upper = np.where(left_of_ego, np.minimum(upper, bound), upper)
-            if lead:
-                if occ_ego.any():
-                    bound = self.pos[tr.vehicle_id] - half - self.standstill_gap_m
-                    upper = np.where(occ_ego, np.minimum(upper, bound), upper)
-                    if t_cross is None:  # a hypothetical crossing time is kept safe, not comfortable
-                        comfort = np.where(occ_ego, np.minimum(comfort, bound), comfort)
-            elif follower_lane is not None:
-                occ_f = intruding & ((in_o & (o_lane == follower_lane)) | (in_t & (t_lane == follower_lane)))
-                if occ_f.any():
-                    bound = self.pos[tr.vehicle_id] + half + FOLLOWER_HEADWAY_S * max(tr.speed_mps, 0.0)
-                    lower = np.where(occ_f, np.maximum(lower, bound), lower)
         return upper, comfort, lower

@@ -1,5 +1,5 @@
 """The planner's bounds: all vehicles at once (``Occupancy.bounds``) give exactly what one vehicle at
-a time (``Occupancy.bounds_reference``, the rules as first written) gives, on random scenes:
+a time (``bounds_reference`` below, the rules as first written) gives, on random scenes:
 vehicles in every lane ahead and behind, changers (moving and not), merge-window crossing times,
 the ego keeping, changing or aborting, keep-right rules on and off."""
 
@@ -12,11 +12,65 @@ from hypothesis import strategies as st
 from coop_sim.perception.tracker import Track
 from coop_sim.planning.inputs import EgoState
 from coop_sim.planning.lateral import LateralPlan
-from coop_sim.planning.occupancy import Occupancy
+from coop_sim.planning.occupancy import EGO_WIDTH_M, FOLLOWER_HEADWAY_S, LATERAL_CLEARANCE_M, Occupancy
 from coop_sim.prediction.predictor import Composition
 from tests.unit.builders import HIGHWAY, LANE_W, SIZE
 
 TIMES = 0.5 * np.arange(17)
+
+
+def bounds_reference(
+    occ: Occupancy, lateral: LateralPlan, composition: Composition, t0_s: float, crossings: dict[str, float] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`bounds` one vehicle at a time, as written first (the tests check the two agree).
+
+    ``crossings``: vehicle id -> crossing time (relative) of injected vehicles not moving yet. Such
+    a vehicle is let in (the ego keeps behind it from its crossing on) when it will be ahead of the
+    ego, or beside it, at its crossing time; one clearly behind the ego then merges behind it.
+    """
+    ego = occ.ego
+    abs_t = t0_s + occ.times
+    ego_d = np.array([lateral.d_at(t, occ.corridor) for t in abs_t])
+    ego_half_width = 0.5 * EGO_WIDTH_M
+    upper = np.full(len(occ.times), np.inf)
+    comfort = np.full(len(occ.times), np.inf)
+    lower = np.full(len(occ.times), -np.inf)
+    changers = composition.changers()
+    crossings = crossings or {}
+    follower_lane = lateral.to_lane if lateral.kind == "change" and lateral.to_lane != lateral.origin_lane else None
+    intruding = abs_t >= lateral.move_start_t_s
+    for tr in occ.tracks:
+        t_cross = crossings.get(tr.vehicle_id)
+        direction = changers.get(tr.vehicle_id, 0)
+        o_lane, t_lane, in_o, in_t = occ.lanes_of(tr, direction, t_cross)
+        # overlapping across: the ego's and the vehicle's sides closer than the clearance
+        d_veh = occ.lateral_path(tr, direction, t_cross)
+        occ_ego = np.abs(ego_d - d_veh) < ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M
+        half = 0.5 * (tr.length_m + ego.length_m)
+        lead = tr.s_m > ego.s_m
+        if not lead and t_cross is not None:
+            k = min(int(np.searchsorted(occ.times, t_cross)), len(occ.times) - 1)
+            lead = occ.pos[tr.vehicle_id][k] > ego.s_m + max(ego.v_mps, 0.0) * occ.times[k] - half
+        if occ.no_passing_on_the_right and tr.s_m > ego.s_m:
+            # no passing on the right: while it is to the left of the ego, the ego's centre stays
+            # behind its centre (the safety row's headway term taken out at the ego's speed)
+            left_of_ego = d_veh - ego_d >= ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M
+            if left_of_ego.any():
+                bound = occ.pos[tr.vehicle_id] + occ.t_safe_s * max(ego.v_mps, 0.0)
+                upper = np.where(left_of_ego, np.minimum(upper, bound), upper)
+        if lead:
+            if occ_ego.any():
+                bound = occ.pos[tr.vehicle_id] - half - occ.standstill_gap_m
+                upper = np.where(occ_ego, np.minimum(upper, bound), upper)
+                if t_cross is None:  # a hypothetical crossing time is kept safe, not comfortable
+                    comfort = np.where(occ_ego, np.minimum(comfort, bound), comfort)
+        elif follower_lane is not None:
+            occ_f = intruding & ((in_o & (o_lane == follower_lane)) | (in_t & (t_lane == follower_lane)))
+            if occ_f.any():
+                bound = occ.pos[tr.vehicle_id] + half + FOLLOWER_HEADWAY_S * max(tr.speed_mps, 0.0)
+                lower = np.where(occ_f, np.maximum(lower, bound), lower)
+    return upper, comfort, lower
+
 
 vehicle = st.tuples(
     st.sampled_from(["car", "truck", "van", "sports_car"]),
@@ -61,6 +115,6 @@ def test_all_vehicles_at_once_give_what_one_at_a_time_gives(vehicles, ego_lane, 
     comp = Composition(behaviours=tuple(changes), probability=1.0)
     occ = Occupancy(10.0, ego, tracks, TIMES, HIGHWAY, 3.0, no_passing_on_the_right=no_passing, t_safe_s=0.5)
     fast = occ.bounds(plan, comp, 10.0, crossings)
-    slow = occ.bounds_reference(plan, comp, 10.0, crossings)
+    slow = bounds_reference(occ, plan, comp, 10.0, crossings)
     for got, want, name in zip(fast, slow, ("upper", "comfort", "lower"), strict=True):
         np.testing.assert_array_equal(got, want, err_msg=name)
