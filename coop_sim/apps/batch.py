@@ -78,6 +78,16 @@ class _Worker:
     proc: Any
     conn: Connection
     job: Job | None = None
+    released: bool = False
+    """Told to stop (None sent): it exits on its own."""
+
+    def release(self) -> None:
+        if not self.released:
+            self.released = True
+            try:
+                self.conn.send(None)
+            except OSError:
+                self.proc.kill()
 
 
 def _death_reason(exitcode: int | None) -> str:
@@ -147,10 +157,7 @@ class _Pool:
             if now:
                 w.proc.kill()
             else:
-                try:
-                    w.conn.send(None)
-                except OSError:
-                    w.proc.kill()
+                w.release()
         for w in self.workers:
             w.proc.join(timeout=10)
             if w.proc.is_alive():
@@ -253,6 +260,7 @@ def run_jobs(
     todo = [j for j in all_jobs if force or not is_done(layout, j)]  # resumable: a completed run is not redone (a failed or stale one is)
     skipped = len(all_jobs) - len(todo)
     progress = Progress(len(todo))
+    pool: _Pool | None = None
     if engine == "ray":
         try:
             from coop_sim.apps.ray_engine import run_on_ray
@@ -267,8 +275,13 @@ def run_jobs(
     else:
         jobs = min(jobs, max(len(todo), 1))
         print(f"{what}: {len(todo)} runs to do, {skipped} already done, {jobs} worker process(es) -> {out}/", flush=True)
-        interrupted = _run_local(todo, out, jobs, sumo_outputs, layout, progress)
-    rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
+        pool = _Pool(jobs, out, sumo_outputs)
+        interrupted = _run_local(todo, pool, layout, progress)
+    try:  # the combined summary while the local workers exit (each was told to when it ran out of runs)
+        rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
+    finally:
+        if pool is not None:
+            pool.stop(now=False)
     if interrupted:
         print(
             f"{what}: interrupted; {progress.finished} finished runs are kept ({rows} in {layout.combined}), run the same command again to resume",
@@ -284,23 +297,25 @@ def run_jobs(
 
 def _run_local(
     todo: Sequence[Job],
-    out: Path,
-    jobs: int,
-    sumo_outputs: tuple[str, ...],
+    pool: _Pool,
     layout: BatchLayout,
     report: Callable[[RunKey, str, float | None, str], None],
 ) -> bool:
-    """The jobs on this machine's worker processes; True if interrupted (Ctrl-C, SIGTERM)."""
+    """The jobs on the pool's worker processes; True if interrupted (Ctrl-C, SIGTERM), when the
+    workers have been killed. Otherwise each worker has been told to stop as it ran out of runs
+    (the caller joins them: :meth:`_Pool.stop`)."""
     queue = deque(todo)
-    pool = _Pool(jobs, out, sumo_outputs)
+    jobs = pool.size
 
     def assign(w: _Worker) -> None:
         w.job = queue.popleft() if queue else None
-        if w.job is not None:
-            try:
-                w.conn.send(w.job)
-            except OSError:
-                pass  # the worker died before it got the job: its sentinel reports the run failed
+        if w.job is None:
+            w.release()  # nothing left for it: it exits while the others finish
+            return
+        try:
+            w.conn.send(w.job)
+        except OSError:
+            pass  # the worker died before it got the job: its sentinel reports the run failed
 
     interrupted = False
     try:
@@ -331,6 +346,9 @@ def _run_local(
                         assign(pool.start())
     except KeyboardInterrupt:
         interrupted = True
-    finally:
-        pool.stop(now=interrupted or sys.exc_info()[0] is not None)
+    except BaseException:
+        pool.stop(now=True)
+        raise
+    if interrupted:
+        pool.stop(now=True)
     return interrupted

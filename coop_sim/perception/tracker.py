@@ -5,10 +5,13 @@ Sensor: vehicles within ``front_range_m`` ahead / ``rear_range_m`` behind the eg
 in its lane. Vehicle identities come with the measurements (data association is not modelled).
 
 Tracker: per vehicle the state ``[s, v, a, d, vd]`` (constant acceleration along the road,
-constant velocity across it), with the process noise of :func:`filterpy.common.Q_discrete_white_noise`.
+constant velocity across it), with the process noise of filterpy's ``Q_discrete_white_noise``.
 The filters of all tracks are stepped together as one batch (the per-track ``filterpy.kalman.
 KalmanFilter`` costs about 50 us per predict+update, which for 50 vehicles would cost more than the
-SUMO step); a test checks the batch against filterpy's filter step by step.
+SUMO step); a test checks the batch against filterpy's filter step by step. filterpy itself is
+the tests' reference, not imported here: ``import filterpy`` imports all of it, scipy.stats
+included, about 0.8 s in every worker process of a batch for two small matrices, whose closed
+form (:func:`white_noise`) a test checks against filterpy's.
 
 Lifecycle: a track is *confirmed* after ``confirm_hits`` accepted measurements, *coasts* (predicts
 only) through dropouts up to ``coast_s``, and is deleted after that. A non-finite measurement, a
@@ -153,12 +156,17 @@ def _unoccluded(vehicles: list[VehicleState], ego: VehicleState) -> list[Vehicle
 
 
 def white_noise(dim: int, dt_s: float, var: float) -> np.ndarray:
-    """filterpy's discrete white-noise process covariance (imported when a tracker is made: the
-    scenario model and a batch's planning need this module's configuration, not filterpy, whose
-    import with scipy.stats takes about 0.6 s)."""
-    from filterpy.common import Q_discrete_white_noise
-
-    return np.asarray(Q_discrete_white_noise(dim=dim, dt=dt_s, var=var))
+    """The discrete white-noise process covariance of filterpy's ``Q_discrete_white_noise`` (order
+    by derivative, block size 1) for ``dim`` 2 (position, velocity; driven by a piecewise constant
+    acceleration) or 3 (position, velocity, acceleration; by a piecewise constant jerk increment):
+    ``var * g g^T`` with g = (dt^2/2, dt) or (dt^2/2, dt, 1)."""
+    if dim == 2:
+        g = np.array([0.5 * dt_s * dt_s, dt_s])
+    elif dim == 3:
+        g = np.array([0.5 * dt_s * dt_s, dt_s, 1.0])
+    else:
+        raise ValueError(f"white_noise: dim {dim} is not modelled (2 or 3)")
+    return np.outer(g, g) * var
 
 
 def model_matrices(dt_s: float, config: SensorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -17,19 +17,26 @@ from coop_sim.planning.solver import SolveResult
 _OK = {"Solved", "AlmostSolved"}
 
 
-def _settings() -> clarabel.DefaultSettings:
+def settings(refinement: bool = False) -> clarabel.DefaultSettings:
+    """The planner's Clarabel settings (``refinement=True``: Clarabel's default, for comparison)."""
     s = clarabel.DefaultSettings()
     s.verbose = False
+    # Iterative refinement of each KKT solve off: on these small, well-scaled problems it costs a
+    # third of the solve time (0.71 -> 0.47 ms per QP on the 803 QPs of a bg_traffic run); every QP
+    # still ends Solved (the termination tests are on the true residuals), the planned states
+    # differ by at most about 1e-3 (m, m/s, m/s^2) and the executed acceleration of s1, s2, s3 and
+    # bg_traffic runs by at most 5e-5 m/s^2, with identical events. benchmarks/bench_solver.py.
+    s.iterative_refinement_enable = refinement
     return s
 
 
-_SETTINGS = _settings()
+_SETTINGS = settings()
 
 
-def solve(qp: QPInstance | TreeInstance) -> SolveResult:
+def solve(qp: QPInstance | TreeInstance, options: clarabel.DefaultSettings = _SETTINGS) -> SolveResult:
     t0 = time.perf_counter()
     cones = [clarabel.ZeroConeT(qp.n_eq), clarabel.NonnegativeConeT(qp.n_ineq)]
-    solver = clarabel.DefaultSolver(qp.P, qp.q, qp.A, qp.b, cones, _SETTINGS)
+    solver = clarabel.DefaultSolver(qp.P, qp.q, qp.A, qp.b, cones, options)
     sol = solver.solve()
     status = str(sol.status).split(".")[-1]
     ok = status in _OK

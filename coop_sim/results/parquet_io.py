@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from coop_sim.contracts.columns import unit_of
@@ -82,6 +81,8 @@ def pyarrow_version() -> str:
 def read_dataset(root: Path, columns: Sequence[str] | None = None, filters: Mapping[str, Any] | None = None) -> dict[str, list[Any]]:
     """A hive-partitioned dataset (``root/key=value/.../*.parquet``) as columns, the partition keys
     included; ``filters`` keeps rows whose column equals the value."""
+    import pyarrow.dataset as ds  # here, not at the top: it imports pandas (0.2 s in every batch worker, which never reads a dataset)
+
     dataset = ds.dataset(root, format="parquet", partitioning="hive")
     expr = None
     for k, v in (filters or {}).items():

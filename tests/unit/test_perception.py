@@ -4,11 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coop_sim.perception.tracker import Measurement, SensorConfig, Tracker, model_matrices, sense
+from coop_sim.perception.tracker import Measurement, SensorConfig, Tracker, model_matrices, sense, white_noise
 from coop_sim.world.types import VehicleState, WorldSnapshot
 
 DT = 0.1
@@ -20,6 +21,17 @@ def lane_of_d(d: float) -> int:
 
 def meas(vid: str, s: float, d: float, v: float) -> Measurement:
     return Measurement(vid, s, d, v, "car", 4.5, 1.8)
+
+
+@settings(max_examples=50, deadline=None)
+@given(dim=st.sampled_from([2, 3]), dt=st.floats(1e-3, 2.0), var=st.floats(1e-6, 1e3))
+def test_white_noise_is_filterpys_q_discrete_white_noise(dim: int, dt: float, var: float) -> None:
+    np.testing.assert_allclose(white_noise(dim, dt, var), Q_discrete_white_noise(dim=dim, dt=dt, var=var), rtol=1e-12, atol=0)
+
+
+def test_white_noise_refuses_a_dimension_it_does_not_model() -> None:
+    with pytest.raises(ValueError, match="dim 4"):
+        white_noise(4, 0.1, 1.0)
 
 
 def test_batch_filter_equals_filterpy_kalman_filter() -> None:
