@@ -88,8 +88,11 @@ def profile(sc: loader.Scenario, mode: str) -> tuple[dict[str, float], float, in
         result = run_mode(sc, mode)
         loop = time.perf_counter() - t0
         with tempfile.TemporaryDirectory() as tmp:
+            # the second write is timed: pyarrow's first use in a process imports pandas where it is
+            # installed (about 0.2 s, once per batch worker, not once per run)
+            write_result(result, Path(tmp) / "first")
             t1 = time.perf_counter()
-            write_result(result, Path(tmp))
+            write_result(result, Path(tmp) / "second")
             write = time.perf_counter() - t1
     finally:
         st.restore()

@@ -62,6 +62,14 @@ class LateralPlan:
         tau = (t_s - self.move_start_t_s) / self.duration_s
         return self.from_d_m + (target - self.from_d_m) * float(smoothstep(tau))
 
+    def d_along(self, times_s: np.ndarray, corridor: Corridor) -> np.ndarray:
+        """:meth:`d_at` at each of ``times_s`` (absolute), as one array."""
+        target = corridor.lane_centre_d(self.to_lane)
+        if self.kind == "keep":
+            return np.full(len(times_s), target)
+        tau = (times_s - self.move_start_t_s) / self.duration_s
+        return self.from_d_m + (target - self.from_d_m) * smoothstep(tau)
+
     def d_rate_at(self, t_s: float, corridor: Corridor) -> float:
         if self.kind == "keep":
             return 0.0

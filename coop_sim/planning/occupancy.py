@@ -28,17 +28,20 @@ ACCEL_DECAY_S = 1.5
 PREDICTED_ACCEL_MPS2 = (-6.0, 3.0)
 
 
-def predict_positions(s_m: float, v_mps: float, a_mps2: float, times: np.ndarray) -> np.ndarray:
-    """Positions at ``times`` with the acceleration decaying as ``a exp(-t / ACCEL_DECAY_S)``
-    (bounded), never reversing: a stopping vehicle stays where it stops."""
-    v = max(v_mps, 0.0)
-    a = min(max(a_mps2, PREDICTED_ACCEL_MPS2[0]), PREDICTED_ACCEL_MPS2[1])
+def predict_positions(s_m: np.ndarray, v_mps: np.ndarray, a_mps2: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions (vehicles x ``times``) with each vehicle's acceleration decaying as
+    ``a exp(-t / ACCEL_DECAY_S)`` (bounded), never reversing: a stopping vehicle stays where it stops."""
+    v = np.maximum(np.asarray(v_mps, dtype=float), 0.0)[:, None]
+    a = np.clip(np.asarray(a_mps2, dtype=float), *PREDICTED_ACCEL_MPS2)[:, None]
+    s = np.asarray(s_m, dtype=float)[:, None]
     tau = ACCEL_DECAY_S
-    t = times
-    if a < 0.0 and v + a * tau < 0.0:  # stops at t_stop, where v + a tau (1 - exp(-t/tau)) = 0
-        t_stop = -tau * math.log(1.0 + v / (a * tau))
-        t = np.minimum(times, t_stop)
-    return s_m + v * t + a * tau * (t - tau * (1.0 - np.exp(-t / tau)))
+    t = np.broadcast_to(times, (len(s), len(times)))
+    stops = (a < 0.0) & (v + a * tau < 0.0)  # stops at t_stop, where v + a tau (1 - exp(-t/tau)) = 0
+    if stops.any():
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_stop = np.where(stops, -tau * np.log(1.0 + v / np.where(stops, a * tau, -1.0)), np.inf)
+        t = np.minimum(t, t_stop)
+    return s + v * t + a * tau * (t - tau * (1.0 - np.exp(-t / tau)))
 
 
 #: The gap a predicted follower keeps behind its leader: the closing motif's desired headway and
@@ -92,10 +95,15 @@ class Occupancy:
         # every track counts, confirmed or not: the first measurement of a stopped car is reason to
         # brake (the prediction's compositions use confirmed tracks only)
         self.tracks = [t for t in tracks if math.isfinite(t.s_m) and math.isfinite(t.speed_mps)]
-        self.pos = {t.vehicle_id: predict_positions(t.s_m, t.speed_mps, t.accel_mps2, self.times) for t in self.tracks}
+        predicted = predict_positions(
+            np.array([t.s_m for t in self.tracks]), np.array([t.speed_mps for t in self.tracks]),
+            np.array([t.accel_mps2 for t in self.tracks]), self.times,
+        )  # fmt: skip
+        self.pos = {t.vehicle_id: predicted[i] for i, t in enumerate(self.tracks)}
         self.by_id = {t.vehicle_id: t for t in self.tracks}
         self._follow_leaders()
         self._cache: dict[tuple[str, int, float | None], tuple[int, int, np.ndarray, np.ndarray]] = {}
+        self._ego_d_cache: dict[tuple[LateralPlan, float], np.ndarray] = {}
         self._arrays()
 
     def _follow_leaders(self) -> None:
@@ -206,6 +214,14 @@ class Occupancy:
         self._pos = np.array([self.pos[t.vehicle_id] for t in tr]).reshape(len(tr), n)
         self._row = {t.vehicle_id: i for i, t in enumerate(tr)}
 
+    def _ego_d(self, lateral: LateralPlan, abs_t: np.ndarray) -> np.ndarray:
+        """The ego's lateral position at the knots for a lateral plan (the same for each of its compositions)."""
+        key = (lateral, float(abs_t[0]))
+        hit = self._ego_d_cache.get(key)
+        if hit is None:
+            hit = self._ego_d_cache[key] = lateral.d_along(abs_t, self.corridor)
+        return hit
+
     def bounds(
         self, lateral: LateralPlan, composition: Composition, t0_s: float, crossings: dict[str, float] | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -225,7 +241,7 @@ class Occupancy:
         if not self.tracks:
             return upper, comfort, lower
         abs_t = t0_s + self.times
-        ego_d = np.array([lateral.d_at(t, self.corridor) for t in abs_t])
+        ego_d = self._ego_d(lateral, abs_t)
         ego_half_width = 0.5 * EGO_WIDTH_M
         crossings = crossings or {}
         follower_lane = lateral.to_lane if lateral.kind == "change" and lateral.to_lane != lateral.origin_lane else None

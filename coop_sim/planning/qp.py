@@ -284,6 +284,22 @@ class TreeTemplate:
         coupling = sparse.csr_matrix((vals, (rows, cols)), shape=(self.n_coupling, self.n_vars))
         return sparse.vstack([blocks_eq, coupling, blocks_ineq], format="csc")
 
+    @cached_property
+    def _P_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """(row indices, column pointers) of the block-diagonal Hessian: ``base.P`` once per branch."""
+        P0, B = self.base.P, self.n_branches
+        n, nnz = P0.shape[0], P0.nnz
+        indices = np.concatenate([P0.indices + k * n for k in range(B)])
+        indptr = np.concatenate([P0.indptr[:-1] + k * nnz for k in range(B)] + [[B * nnz]])
+        return indices, indptr
+
+    def P(self, weights: np.ndarray) -> sparse.csc_matrix:
+        """The Hessian of branch weights ``weights`` (normalised): ``kron(diag(weights), base.P)``
+        built from its fixed pattern (a sparse ``kron`` per tick cost about 1 ms)."""
+        indices, indptr = self._P_pattern
+        data = (weights[:, None] * self.base.P.data[None, :]).ravel()
+        return sparse.csc_matrix((data, indices, indptr), shape=(self.n_vars, self.n_vars))
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TreeInstance:
@@ -327,7 +343,7 @@ def build_tree(template: TreeTemplate, branches: list[QPInstance], weights: np.n
         raise ValueError("branch weights must be positive and finite")
     w = weights / weights.sum()
     base = template.base
-    P = sparse.kron(sparse.diags(w), base.P, format="csc")
+    P = template.P(w)
     q = np.concatenate([wi * br.q for wi, br in zip(w, branches, strict=True)])
     b_eq = np.concatenate([br.b[: base.n_eq] for br in branches])
     b_ineq = np.concatenate([br.b[base.n_eq :] for br in branches])

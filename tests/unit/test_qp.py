@@ -144,3 +144,19 @@ def test_a_contingency_plan_shares_its_first_interval_and_keeps_every_branch_saf
     alone = clarabel_solver.solve(cut)
     assert alone.x[tpl.a(1)] < x_cut[tpl.a(1)] < 0.0, "the hedge brakes, less than planning for the cut-in alone"
     assert x_free[tpl.v(16)] > x_cut[tpl.v(16)], "after the shared interval the free branch keeps its speed"
+
+
+@settings(max_examples=30, deadline=None)
+@given(weights=st.lists(st.floats(1e-3, 1.0), min_size=2, max_size=5), follower=st.booleans())
+def test_the_tree_hessian_is_the_kronecker_product_of_the_weights_and_the_branch_hessian(weights: list[float], follower: bool) -> None:
+    from scipy import sparse
+
+    from coop_sim.planning.qp import TreeTemplate
+
+    tree = TreeTemplate(QPTemplate(8, 0.5, with_follower=follower), len(weights))
+    w = np.array(weights) / sum(weights)
+    got, want = tree.P(w), sparse.kron(sparse.diags(w), tree.base.P, format="csc")
+    # the same matrix, entry for entry in the same order (what Clarabel is given)
+    np.testing.assert_array_equal(got.indptr, want.indptr)
+    np.testing.assert_array_equal(got.indices, want.indices)
+    np.testing.assert_array_equal(got.data, want.data)
