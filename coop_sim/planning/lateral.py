@@ -68,7 +68,7 @@ class LateralPlan:
         if self.kind == "keep":
             return np.full(len(times_s), target)
         tau = (times_s - self.move_start_t_s) / self.duration_s
-        return self.from_d_m + (target - self.from_d_m) * smoothstep(tau)
+        return np.asarray(self.from_d_m + (target - self.from_d_m) * smoothstep(tau))
 
     def d_rate_at(self, t_s: float, corridor: Corridor) -> float:
         if self.kind == "keep":
