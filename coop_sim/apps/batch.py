@@ -260,7 +260,12 @@ def run_jobs(
     todo = [j for j in all_jobs if force or not is_done(layout, j)]  # resumable: a completed run is not redone (a failed or stale one is)
     skipped = len(all_jobs) - len(todo)
     progress = Progress(len(todo))
-    pool: _Pool | None = None
+    rows = 0
+
+    def finish() -> None:  # the combined summary, while the engine lets its workers go
+        nonlocal rows
+        rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
+
     if engine == "ray":
         try:
             from coop_sim.apps.ray_engine import run_on_ray
@@ -271,16 +276,17 @@ def run_jobs(
             f"{what}: {len(todo)} runs to do, {skipped} already done, Ray tasks on {address or 'a local Ray instance'} -> {out}/",
             flush=True,
         )
-        interrupted = run_on_ray(todo, out, sumo_outputs, progress, address=address, max_workers=jobs if address is None else None)
+        interrupted = run_on_ray(
+            todo, out, sumo_outputs, progress, address=address, max_workers=jobs if address is None else None, before_shutdown=finish
+        )
     else:
         jobs = min(jobs, max(len(todo), 1))
         print(f"{what}: {len(todo)} runs to do, {skipped} already done, {jobs} worker process(es) -> {out}/", flush=True)
         pool = _Pool(jobs, out, sumo_outputs)
         interrupted = _run_local(todo, pool, layout, progress)
-    try:  # the combined summary while the local workers exit (each was told to when it ran out of runs)
-        rows = layout.finish({"coop_sim.batch": f"{len(todo)} runs to do, {skipped} already done", "coop_sim.version": __version__})
-    finally:
-        if pool is not None:
+        try:  # each worker was told to stop when it ran out of runs: they exit meanwhile
+            finish()
+        finally:
             pool.stop(now=False)
     if interrupted:
         print(

@@ -4,6 +4,10 @@ Ray schedules, retries and shows them (its dashboard, where installed with ``ray
 module only submits one task per run and reports each as it finishes. What is to do (resume), a
 run's files and the combined summary are :mod:`coop_sim.apps.batch`'s, the same as the local pool's.
 
+- As many runs in flight as the cluster has CPUs (read again as each run finishes, so nodes that
+  join are used), the next submitted as one finishes: what a local pool does, and no node idles
+  at the end while another works through a queue Ray gave it. A cluster that autoscales on
+  pending demand needs its nodes up front (KubeRay: ``minReplicas``), since none are pending.
 - One run per task, one CPU per task: a Ray worker process runs one task at a time, so one libsumo
   simulation per process. Each run closes its simulation when it ends, failed or not (the loop's
   ``finally``), so the next task on that worker starts from a reset libsumo, as a worker of the
@@ -30,6 +34,7 @@ with the summary still last, and :class:`~coop_sim.results.run_files.BatchLayout
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -68,10 +73,14 @@ def run_on_ray(
     address: str | None = None,
     max_workers: int | None = None,
     fresh_workers: bool = False,
+    before_shutdown: Callable[[], None] = lambda: None,
 ) -> bool:
     """Run the jobs as Ray tasks on the cluster at ``address`` (None: a Ray instance of this machine
-    with ``max_workers`` CPUs); True if interrupted. Each run is reported as it finishes."""
+    with ``max_workers`` CPUs); True if interrupted. Each run is reported as it finishes;
+    ``before_shutdown`` is called when the runs are over (the combined summary: written while
+    Ray is still connected, since disconnecting takes a quarter of a second)."""
     if not todo:
+        before_shutdown()
         return False
     ray.init(
         address=address,
@@ -82,8 +91,20 @@ def run_on_ray(
     )
     try:
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False, max_calls=1 if fresh_workers else 0)(_run_task)
-        pending: dict[Any, Job] = {task.remote(job, str(out), sumo_outputs): job for job in todo}
+        # As many runs in flight as the cluster has CPUs now, the next submitted as one finishes:
+        # submitted all at once, Ray queued several on one leased worker, and one node ran the last
+        # five of 16 alone while the other sat idle (the nodes a cluster gains are used as runs finish)
+        queue = deque(todo)
+        pending: dict[Any, Job] = {}
+
+        def submit() -> None:
+            slots = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+            while queue and len(pending) < slots:
+                job = queue.popleft()
+                pending[task.remote(job, str(out), sumo_outputs)] = job
+
         try:
+            submit()
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)
                 for ref in ready:
@@ -97,10 +118,14 @@ def run_on_ray(
                         BatchLayout(out).write_failed(job.key, error, _params(job))
                         status, key, peak = "failed", job.key, None
                     report(key, status, peak, error)
+                submit()
         except KeyboardInterrupt:
             for ref in pending:
                 ray.cancel(ref, force=True)
             return True
         return False
     finally:
-        ray.shutdown()
+        try:
+            before_shutdown()
+        finally:
+            ray.shutdown()
