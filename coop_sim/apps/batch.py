@@ -277,7 +277,7 @@ def run_jobs(
             flush=True,
         )
         interrupted = run_on_ray(
-            todo, out, sumo_outputs, progress, address=address, max_workers=jobs if address is None else None, before_shutdown=finish
+            todo, out, sumo_outputs, progress, address=address, max_workers=jobs if address is None else None, after_runs=finish
         )
     else:
         jobs = min(jobs, max(len(todo), 1))

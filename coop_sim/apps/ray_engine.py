@@ -34,6 +34,7 @@ with the summary still last, and :class:`~coop_sim.results.run_files.BatchLayout
 from __future__ import annotations
 
 import os
+import threading
 from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -73,14 +74,14 @@ def run_on_ray(
     address: str | None = None,
     max_workers: int | None = None,
     fresh_workers: bool = False,
-    before_shutdown: Callable[[], None] = lambda: None,
+    after_runs: Callable[[], None] = lambda: None,
 ) -> bool:
     """Run the jobs as Ray tasks on the cluster at ``address`` (None: a Ray instance of this machine
     with ``max_workers`` CPUs); True if interrupted. Each run is reported as it finishes;
-    ``before_shutdown`` is called when the runs are over (the combined summary: written while
-    Ray is still connected, since disconnecting takes a quarter of a second)."""
+    ``after_runs`` is called when the runs are over (finished or interrupted), while Ray
+    disconnects in another thread (the combined summary: disconnecting takes a quarter of a second)."""
     if not todo:
-        before_shutdown()
+        after_runs()
         return False
     ray.init(
         address=address,
@@ -125,7 +126,9 @@ def run_on_ray(
             return True
         return False
     finally:
+        closing = threading.Thread(target=ray.shutdown, name="ray shutdown")
+        closing.start()
         try:
-            before_shutdown()
+            after_runs()
         finally:
-            ray.shutdown()
+            closing.join()
