@@ -271,10 +271,10 @@ class Tracker:
             I_KH = np.eye(5) - K @ H
             # Joseph form, as filterpy's KalmanFilter.update: keeps P symmetric positive semi-definite
             P_new = I_KH @ P @ np.transpose(I_KH, (0, 2, 1)) + K @ R @ np.transpose(K, (0, 2, 1))
+            self.x[idx[ok]], self.P[idx[ok]] = x_new[ok], P_new[ok]
             for j, i in enumerate(rows):
                 meta = self._meta[i]
                 if ok[j]:
-                    self.x[i], self.P[i] = x_new[j], P_new[j]
                     meta[3] += 1
                     meta[5] = 0.0
                     meta[6] = 0
