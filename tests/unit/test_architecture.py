@@ -27,7 +27,7 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "zenoh": "coop_sim.transport.zenoh_bus",
     "clarabel": "coop_sim.planning.clarabel_solver",
     "pyarrow": "coop_sim.results.parquet_io",
-    "filterpy": "coop_sim.perception.tracker",
+    "filterpy": (),  # the tests' reference of the tracker only
     "scipy": ("coop_sim.planning.qp", "coop_sim.evaluation.tables"),
     "matplotlib": "coop_sim.evaluation.report",
     "aiohttp": "coop_sim.hmi.server",
@@ -135,7 +135,7 @@ def test_pure_stages_reach_no_adapter(graph) -> None:
     """Prediction, planning, the human stage, metrics ... never load libsumo, zenoh or pyarrow, not
     even through another module (Clarabel is reached only through the solver the planner is given)."""
     adapters = {m for v in ADAPTERS.values() for m in (v if isinstance(v, tuple) else (v,))}
-    adapters -= {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp", "coop_sim.perception.tracker"}
+    adapters -= {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp"}
 
     def reach(m: str, seen: set[str]) -> set[str]:
         for d in graph[m]:
