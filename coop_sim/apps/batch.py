@@ -328,6 +328,9 @@ def _run_local(
         for _ in range(jobs if todo else 0):
             assign(pool.start())
         while any(w.job is not None for w in pool.workers):
+            for w in pool.workers:
+                if w.released:
+                    w.proc.join(timeout=0)  # reaped once it has exited (no zombie until the batch ends)
             busy = [w for w in pool.workers if w.job is not None]
             ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
             for w in busy:

@@ -34,6 +34,7 @@ with the summary still last, and :class:`~coop_sim.results.run_files.BatchLayout
 from __future__ import annotations
 
 import os
+import signal
 import threading
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -78,11 +79,14 @@ def run_on_ray(
 ) -> bool:
     """Run the jobs as Ray tasks on the cluster at ``address`` (None: a Ray instance of this machine
     with ``max_workers`` CPUs); True if interrupted. Each run is reported as it finishes;
-    ``after_runs`` is called when the runs are over (finished or interrupted), while Ray
-    disconnects in another thread (the combined summary: disconnecting takes a quarter of a second)."""
+    ``after_runs`` is called when the runs are over, finished or interrupted (not when an error
+    ends them), while Ray disconnects in another thread (the combined summary: disconnecting takes
+    a quarter of a second)."""
     if not todo:
         after_runs()
         return False
+    main_thread = threading.current_thread() is threading.main_thread()
+    sigterm = signal.getsignal(signal.SIGTERM) if main_thread else None
     ray.init(
         address=address,
         num_cpus=max_workers if address is None else None,
@@ -90,45 +94,67 @@ def run_on_ray(
         log_to_driver=False,
         include_dashboard=False if address is None else None,
     )
+    if main_thread:  # ray.init puts in its own SIGTERM handler (an exit): the caller's again
+        signal.signal(signal.SIGTERM, sigterm)
+    over = False
     try:
-        task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False, max_calls=1 if fresh_workers else 0)(_run_task)
-        # As many runs in flight as the cluster has CPUs now, the next submitted as one finishes:
-        # submitted all at once, Ray queued several on one leased worker, and one node ran the last
-        # five of 16 alone while the other sat idle (the nodes a cluster gains are used as runs finish)
-        queue = deque(todo)
-        pending: dict[Any, Job] = {}
-
-        def submit() -> None:
-            slots = max(int(ray.cluster_resources().get("CPU", 1)), 1)
-            while queue and len(pending) < slots:
-                job = queue.popleft()
-                pending[task.remote(job, str(out), sumo_outputs)] = job
-
-        try:
-            submit()
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    job = pending.pop(ref)
-                    try:
-                        status, key, peak, error = ray.get(ref)
-                    except ray.exceptions.RayError as exc:  # the retries are spent (the worker died each time) or the task was lost
-                        error = (
-                            f"WorkerDied: {type(exc).__name__} after {MAX_RETRIES} retries: {str(exc).splitlines()[0] if str(exc) else ''}"
-                        )
-                        BatchLayout(out).write_failed(job.key, error, _params(job))
-                        status, key, peak = "failed", job.key, None
-                    report(key, status, peak, error)
-                submit()
-        except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            return True
-        return False
+        interrupted = _run_tasks(todo, out, sumo_outputs, report, fresh_workers)
+        over = True
+        return interrupted
     finally:
         closing = threading.Thread(target=ray.shutdown, name="ray shutdown")
         closing.start()
         try:
-            after_runs()
+            if over:  # finished or interrupted (an error propagates as it is)
+                after_runs()
         finally:
-            closing.join()
+            while closing.is_alive():  # even through a second Ctrl-C: Ray is never left half shut down
+                try:
+                    closing.join()
+                except KeyboardInterrupt:
+                    continue
+
+
+def _run_tasks(
+    todo: Sequence[Job],
+    out: Path,
+    sumo_outputs: tuple[str, ...],
+    report: Callable[[RunKey, str, float | None, str], None],
+    fresh_workers: bool,
+) -> bool:
+    """Submit, wait, report; True if interrupted. Every object reference is gone when it returns
+    (before Ray shuts down)."""
+    task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False, max_calls=1 if fresh_workers else 0)(_run_task)
+    # As many runs in flight as the cluster has CPUs now, the next submitted as one finishes:
+    # submitted all at once, Ray queued several on one leased worker, and one node ran the last
+    # five of 16 alone while the other sat idle (the nodes a cluster gains are used as runs finish)
+    queue = deque(todo)
+    pending: dict[Any, Job] = {}
+
+    def submit() -> None:
+        slots = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        while queue and len(pending) < slots:
+            job = queue.popleft()
+            pending[task.remote(job, str(out), sumo_outputs)] = job
+
+    try:
+        submit()
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                job = pending.pop(ref)
+                try:
+                    status, key, peak, error = ray.get(ref)
+                except ray.exceptions.RayError as exc:  # the retries are spent (the worker died each time) or the task was lost
+                    error = f"WorkerDied: {type(exc).__name__} after {MAX_RETRIES} retries: {str(exc).splitlines()[0] if str(exc) else ''}"
+                    BatchLayout(out).write_failed(job.key, error, _params(job))
+                    status, key, peak = "failed", job.key, None
+                report(key, status, peak, error)
+            submit()
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        return True
+    finally:
+        pending.clear()
+    return False

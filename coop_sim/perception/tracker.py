@@ -157,16 +157,18 @@ def _unoccluded(vehicles: list[VehicleState], ego: VehicleState) -> list[Vehicle
 
 def white_noise(dim: int, dt_s: float, var: float) -> np.ndarray:
     """The discrete white-noise process covariance of filterpy's ``Q_discrete_white_noise`` (order
-    by derivative, block size 1) for ``dim`` 2 (position, velocity; driven by a piecewise constant
-    acceleration) or 3 (position, velocity, acceleration; by a piecewise constant jerk increment):
-    ``var * g g^T`` with g = (dt^2/2, dt) or (dt^2/2, dt, 1)."""
+    by derivative, block size 1), its expressions as written there, so the values are the same to
+    the bit: ``dim`` 2 (position, speed; a white acceleration each step) or 3 (position, speed,
+    acceleration; a white acceleration increment each step), ``var * g g^T`` with
+    g = (dt^2/2, dt) or (dt^2/2, dt, 1)."""
+    dt = dt_s
     if dim == 2:
-        g = np.array([0.5 * dt_s * dt_s, dt_s])
+        q = [[0.25 * dt**4, 0.5 * dt**3], [0.5 * dt**3, dt**2]]
     elif dim == 3:
-        g = np.array([0.5 * dt_s * dt_s, dt_s, 1.0])
+        q = [[0.25 * dt**4, 0.5 * dt**3, 0.5 * dt**2], [0.5 * dt**3, dt**2, dt], [0.5 * dt**2, dt, 1.0]]
     else:
         raise ValueError(f"white_noise: dim {dim} is not modelled (2 or 3)")
-    return np.outer(g, g) * var
+    return np.array(q) * var
 
 
 def model_matrices(dt_s: float, config: SensorConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -288,9 +288,11 @@ class TreeTemplate:
     def _P_pattern(self) -> tuple[np.ndarray, np.ndarray]:
         """(row indices, column pointers) of the block-diagonal Hessian: ``base.P`` once per branch."""
         P0, B = self.base.P, self.n_branches
+        assert P0.has_canonical_format, "the branch Hessian must have sorted indices without duplicates"
         n, nnz = P0.shape[0], P0.nnz
         indices = np.concatenate([P0.indices + k * n for k in range(B)])
         indptr = np.concatenate([P0.indptr[:-1] + k * nnz for k in range(B)] + [[B * nnz]])
+        indices.flags.writeable = indptr.flags.writeable = False  # shared by every instance's P
         return indices, indptr
 
     def P(self, weights: np.ndarray) -> sparse.csc_matrix:

@@ -122,3 +122,26 @@ def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, t
         "summary.parquet",
         "vehicles.parquet",
     ]
+
+
+def test_sigterm_stops_a_ray_batch_as_ctrl_c_does(cluster, tmp_path) -> None:
+    """ray.init puts in its own SIGTERM handler (an exit); the batch's is put back: SIGTERM cancels
+    the tasks, keeps what finished, leaves no partial run and exits 130, as Ctrl-C does."""
+    scenario = long_scenario(tmp_path)
+    out = tmp_path / "terminated"
+    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(scenario), "--modes", "automated", "--engine", "ray",
+           "--address", cluster.address]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    try:
+        wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run")
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted; 0 finished runs are kept" in stderr, stderr
+    wait_until(lambda: not _running_task_pids(), timeout_s=60, what="the cancelled task's worker gone")
+    assert not list(out.rglob("*.tmp")), "the cancelled run left no temporary file"
+    assert not list((out / "summary").rglob("*.parquet")) if (out / "summary").exists() else True

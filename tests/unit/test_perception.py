@@ -26,7 +26,7 @@ def meas(vid: str, s: float, d: float, v: float) -> Measurement:
 @settings(max_examples=50, deadline=None)
 @given(dim=st.sampled_from([2, 3]), dt=st.floats(1e-3, 2.0), var=st.floats(1e-6, 1e3))
 def test_white_noise_is_filterpys_q_discrete_white_noise(dim: int, dt: float, var: float) -> None:
-    np.testing.assert_allclose(white_noise(dim, dt, var), Q_discrete_white_noise(dim=dim, dt=dt, var=var), rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(white_noise(dim, dt, var), Q_discrete_white_noise(dim=dim, dt=dt, var=var))
 
 
 def test_white_noise_refuses_a_dimension_it_does_not_model() -> None:

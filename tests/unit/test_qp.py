@@ -55,6 +55,22 @@ def test_infeasible_problem_is_reported_not_used() -> None:
     assert not res.ok and res.status != "Solved" and math.isinf(res.cost)
 
 
+def test_a_solve_that_fails_without_refinement_is_done_again_with_it(monkeypatch) -> None:
+    used: list[bool] = []
+    real = clarabel_solver._solve
+
+    def spy(qp, options):  # type: ignore[no-untyped-def]
+        used.append(options.iterative_refinement_enable)
+        return real(qp, options)
+
+    monkeypatch.setattr(clarabel_solver, "_solve", spy)
+    res, *_ = solve(a0=-20.0)  # infeasible: both attempts fail, the second one is reported
+    assert used == [False, True] and not res.ok
+    used.clear()
+    res, *_ = solve()
+    assert used == [False] and res.ok, "a solve that succeeds is not repeated"
+
+
 def test_free_road_accelerates_to_the_reference_within_limits() -> None:
     res, s, v, a = solve(v0=25.0, v_ref=30.0)
     assert res.ok
