@@ -1,9 +1,15 @@
-"""Clarabel with and without iterative refinement on the QPs of one dense run, measured in this one run.
+"""The planner's Clarabel set-up against Clarabel's default, on the QPs of one dense run, measured in this one run.
 
 The QPs the planner solves in a ``bg_traffic`` automated run are recorded (a recording solver in the
-controller), then solved again with the planner's settings (refinement off) and with Clarabel's
-default (refinement on), alternating, best of N each. Prints the time per QP of each, their ratio,
-the largest difference of the planned positions, speeds and accelerations, and the statuses.
+controller), then solved again three ways, alternating, best of N each:
+
+- Clarabel's default: a fresh solver per QP, iterative refinement on (the planner before);
+- a fresh solver per QP, refinement off;
+- the planner's: :class:`~coop_sim.planning.clarabel_solver.ClarabelSolver`, refinement off and
+  its solvers kept and updated from one QP to the next of the same shape and finite bounds.
+
+Prints the time per QP of each, the ratios to the default, the largest difference of a planned
+position, speed or acceleration and of the objective, and the statuses.
 
     python benchmarks/bench_solver.py [--scenario bg_traffic] [--repeats 3]
 """
@@ -13,6 +19,7 @@ from __future__ import annotations
 import argparse
 import collections
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -23,22 +30,30 @@ from coop_sim.planning.qp import QPInstance, TreeInstance
 from coop_sim.planning.solver import SolveResult
 from coop_sim.scenario import loader
 
+QP = QPInstance | TreeInstance
+
 
 class Recording:
     """The planner's solver, keeping every QP it is given."""
 
     def __init__(self) -> None:
-        self.qps: list[QPInstance | TreeInstance] = []
+        self.qps: list[QP] = []
+        self.solver = clarabel_solver.ClarabelSolver()
 
-    def solve(self, qp: QPInstance | TreeInstance) -> SolveResult:
+    def solve(self, qp: QP) -> SolveResult:
         self.qps.append(qp)
-        return clarabel_solver.solve(qp)
+        return self.solver.solve(qp)
 
 
-def solve_all(qps: list[QPInstance | TreeInstance], options: object) -> tuple[float, list[SolveResult]]:
+def timed(qps: list[QP], solve: Callable[[QP], SolveResult]) -> tuple[float, list[SolveResult]]:
     t0 = time.perf_counter()
-    out = [clarabel_solver.solve(qp, options) for qp in qps]  # type: ignore[arg-type]
+    out = [solve(qp) for qp in qps]
     return time.perf_counter() - t0, out
+
+
+def states(qp: QP) -> np.ndarray:
+    base = qp.template.base if isinstance(qp, TreeInstance) else qp.template
+    return np.arange(0, 3 * (base.n_knots + 1))  # s, v, a of the first (or only) branch
 
 
 def main() -> None:
@@ -48,26 +63,37 @@ def main() -> None:
     args = ap.parse_args()
     rec = Recording()
     run_mode(loader.load(args.scenario), "automated", controller=AutomatedController(solver=rec))
-    ours, default = clarabel_solver.settings(), clarabel_solver.settings(refinement=True)
-    t_ours, t_default = [], []
+    qps = rec.qps
+    default, unrefined = clarabel_solver.settings(refinement=True), clarabel_solver.settings()
+    # each a maker of the solve function, called once per round (the planner's solver is new in
+    # every round, as in every run)
+    ways: dict[str, Callable[[], Callable[[QP], SolveResult]]] = {
+        "Clarabel's default (fresh, refinement on)": lambda: lambda qp: clarabel_solver.solve(qp, default),
+        "fresh, refinement off": lambda: lambda qp: clarabel_solver.solve(qp, unrefined),
+        "the planner's (kept and updated, refinement off)": lambda: clarabel_solver.ClarabelSolver().solve,
+    }
+    times: dict[str, list[float]] = {k: [] for k in ways}
+    results: dict[str, list[SolveResult]] = {}
     for _ in range(args.repeats):  # alternating, best of each: a shared machine's noise only adds time
-        t, res_ours = solve_all(rec.qps, ours)
-        t_ours.append(t)
-        t, res_default = solve_all(rec.qps, default)
-        t_default.append(t)
-    n = len(rec.qps)
-    worst = 0.0
-    for qp, a, b in zip(rec.qps, res_ours, res_default, strict=True):
-        if a.ok and b.ok:
-            base = qp.template.base if isinstance(qp, TreeInstance) else qp.template
-            states = np.arange(0, 3 * (base.n_knots + 1))  # s, v, a of the first (or only) branch
-            worst = max(worst, float(np.max(np.abs(a.x[states] - b.x[states]))))
-    statuses = collections.Counter((a.status, b.status) for a, b in zip(res_ours, res_default, strict=True))
-    print(f"{n} QPs of {args.scenario} automated (best of {args.repeats}):")
-    print(f"  refinement off (the planner's): {1e3 * min(t_ours) / n:.3f} ms per QP")
-    print(f"  refinement on (Clarabel's default): {1e3 * min(t_default) / n:.3f} ms per QP")
-    print(f"  -> off / on time x{min(t_ours) / min(t_default):.2f}; largest difference of a planned s, v or a: {worst:.1e}")
-    print(f"  statuses (off, on): {dict(statuses)}")
+        for name, make in ways.items():
+            t, results[name] = timed(qps, make())
+            times[name].append(t)
+    names = list(ways)
+    ref = results[names[0]]
+    print(f"{len(qps)} QPs of {args.scenario} automated (best of {args.repeats}):")
+    for name in names:
+        worst_x = worst_obj = 0.0
+        for qp, a, b in zip(qps, results[name], ref, strict=True):
+            if a.ok and b.ok:
+                idx = states(qp)
+                worst_x = max(worst_x, float(np.max(np.abs(a.x[idx] - b.x[idx]))))
+                worst_obj = max(worst_obj, abs(a.cost - b.cost) / max(1.0, abs(b.cost)))
+        ms = 1e3 * min(times[name]) / len(qps)
+        ratio = min(times[name]) / min(times[names[0]])
+        statuses = dict(collections.Counter(r.status for r in results[name]))
+        print(
+            f"  {name}: {ms:.3f} ms per QP, x{ratio:.2f} the default's time; against the default: planned s, v, a within {worst_x:.1e}, objective within {worst_obj:.1e} (relative); {statuses}"
+        )
 
 
 if __name__ == "__main__":

@@ -176,3 +176,51 @@ def test_the_tree_hessian_is_the_kronecker_product_of_the_weights_and_the_branch
     np.testing.assert_array_equal(got.indptr, want.indptr)
     np.testing.assert_array_equal(got.indices, want.indices)
     np.testing.assert_array_equal(got.data, want.data)
+
+
+def _plain(v0: float, upper: np.ndarray, tpl: QPTemplate = TPL):
+    return build(tpl, s0_m=0.0, v0_mps=v0, a0_mps2=0.0, v_ref_mps=30.0, leader_bound_m=upper, follower_bound_m=NO_FOLLOWER)
+
+
+def test_the_planners_solver_updates_a_kept_solver_and_agrees_with_a_fresh_solve() -> None:
+    """Same template, same finite bounds: the kept Clarabel solver is updated (not set up again) and
+    its optimum is a fresh solve's within tolerance; other finite bounds or another template get a
+    solver of their own; a failure is still reported as such."""
+    solver = clarabel_solver.ClarabelSolver()
+    first = solver.solve(_plain(28.0, leader(60.0, 22.0)))
+    assert first.ok and solver.updated == 0
+    for v0, gap, lead_v in [(30.0, 40.0, 20.0), (25.0, 15.0, 25.0), (31.0, 70.0, 18.0)]:
+        qp = _plain(v0, leader(gap, lead_v))
+        kept, fresh = solver.solve(qp), clarabel_solver.solve(qp)
+        assert kept.ok and fresh.ok
+        np.testing.assert_allclose(kept.x[: 3 * (N + 1)], fresh.x[: 3 * (N + 1)], atol=1e-4)
+        assert kept.cost == pytest.approx(fresh.cost, rel=1e-6)
+    assert solver.updated == 3
+    partly = np.where(np.arange(N) < 8, leader(40.0, 20.0), np.inf)  # a leader only for the first knots
+    assert solver.solve(_plain(30.0, partly)).ok and solver.updated == 3, "other finite bounds: another solver"
+    assert solver.solve(_plain(30.0, FREE, TPL_F)).ok and solver.updated == 3, "another template: another solver"
+    failed = solver.solve(
+        build(TPL, s0_m=0.0, v0_mps=25.0, a0_mps2=-20.0, v_ref_mps=30.0, leader_bound_m=leader(60.0, 22.0), follower_bound_m=NO_FOLLOWER)
+    )
+    assert not failed.ok and math.isinf(failed.cost)
+
+
+def test_the_planners_solver_updates_a_contingency_plans_weights() -> None:
+    from coop_sim.planning.qp import TreeTemplate, build_tree
+
+    tree_tpl = TreeTemplate(TPL, 2)
+    solver = clarabel_solver.ClarabelSolver()
+    for w in (0.5, 0.9, 0.1):
+        tree = build_tree(tree_tpl, [_plain(30.0, leader(80.0, 28.0)), _plain(30.0, leader(25.0, 20.0))], np.array([w, 1.0 - w]))
+        kept, fresh = solver.solve(tree), clarabel_solver.solve(tree)
+        assert kept.ok and fresh.ok
+        np.testing.assert_allclose(kept.x[: 3 * (N + 1)], fresh.x[: 3 * (N + 1)], atol=1e-4)
+    assert solver.updated == 2
+
+
+def test_the_planners_solver_keeps_at_most_its_bound_of_solvers() -> None:
+    solver = clarabel_solver.ClarabelSolver(max_cached=1)
+    partly = np.where(np.arange(N) < 8, leader(40.0, 20.0), np.inf)
+    for upper in (leader(60.0, 22.0), partly, leader(50.0, 22.0)):
+        assert solver.solve(_plain(30.0, upper)).ok
+    assert solver.updated == 0 and len(solver._solvers) == 1, "the least recently used one was let go"
