@@ -7,7 +7,7 @@
 - ``bg_traffic`` automated against bare SUMO stepping of the same scene (``bench_tick.measure``).
 
 Both batch figures are measured on 16 runs (``--seeds 8``) and again on a larger batch of 64
-(``--large-seeds 32``, one round; 0 skips it): a batch's fixed costs (the command's start, each
+(``--large-seeds 32``, ``--large-rounds 2``; 0 seeds skips it): a batch's fixed costs (the command's start, each
 worker process's imports and first run, the combined summary, about 1 s on this machine) weigh
 less on more runs, as in a study's batches (the paper's families are 189 runs).
 
@@ -44,12 +44,13 @@ def main() -> None:
     ap.add_argument("--no-dense", action="store_true")
     ap.add_argument("--repeats", type=int, default=2, help="dense: runs of each (best of)")
     ap.add_argument("--rounds", type=int, default=2, help="batches: rounds of the four batches, alternating (best of)")
-    ap.add_argument("--large-seeds", type=int, default=32, help="the larger batch: seeds per scenario (one round; 0: skip)")
+    ap.add_argument("--large-seeds", type=int, default=32, help="the larger batch: seeds per scenario (0: skip)")
+    ap.add_argument("--large-rounds", type=int, default=2, help="the larger batch: rounds of its three batches, alternating (best of)")
     args = ap.parse_args()
     n, n_large = 2 * args.seeds, 2 * args.large_seeds
     lines = []
     times: dict[str, list[float]] = {"one": [], "two": [], "ray": [], "local": []}
-    large: dict[str, float] = {}
+    large: dict[str, list[float]] = {}
     cluster = None
     if not args.no_ray:
         from ray.cluster_utils import Cluster
@@ -65,11 +66,13 @@ def main() -> None:
                 if cluster is not None:
                     times["ray"].append(batch(Path(tmp) / f"ray{r}", args.seeds, "--engine", "ray", "--address", cluster.address))
                     times["local"].append(batch(Path(tmp) / f"local{r}", args.seeds, "--jobs", "2"))
-            if args.large_seeds:
-                large["one"] = batch(Path(tmp) / "large_one", args.large_seeds, "--jobs", "1")
-                large["two"] = batch(Path(tmp) / "large_two", args.large_seeds, "--jobs", "2")
+            for r in range(args.large_rounds if args.large_seeds else 0):
+                large.setdefault("one", []).append(batch(Path(tmp) / f"large_one{r}", args.large_seeds, "--jobs", "1"))
+                large.setdefault("two", []).append(batch(Path(tmp) / f"large_two{r}", args.large_seeds, "--jobs", "2"))
                 if cluster is not None:
-                    large["ray"] = batch(Path(tmp) / "large_ray", args.large_seeds, "--engine", "ray", "--address", cluster.address)
+                    large.setdefault("ray", []).append(
+                        batch(Path(tmp) / f"large_ray{r}", args.large_seeds, "--engine", "ray", "--address", cluster.address)
+                    )
     finally:
         if cluster is not None:
             cluster.shutdown()
@@ -83,12 +86,14 @@ def main() -> None:
             f"the same {n} runs (best of {args.rounds}): Ray (two nodes, 1 CPU each) {on_ray:.1f} s, local pool (2 workers) {local:.1f} s -> Ray / local pool wall time x{on_ray / local:.2f}"
         )
     if large:
+        one, two = min(large["one"]), min(large["two"])
         lines.append(
-            f"local pool, {n_large} automated runs: 1 worker {large['one']:.1f} s, 2 workers {large['two']:.1f} s -> 2 workers / 1 worker throughput x{large['one'] / large['two']:.2f}"
+            f"local pool, {n_large} automated runs (best of {args.large_rounds}): 1 worker {one:.1f} s, 2 workers {two:.1f} s -> 2 workers / 1 worker throughput x{one / two:.2f}"
         )
         if "ray" in large:
+            on_ray = min(large["ray"])
             lines.append(
-                f"the same {n_large} runs: Ray (two nodes, 1 CPU each) {large['ray']:.1f} s, local pool (2 workers) {large['two']:.1f} s -> Ray / local pool wall time x{large['ray'] / large['two']:.2f}"
+                f"the same {n_large} runs (best of {args.large_rounds}): Ray (two nodes, 1 CPU each) {on_ray:.1f} s, local pool (2 workers) {two:.1f} s -> Ray / local pool wall time x{on_ray / two:.2f}"
             )
     if not args.no_dense:
         from bench_tick import measure
