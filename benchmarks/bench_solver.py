@@ -9,7 +9,8 @@ controller), then solved again three ways, alternating, best of N each:
   its solvers kept and updated from one QP to the next of the same shape and finite bounds.
 
 Prints the time per QP of each, the ratios to the default, the largest difference of a planned
-position, speed or acceleration and of the objective, and the statuses.
+position, speed or acceleration (of the plain QP, or the
+most probable branch of a contingency plan) and of the objective, and the statuses.
 
     python benchmarks/bench_solver.py [--scenario bg_traffic] [--repeats 3]
 """
@@ -52,8 +53,13 @@ def timed(qps: list[QP], solve: Callable[[QP], SolveResult]) -> tuple[float, lis
 
 
 def states(qp: QP) -> np.ndarray:
-    base = qp.template.base if isinstance(qp, TreeInstance) else qp.template
-    return np.arange(0, 3 * (base.n_knots + 1))  # s, v, a of the first (or only) branch
+    """The s, v, a the planner uses: of the only branch, or of a contingency plan's most probable
+    one (whose first interval is the shared, executed one); a branch of tiny weight is nearly free
+    after its first interval and its tail is no figure of merit."""
+    if isinstance(qp, TreeInstance):
+        base, k = qp.template.base, int(np.argmax(qp.weights))
+        return k * base.n_vars + np.arange(0, 3 * (base.n_knots + 1))
+    return np.arange(0, 3 * (qp.template.n_knots + 1))
 
 
 def main() -> None:

@@ -34,6 +34,7 @@ class AutomatedController:
 
     def __init__(self, config: PlannerConfig | None = None, solver: Solver | None = None) -> None:
         self.config = config or PlannerConfig()
+        self._own_solver = solver is None
         self.solver = solver or ClarabelSolver()
         self._events: list[Event] = []
         self._record: dict[str, Any] = {}
@@ -41,6 +42,8 @@ class AutomatedController:
     def setup(self, scenario: Scenario, corridor: Corridor) -> None:
         self.corridor = corridor
         self.dt_s = scenario.step_length_s
+        if self._own_solver:  # a new one per run: what the last run's solvers were set up with cannot matter
+            self.solver = ClarabelSolver()
         self.planner = Planner(corridor, self.config, scenario.ego.desired_speed_mps, self.solver)
         self.desired_speed_mps = scenario.ego.desired_speed_mps
         self.v_mps = scenario.ego.speed_mps

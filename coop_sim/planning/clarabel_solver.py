@@ -72,14 +72,17 @@ class ClarabelSolver:
     set up: a QP of the same template with the same bounds finite as an earlier one (the usual case
     from one tick to the next) updates that solver's data (``q``, ``b`` and, for a contingency
     plan, ``P``'s values) instead of setting one up again (equilibration, the KKT system's
-    structure), which was about 40 % of a solve (0.62 -> 0.36 ms per QP, bg_traffic).
+    structure): 0.47 -> 0.33 ms per QP on the QPs of a bg_traffic run (benchmarks/bench_solver.py).
 
-    Clarabel's presolve (dropping rows whose bound is +inf) is done here instead, since a solver
-    whose rows were dropped cannot be updated. An updated solver keeps the equilibration of its
-    first data, so its optimum agrees with a fresh solve's within the solver's tolerance (planned
-    s, v, a within 2e-5, objectives within 1e-8 relative). One per controller, so one per run: a
-    run's results never depend on what ran before it in the process. A solve that does not succeed
-    is done again from scratch with refinement on, as :func:`solve` does.
+    Clarabel's presolve (dropping inequality rows whose bound is +inf) is done here instead, since a
+    solver whose rows were dropped cannot be updated; any other non-finite bound goes to Clarabel as
+    it is and fails there. An updated solver keeps the equilibration of its first data, so its
+    optimum agrees with a fresh solve's within the solver's tolerance (the executed first interval
+    and the most probable branch within about 4e-5; the tail of a branch of tiny weight, nearly
+    free, may differ more). Every solve starts from Clarabel's own initial point: a failed solve
+    leaves nothing behind, and its solver is let go. The automated controller makes one per run,
+    so a run's results never depend on what ran before it in the process. A solve that does not
+    succeed is done again from scratch with refinement on, as :func:`solve` does.
     """
 
     def __init__(self, max_cached: int = 32) -> None:
@@ -90,28 +93,28 @@ class ClarabelSolver:
 
     def solve(self, qp: QPInstance | TreeInstance) -> SolveResult:
         t0 = time.perf_counter()
-        finite = np.isfinite(qp.b)
-        key = (qp.template, finite.tobytes())
+        drop = np.zeros(len(qp.b), dtype=bool)
+        drop[qp.n_eq :] = qp.b[qp.n_eq :] == np.inf  # what Clarabel's presolve drops
+        key = (qp.template, drop.tobytes())
         kept = self._solvers.get(key)
         if kept is None:
-            rows = np.flatnonzero(finite)
-            n_eq = int(np.count_nonzero(finite[: qp.n_eq]))
-            cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(len(rows) - n_eq)]
-            A = qp.A[rows].tocsc()
-            solver = clarabel.DefaultSolver(qp.P, qp.q, A, qp.b[rows], cones, _KEPT)
+            rows = np.flatnonzero(~drop)
+            cones = [clarabel.ZeroConeT(qp.n_eq), clarabel.NonnegativeConeT(len(rows) - qp.n_eq)]
+            solver = clarabel.DefaultSolver(qp.P, qp.q, qp.A[rows].tocsc(), qp.b[rows], cones, _KEPT)
             self._solvers[key] = (solver, rows)
             if len(self._solvers) > self.max_cached:
                 self._solvers.popitem(last=False)
         else:
             solver, rows = kept
             self._solvers.move_to_end(key)
-            if isinstance(qp, TreeInstance):  # the branch weights scale P (same pattern)
-                solver.update(P=qp.P.data, q=qp.q, b=qp.b[rows])
+            if isinstance(qp, TreeInstance):  # the branch weights scale P; Clarabel checks its pattern
+                solver.update(P=qp.P, q=qp.q, b=qp.b[rows])
             else:
                 solver.update(q=qp.q, b=qp.b[rows])
             self.updated += 1
         res = _result(solver.solve(), qp, t0)
         if res.ok:
             return res
+        self._solvers.pop(key, None)  # its first data may be what made it fail
         again = _solve(qp, _REFINED)
         return dataclasses.replace(again, solve_time_ms=res.solve_time_ms + again.solve_time_ms)

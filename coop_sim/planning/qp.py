@@ -4,7 +4,8 @@ Variables, knots ``i = 0..N`` at ``dt_s``: position ``s_i``, speed ``v_i``, acce
 (jerk is constant between knots), and per knot ``i = 1..N`` three non-negative slacks: the
 *safety* slack of the leader bound (minimum gap), the *comfort* slack of the leader bound (desired
 time headway) and the slack of the follower bound. Bounds that do not apply at a knot are ``+inf``
-(Clarabel's presolve drops those rows), never big numbers.
+(dropped before the solve: by Clarabel's presolve, or by the planner's solver that keeps its
+Clarabel solvers), never big numbers.
 
 Constraints (Clarabel form ``A x + s = b``, zero cone first, then the non-negative cone):
 

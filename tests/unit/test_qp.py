@@ -224,3 +224,36 @@ def test_the_planners_solver_keeps_at_most_its_bound_of_solvers() -> None:
     for upper in (leader(60.0, 22.0), partly, leader(50.0, 22.0)):
         assert solver.solve(_plain(30.0, upper)).ok
     assert solver.updated == 0 and len(solver._solvers) == 1, "the least recently used one was let go"
+
+
+def test_a_failed_solve_of_the_planners_solver_leaves_nothing_behind(monkeypatch) -> None:
+    """The failing QP is retried from scratch with refinement on, its solver is let go, and the next
+    QP of the same shape is solved exactly as by a solver that never saw the failure."""
+    infeasible = build(
+        TPL, s0_m=0.0, v0_mps=25.0, a0_mps2=-20.0, v_ref_mps=30.0, leader_bound_m=leader(60.0, 22.0), follower_bound_m=NO_FOLLOWER
+    )
+    feasible = _plain(28.0, leader(60.0, 22.0))
+    retries: list[bool] = []
+    real = clarabel_solver._solve
+
+    def spy(qp, options):  # type: ignore[no-untyped-def]
+        retries.append(options.iterative_refinement_enable)
+        return real(qp, options)
+
+    monkeypatch.setattr(clarabel_solver, "_solve", spy)
+    solver = clarabel_solver.ClarabelSolver()
+    assert not solver.solve(infeasible).ok and retries == [True] and not solver._solvers
+    after, clean = solver.solve(feasible), clarabel_solver.ClarabelSolver().solve(feasible)
+    assert after.ok and retries == [True], "a solve that succeeds is not repeated"
+    np.testing.assert_array_equal(after.x, clean.x)
+
+
+def test_the_planners_solver_reports_a_non_finite_bound_other_than_plus_inf_as_a_failure() -> None:
+    import dataclasses
+
+    qp = _plain(28.0, leader(60.0, 22.0))
+    for bad in (np.nan, -np.inf):
+        b = qp.b.copy()
+        b[qp.n_eq + 3] = bad  # an inequality row: only +inf means "no bound"
+        res = clarabel_solver.ClarabelSolver().solve(dataclasses.replace(qp, b=b))
+        assert not res.ok and math.isinf(res.cost)
