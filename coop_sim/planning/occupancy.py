@@ -3,7 +3,6 @@ the bounds they put on the ego's position for one lateral plan and scene composi
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
@@ -99,32 +98,39 @@ class Occupancy:
             np.array([t.s_m for t in self.tracks]), np.array([t.speed_mps for t in self.tracks]),
             np.array([t.accel_mps2 for t in self.tracks]), self.times,
         )  # fmt: skip
+        self._follow_leaders(predicted)
         self.pos = {t.vehicle_id: predicted[i] for i, t in enumerate(self.tracks)}
         self.by_id = {t.vehicle_id: t for t in self.tracks}
-        self._follow_leaders()
         self._cache: dict[tuple[str, int, float | None], tuple[int, int, np.ndarray, np.ndarray]] = {}
         self._ego_d_cache: dict[tuple[LateralPlan, float], np.ndarray] = {}
         self._arrays()
 
-    def _follow_leaders(self) -> None:
-        """A vehicle cannot drive through the one ahead of it in its lane: its predicted positions are
-        capped at its leader's, less the gap a driver keeps (``FOLLOW_HEADWAY_S`` at the leader's speed
-        and a standstill gap, or the gap it has if that is less), front to back so a queue slows as one. A car closing on a slow truck is
-        so predicted to slow to the truck's speed (and, if it cuts in, to be that slow: the cautious
-        assumption for the ego)."""
-        by_lane: dict[int, list[Track]] = {}
-        for t in self.tracks:
-            by_lane.setdefault(t.lane, []).append(t)
-        for lane_tracks in by_lane.values():
-            lane_tracks.sort(key=lambda t: -t.s_m)
-            for lead, tr in itertools.pairwise(lane_tracks):
-                half = 0.5 * (lead.length_m + tr.length_m)
-                desired = FOLLOW_STANDSTILL_M + FOLLOW_HEADWAY_S * max(lead.speed_mps, 0.0)
-                # one already closer than it would like keeps its gap (it follows, it does not stop)
-                keep = min(desired, max(lead.s_m - tr.s_m - half, FOLLOW_STANDSTILL_M))
-                capped = np.minimum(self.pos[tr.vehicle_id], self.pos[lead.vehicle_id] - half - keep)
-                # never backwards: a vehicle already too close holds its place rather than reversing
-                self.pos[tr.vehicle_id] = np.maximum.accumulate(np.maximum(capped, tr.s_m))
+    def _follow_leaders(self, pos: np.ndarray) -> None:
+        """A vehicle cannot drive through the one ahead of it in its lane: its predicted positions
+        (rows of ``pos``, changed in place) are capped at its leader's, less the gap a driver keeps
+        (``FOLLOW_HEADWAY_S`` at the leader's speed and a standstill gap, or the gap it has if that is
+        less), front to back so a queue slows as one. A car closing on a slow truck is so predicted
+        to slow to the truck's speed (and, if it cuts in, to be that slow: the cautious assumption for
+        the ego). Every lane at once, one place in the queues at a time."""
+        by_lane: dict[int, list[int]] = {}
+        for i, t in enumerate(self.tracks):
+            by_lane.setdefault(t.lane, []).append(i)
+        queues = [sorted(rows, key=lambda i: -self.tracks[i].s_m) for rows in by_lane.values()]
+        if not queues:
+            return
+        s = np.array([t.s_m for t in self.tracks])
+        length = np.array([t.length_m for t in self.tracks])
+        speed = np.array([t.speed_mps for t in self.tracks])
+        for place in range(1, max(len(q) for q in queues)):
+            lead = np.array([q[place - 1] for q in queues if len(q) > place])
+            tr = np.array([q[place] for q in queues if len(q) > place])
+            half = 0.5 * (length[lead] + length[tr])
+            desired = FOLLOW_STANDSTILL_M + FOLLOW_HEADWAY_S * np.maximum(speed[lead], 0.0)
+            # one already closer than it would like keeps its gap (it follows, it does not stop)
+            keep = np.minimum(desired, np.maximum(s[lead] - s[tr] - half, FOLLOW_STANDSTILL_M))
+            capped = np.minimum(pos[tr], pos[lead] - half[:, None] - keep[:, None])
+            # never backwards: a vehicle already too close holds its place rather than reversing
+            pos[tr] = np.maximum.accumulate(np.maximum(capped, s[tr][:, None]), axis=1)
 
     def moving_towards(self, tr: Track, direction: int) -> bool:
         return tr.lat_speed_mps * direction > MOVING_LAT_SPEED_MPS
@@ -213,6 +219,14 @@ class Occupancy:
         self._lane = np.array([t.lane for t in tr], dtype=int)
         self._pos = np.array([self.pos[t.vehicle_id] for t in tr]).reshape(len(tr), n)
         self._row = {t.vehicle_id: i for i, t in enumerate(tr)}
+        # what every call of bounds() needs, whatever the lateral plan and composition
+        v_ego = max(self.ego.v_mps, 0.0)
+        self._ahead = self._s0 > self.ego.s_m
+        self._d_rows = np.repeat(self._d0[:, None], n, axis=1)
+        self._reach = 0.5 * EGO_WIDTH_M + 0.5 * self._width[:, None] + LATERAL_CLEARANCE_M
+        self._leader_bound = self._pos - self._half[:, None] - self.standstill_gap_m
+        self._no_passing_bound = self._pos + self.t_safe_s * v_ego
+        self._follower_bound = self._pos + self._half[:, None] + FOLLOWER_HEADWAY_S * self._speed[:, None]
 
     def _ego_d(self, lateral: LateralPlan, abs_t: np.ndarray) -> np.ndarray:
         """The ego's lateral position at the knots for a lateral plan (the same for each of its compositions)."""
@@ -242,20 +256,17 @@ class Occupancy:
             return upper, comfort, lower
         abs_t = t0_s + self.times
         ego_d = self._ego_d(lateral, abs_t)
-        ego_half_width = 0.5 * EGO_WIDTH_M
         crossings = crossings or {}
         follower_lane = lateral.to_lane if lateral.kind == "change" and lateral.to_lane != lateral.origin_lane else None
         n = len(self.tracks)
-        d_veh = np.repeat(self._d0[:, None], n_knots, axis=1)
+        changers = [(i, vid, d) for vid, d in composition.changers().items() if (i := self._row.get(vid)) is not None]
+        d_veh = self._d_rows.copy() if changers else self._d_rows
         o_lane, t_lane = self._lane.copy(), self._lane.copy()
         in_o = np.ones((n, n_knots), dtype=bool)
         in_t = np.ones((n, n_knots), dtype=bool)
-        lead = self._s0 > ego.s_m
+        lead = self._ahead.copy()
         hypothetical = np.zeros(n, dtype=bool)  # a crossing time of the merge window: kept safe, not comfortable
-        for vid, direction in composition.changers().items():
-            i = self._row.get(vid)
-            if i is None:
-                continue
+        for i, vid, direction in changers:
             tr = self.tracks[i]
             t_cross = crossings.get(vid)
             o_lane[i], t_lane[i], in_o[i], in_t[i] = self.lanes_of(tr, direction, t_cross)
@@ -268,16 +279,15 @@ class Occupancy:
             if not lead[i]:
                 k = min(int(np.searchsorted(self.times, t_cross)), n_knots - 1)
                 lead[i] = self._pos[i, k] > ego.s_m + max(ego.v_mps, 0.0) * self.times[k] - self._half[i]
-        reach = ego_half_width + 0.5 * self._width[:, None] + LATERAL_CLEARANCE_M
+        reach = self._reach
         occ_ego = np.abs(ego_d[None, :] - d_veh) < reach
         if self.no_passing_on_the_right:
             # no passing on the right: while it is to the left of the ego, the ego's centre stays
             # behind its centre (the safety row's headway term taken out at the ego's speed)
-            left_of_ego = (d_veh - ego_d[None, :] >= reach) & (self._s0 > ego.s_m)[:, None]
-            bound = self._pos + self.t_safe_s * max(ego.v_mps, 0.0)
-            upper = np.minimum(upper, np.where(left_of_ego, bound, np.inf).min(axis=0))
+            left_of_ego = (d_veh - ego_d[None, :] >= reach) & self._ahead[:, None]
+            upper = np.minimum(upper, np.where(left_of_ego, self._no_passing_bound, np.inf).min(axis=0))
         leading = occ_ego & lead[:, None]
-        bound = self._pos - self._half[:, None] - self.standstill_gap_m
+        bound = self._leader_bound
         upper = np.minimum(upper, np.where(leading, bound, np.inf).min(axis=0))
         comfort = np.minimum(comfort, np.where(leading & ~hypothetical[:, None], bound, np.inf).min(axis=0))
         if follower_lane is not None:
@@ -287,6 +297,5 @@ class Occupancy:
                 & intruding[None, :]
                 & ((in_o & (o_lane == follower_lane)[:, None]) | (in_t & (t_lane == follower_lane)[:, None]))
             )
-            bound = self._pos + self._half[:, None] + FOLLOWER_HEADWAY_S * self._speed[:, None]
-            lower = np.maximum(lower, np.where(occ_f, bound, -np.inf).max(axis=0))
+            lower = np.maximum(lower, np.where(occ_f, self._follower_bound, -np.inf).max(axis=0))
         return upper, comfort, lower
