@@ -26,19 +26,17 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_hmi import N_VEHICLES, Publisher  # noqa: E402
+from bench_hmi import N_VEHICLES, synthetic_hmi  # noqa: E402
 
 from coop_sim.apps import headless  # noqa: E402
 from coop_sim.human.display import load_display  # noqa: E402
 from coop_sim.scenario import loader  # noqa: E402
-from coop_sim.transport.zenoh_bus import ServiceBus  # noqa: E402
 
 COOP_SIM = str(Path(sys.executable).parent / "coop-sim")
 SCENARIO = "s2_sports_car"
@@ -118,18 +116,8 @@ def press_latency(browser, presses: int, tick_s: float, work: Path) -> dict:
 
 
 def frame_rate(browser, seconds: float) -> list[tuple[str, float, float, int]]:
-    zport, http = headless.free_port(), headless.free_port()
-    bus = ServiceBus("bench-driver-fps", zport)
-    hmi = subprocess.Popen([COOP_SIM, "hmi", "--port", str(http), "--session", "bench-driver-fps", "--zenoh-port", str(zport)],
-                           stdout=subprocess.DEVNULL)  # fmt: skip
-    pub = Publisher(bus)
     out = []
-    try:
-        headless.wait_http(f"http://127.0.0.1:{http}/api/config")
-        deadline = time.monotonic() + 10
-        while not bus.scene_pub.matching_status.matching and time.monotonic() < deadline:
-            time.sleep(0.05)
-        pub.start()
+    with synthetic_hmi("bench-driver-fps") as (http, _):
         for name, query, viewport in (("one panel 1920 x 1080 (?panel=1)", "?panel=1", (1920, 1080)),
                                       ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080))):  # fmt: skip
             ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
@@ -144,11 +132,6 @@ def frame_rate(browser, seconds: float) -> list[tuple[str, float, float, int]]:
             dt = (b[2] - a[2]) / 1000
             out.append((name, (b[0] - a[0]) / dt, (b[1] - a[1]) / dt, drawn))
             ctx.close()
-    finally:
-        pub.stop.set()
-        hmi.terminate()
-        hmi.wait(timeout=10)
-        bus.close()
     return out
 
 

@@ -26,6 +26,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -116,15 +118,13 @@ def measure(browser, url: str, seconds: float) -> dict:
     }
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=10.0)
-    args = ap.parse_args()
-    from playwright.sync_api import sync_playwright
-
+@contextmanager
+def synthetic_hmi(session: str) -> Iterator[tuple[int, Publisher]]:
+    """A ``coop-sim hmi`` process fed by this process's synthetic scenes (:class:`Publisher`, started
+    once the HMI's subscriber matches, or after 10 s); yields (HTTP port, publisher); stops both."""
     zport, http = headless.free_port(), headless.free_port()
-    bus = ServiceBus("bench-hmi", zport)
-    hmi = subprocess.Popen([str(Path(sys.executable).parent / "coop-sim"), "hmi", "--port", str(http), "--session", "bench-hmi",
+    bus = ServiceBus(session, zport)
+    hmi = subprocess.Popen([str(Path(sys.executable).parent / "coop-sim"), "hmi", "--port", str(http), "--session", session,
                             "--zenoh-port", str(zport)], stdout=subprocess.DEVNULL)  # fmt: skip
     pub = Publisher(bus)
     try:
@@ -133,16 +133,25 @@ def main() -> int:
         while not bus.scene_pub.matching_status.matching and time.monotonic() < deadline:
             time.sleep(0.05)
         pub.start()
-        with sync_playwright() as p:
-            browser = headless.launch(p)
-            adaptive = measure(browser, f"http://127.0.0.1:{http}/", args.seconds)
-            full = measure(browser, f"http://127.0.0.1:{http}/?render_scale=1", args.seconds)
-            browser.close()
+        yield http, pub
     finally:
         pub.stop.set()
         hmi.terminate()
         hmi.wait(timeout=10)
         bus.close()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    args = ap.parse_args()
+    from playwright.sync_api import sync_playwright
+
+    with synthetic_hmi("bench-hmi") as (http, pub), sync_playwright() as p:
+        browser = headless.launch(p)
+        adaptive = measure(browser, f"http://127.0.0.1:{http}/", args.seconds)
+        full = measure(browser, f"http://127.0.0.1:{http}/?render_scale=1", args.seconds)
+        browser.close()
     status = f"{pub.sent} scenes published at {RATE_HZ:g} Hz"
     print(f"HMI benchmark: {N_VEHICLES} vehicles per scene, {status}, headless Chromium (SwiftShader) 1280 x 720")
     for name, m in (("adaptive resolution (default)", adaptive), ("full resolution (?render_scale=1)", full)):
