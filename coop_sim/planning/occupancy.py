@@ -94,18 +94,19 @@ class Occupancy:
         # every track counts, confirmed or not: the first measurement of a stopped car is reason to
         # brake (the prediction's compositions use confirmed tracks only)
         self.tracks = [t for t in tracks if math.isfinite(t.s_m) and math.isfinite(t.speed_mps)]
-        predicted = predict_positions(
-            np.array([t.s_m for t in self.tracks]), np.array([t.speed_mps for t in self.tracks]),
-            np.array([t.accel_mps2 for t in self.tracks]), self.times,
-        )  # fmt: skip
-        self._follow_leaders(predicted)
-        self.pos = {t.vehicle_id: predicted[i] for i, t in enumerate(self.tracks)}
-        self.by_id = {t.vehicle_id: t for t in self.tracks}
+        tr = self.tracks
+        self._s0 = np.array([t.s_m for t in tr])
+        self._length = np.array([t.length_m for t in tr])
+        speed = np.array([t.speed_mps for t in tr])
+        self._pos = predict_positions(self._s0, speed, np.array([t.accel_mps2 for t in tr]), self.times)
+        self._follow_leaders(self._pos, speed)
+        self.pos = {t.vehicle_id: self._pos[i] for i, t in enumerate(tr)}
+        self.by_id = {t.vehicle_id: t for t in tr}
         self._cache: dict[tuple[str, int, float | None], tuple[int, int, np.ndarray, np.ndarray]] = {}
         self._ego_d_cache: dict[tuple[LateralPlan, float], np.ndarray] = {}
-        self._arrays()
+        self._arrays(speed)
 
-    def _follow_leaders(self, pos: np.ndarray) -> None:
+    def _follow_leaders(self, pos: np.ndarray, speed: np.ndarray) -> None:
         """A vehicle cannot drive through the one ahead of it in its lane: its predicted positions
         (rows of ``pos``, changed in place) are capped at its leader's, less the gap a driver keeps
         (``FOLLOW_HEADWAY_S`` at the leader's speed and a standstill gap, or the gap it has if that is
@@ -118,9 +119,7 @@ class Occupancy:
         queues = [sorted(rows, key=lambda i: -self.tracks[i].s_m) for rows in by_lane.values()]
         if not queues:
             return
-        s = np.array([t.s_m for t in self.tracks])
-        length = np.array([t.length_m for t in self.tracks])
-        speed = np.array([t.speed_mps for t in self.tracks])
+        s, length = self._s0, self._length
         for place in range(1, max(len(q) for q in queues)):
             lead = np.array([q[place - 1] for q in queues if len(q) > place])
             tr = np.array([q[place] for q in queues if len(q) > place])
@@ -207,17 +206,15 @@ class Occupancy:
         start = t_cross - 0.5 * OTHER_LANE_CHANGE_S
         return tr.d_m + (target_d - tr.d_m) * _smoothstep((self.times - start) / OTHER_LANE_CHANGE_S)
 
-    def _arrays(self) -> None:
-        """The tracks as arrays (one row each), for :meth:`bounds`."""
+    def _arrays(self, speed: np.ndarray) -> None:
+        """The rest of the tracks as arrays (one row each), for :meth:`bounds`."""
         tr = self.tracks
         n = len(self.times)
-        self._s0 = np.array([t.s_m for t in tr])
         self._d0 = np.array([t.d_m for t in tr])
         self._width = np.array([t.width_m for t in tr])
-        self._half = 0.5 * (np.array([t.length_m for t in tr]) + self.ego.length_m)
-        self._speed = np.array([max(t.speed_mps, 0.0) for t in tr])
+        self._half = 0.5 * (self._length + self.ego.length_m)
+        self._speed = np.maximum(speed, 0.0)
         self._lane = np.array([t.lane for t in tr], dtype=int)
-        self._pos = np.array([self.pos[t.vehicle_id] for t in tr]).reshape(len(tr), n)
         self._row = {t.vehicle_id: i for i, t in enumerate(tr)}
         # what every call of bounds() needs, whatever the lateral plan and composition
         v_ego = max(self.ego.v_mps, 0.0)
