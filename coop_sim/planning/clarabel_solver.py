@@ -45,7 +45,11 @@ def solve(qp: QPInstance | TreeInstance, options: clarabel.DefaultSettings | Non
     done again with refinement on (Clarabel's default), so leaving it off never costs a plan."""
     if options is not None:
         return _solve(qp, options)
-    res = _solve(qp, _SETTINGS)
+    return _or_refined(_solve(qp, _SETTINGS), qp)
+
+
+def _or_refined(res: SolveResult, qp: QPInstance | TreeInstance) -> SolveResult:
+    """``res`` if it succeeded, else a fresh solve with refinement on (the time of both)."""
     if res.ok:
         return res
     again = _solve(qp, _REFINED)
@@ -113,8 +117,6 @@ class ClarabelSolver:
                 solver.update(q=qp.q, b=qp.b[rows])
             self.updated += 1
         res = _result(solver.solve(), qp, t0)
-        if res.ok:
-            return res
-        self._solvers.pop(key, None)  # its first data may be what made it fail
-        again = _solve(qp, _REFINED)
-        return dataclasses.replace(again, solve_time_ms=res.solve_time_ms + again.solve_time_ms)
+        if not res.ok:
+            self._solvers.pop(key, None)  # its first data may be what made it fail
+        return _or_refined(res, qp)

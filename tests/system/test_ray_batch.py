@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pyarrow as pa
@@ -97,21 +98,26 @@ def _running_task_pids() -> list[int]:
     return out
 
 
-def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, tmp_path) -> None:
-    scenario = long_scenario(tmp_path)  # many seconds of wall time: the kill finds it running
-    out = tmp_path / "killed"
-    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(scenario), "--modes", "automated", "--engine", "ray",
+def _long_ray_batch(cluster, tmp_path: Path, out: Path, act: Callable[[subprocess.Popen, list[int]], None]) -> tuple[int, str, str]:
+    """A Ray batch of one long run (many seconds of wall time); ``act(batch, task pids)`` once a Ray
+    worker is running it; (exit code, stdout, stderr) when the batch has ended."""
+    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(long_scenario(tmp_path)), "--modes", "automated", "--engine", "ray",
            "--address", cluster.address]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     try:
-        pids = wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run")
-        os.kill(pids[0], signal.SIGKILL)
+        act(proc, wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run"))
         stdout, stderr = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == 0, stdout + stderr
+    return proc.returncode, stdout, stderr
+
+
+def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, tmp_path) -> None:
+    out = tmp_path / "killed"
+    code, stdout, stderr = _long_ray_batch(cluster, tmp_path, out, lambda batch, pids: os.kill(pids[0], signal.SIGKILL))
+    assert code == 0, stdout + stderr
     assert "[1/1] long_s2 automated seed 0: peak decel" in stdout, stdout
     rows = pq.ParquetFile(out / "runs.parquet").read().to_pylist()
     assert [r["status"] for r in rows] == ["ok"], "Ray ran the task again and it finished"
@@ -127,21 +133,10 @@ def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, t
 def test_sigterm_stops_a_ray_batch_as_ctrl_c_does(cluster, tmp_path) -> None:
     """ray.init puts in its own SIGTERM handler (an exit); the batch's is put back: SIGTERM cancels
     the tasks, keeps what finished, leaves no partial run and exits 130, as Ctrl-C does."""
-    scenario = long_scenario(tmp_path)
     out = tmp_path / "terminated"
-    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(scenario), "--modes", "automated", "--engine", "ray",
-           "--address", cluster.address]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
-    try:
-        wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run")
-        proc.send_signal(signal.SIGTERM)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 130, stdout + stderr
+    code, stdout, stderr = _long_ray_batch(cluster, tmp_path, out, lambda batch, pids: batch.send_signal(signal.SIGTERM))
+    assert code == 130, stdout + stderr
     assert "interrupted; 0 finished runs are kept" in stderr, stderr
     wait_until(lambda: not _running_task_pids(), timeout_s=60, what="the cancelled task's worker gone")
     assert not list(out.rglob("*.tmp")), "the cancelled run left no temporary file"
-    assert not list((out / "summary").rglob("*.parquet")) if (out / "summary").exists() else True
+    assert not list(out.rglob("summary.parquet")), "no run of it counts as done"

@@ -55,7 +55,9 @@ def test_infeasible_problem_is_reported_not_used() -> None:
     assert not res.ok and res.status != "Solved" and math.isinf(res.cost)
 
 
-def test_a_solve_that_fails_without_refinement_is_done_again_with_it(monkeypatch) -> None:
+@pytest.fixture
+def refinement_used(monkeypatch) -> list[bool]:
+    """Whether each fresh Clarabel solve (``clarabel_solver._solve``) had iterative refinement on."""
     used: list[bool] = []
     real = clarabel_solver._solve
 
@@ -64,6 +66,16 @@ def test_a_solve_that_fails_without_refinement_is_done_again_with_it(monkeypatch
         return real(qp, options)
 
     monkeypatch.setattr(clarabel_solver, "_solve", spy)
+    return used
+
+
+def _infeasible():
+    """An initial deceleration beyond what the jerk limit can bring back within bounds."""
+    return build(TPL, s0_m=0.0, v0_mps=25.0, a0_mps2=-20.0, v_ref_mps=30.0, leader_bound_m=leader(60.0, 22.0), follower_bound_m=NO_FOLLOWER)
+
+
+def test_a_solve_that_fails_without_refinement_is_done_again_with_it(refinement_used) -> None:
+    used = refinement_used
     res, *_ = solve(a0=-20.0)  # infeasible: both attempts fail, the second one is reported
     assert used == [False, True] and not res.ok
     used.clear()
@@ -199,9 +211,7 @@ def test_the_planners_solver_updates_a_kept_solver_and_agrees_with_a_fresh_solve
     partly = np.where(np.arange(N) < 8, leader(40.0, 20.0), np.inf)  # a leader only for the first knots
     assert solver.solve(_plain(30.0, partly)).ok and solver.updated == 3, "other finite bounds: another solver"
     assert solver.solve(_plain(30.0, FREE, TPL_F)).ok and solver.updated == 3, "another template: another solver"
-    failed = solver.solve(
-        build(TPL, s0_m=0.0, v0_mps=25.0, a0_mps2=-20.0, v_ref_mps=30.0, leader_bound_m=leader(60.0, 22.0), follower_bound_m=NO_FOLLOWER)
-    )
+    failed = solver.solve(_infeasible())
     assert not failed.ok and math.isinf(failed.cost)
 
 
@@ -226,23 +236,13 @@ def test_the_planners_solver_keeps_at_most_its_bound_of_solvers() -> None:
     assert solver.updated == 0 and len(solver._solvers) == 1, "the least recently used one was let go"
 
 
-def test_a_failed_solve_of_the_planners_solver_leaves_nothing_behind(monkeypatch) -> None:
+def test_a_failed_solve_of_the_planners_solver_leaves_nothing_behind(refinement_used) -> None:
     """The failing QP is retried from scratch with refinement on, its solver is let go, and the next
     QP of the same shape is solved exactly as by a solver that never saw the failure."""
-    infeasible = build(
-        TPL, s0_m=0.0, v0_mps=25.0, a0_mps2=-20.0, v_ref_mps=30.0, leader_bound_m=leader(60.0, 22.0), follower_bound_m=NO_FOLLOWER
-    )
     feasible = _plain(28.0, leader(60.0, 22.0))
-    retries: list[bool] = []
-    real = clarabel_solver._solve
-
-    def spy(qp, options):  # type: ignore[no-untyped-def]
-        retries.append(options.iterative_refinement_enable)
-        return real(qp, options)
-
-    monkeypatch.setattr(clarabel_solver, "_solve", spy)
+    retries = refinement_used
     solver = clarabel_solver.ClarabelSolver()
-    assert not solver.solve(infeasible).ok and retries == [True] and not solver._solvers
+    assert not solver.solve(_infeasible()).ok and retries == [True] and not solver._solvers
     after, clean = solver.solve(feasible), clarabel_solver.ClarabelSolver().solve(feasible)
     assert after.ok and retries == [True], "a solve that succeeds is not repeated"
     np.testing.assert_array_equal(after.x, clean.x)
