@@ -5,14 +5,10 @@ Results: one hive-partitioned dataset per table, ``OUT/summary/``, ``OUT/ego/``,
 ``OUT/sumo/`` if asked, the combined summary ``OUT/runs.parquet`` (:mod:`coop_sim.results.run_files`).
 
 A run is done when its summary (written last) says "ok" and it ran the same scenario file (same
-hash); done runs are skipped, failed ones retried. The workers are processes the batch owns:
-
-- a worker that dies (a crash in SUMO, SIGSEGV, the OOM killer) records its run as failed with the
-  reason; a fresh worker takes the next run;
-- Ctrl-C (SIGINT) or SIGTERM stops the batch at once: the workers are killed, finished runs are
-  kept, a run in progress leaves no visible file (and is redone next time);
-- a worker dies with the batch process, even when that is killed with SIGKILL (Linux
-  ``PR_SET_PDEATHSIG``), and never waits on a pipe nobody writes.
+hash); done runs are skipped, failed ones retried. The local engine's workers are processes the
+batch owns (:mod:`coop_sim.apps.pool`): a worker that dies has its run recorded as failed and a
+fresh one goes on; Ctrl-C (SIGINT) or SIGTERM stops the batch at once, finished runs kept, a run in
+progress leaving no visible file (redone next time).
 
 ``--engine ray`` runs the same jobs as Ray tasks instead (:mod:`coop_sim.apps.ray_engine`); what is
 to do, a run's files and the combined summary are decided here for both engines. A job is one run:
@@ -22,149 +18,19 @@ summary columns a sweep gives it (:class:`Job`).
 
 from __future__ import annotations
 
-import ctypes
-import multiprocessing as mp
-import os
-import signal
 import sys
 import time
-from collections import deque
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from multiprocessing import resource_tracker
-from multiprocessing.connection import Connection, wait
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from coop_sim import __version__
-from coop_sim.apps.jobs import Job, _params, execute_job, is_done
+from coop_sim.apps.jobs import Job, is_done
+from coop_sim.apps.pool import Pool, run_local
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import ScenarioError
+from coop_sim.results import parquet_io
 from coop_sim.results.run_files import BatchLayout, RunKey
 from coop_sim.scenario import loader
-
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with(parent_pid: int) -> None:
-    """Have the kernel kill this process when its parent dies (Linux); exit now if it already has."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass  # not Linux: the pipe's EOF still ends an idle worker
-    if os.getppid() != parent_pid:
-        os._exit(1)
-
-
-def worker_main(conn: Connection, parent_pid: int, root: str, sumo_outputs: tuple[str, ...]) -> None:
-    """A worker process: runs the jobs it receives until told to stop (None) or the pipe closes."""
-    _die_with(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the batch decides what a Ctrl-C does
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-    layout = BatchLayout(Path(root))
-    while True:
-        try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            return
-        if job is None:
-            return
-        conn.send(execute_job(job, layout, sumo_outputs))
-
-
-@dataclass
-class _Worker:
-    proc: Any
-    conn: Connection
-    job: Job | None = None
-    released: bool = False
-    """Told to stop (None sent): it exits on its own."""
-
-    def release(self) -> None:
-        if not self.released:
-            self.released = True
-            try:
-                self.conn.send(None)
-            except OSError:
-                self.proc.kill()
-
-
-def _death_reason(exitcode: int | None) -> str:
-    if exitcode is not None and exitcode < 0:
-        try:
-            name = signal.Signals(-exitcode).name
-        except ValueError:
-            name = f"signal {-exitcode}"
-        return f"WorkerDied: the worker process was killed by {name} during this run; a fresh worker went on with the batch"
-    return f"WorkerDied: the worker process exited with code {exitcode} during this run; a fresh worker went on with the batch"
-
-
-class _Pool:
-    """Worker processes started with ``spawn`` (no inherited pipes), one job at a time each."""
-
-    def __init__(self, size: int, root: Path, sumo_outputs: tuple[str, ...]) -> None:
-        self.ctx = mp.get_context("spawn")
-        self.size = size
-        self.args = (os.getpid(), str(root), sumo_outputs)
-        self.workers: list[_Worker] = []
-
-    def start(self) -> _Worker:
-        # spawn makes sure multiprocessing's resource tracker runs, and starting it unblocks SIGINT
-        # in this thread: start it first, so that the block below holds for the worker's spawn
-        resource_tracker.ensure_running()
-        # A Ctrl-C while spawn hands the worker its start-up data must not cut that short (the
-        # worker would die reading it, with a traceback): blocking SIGINT in this thread is not
-        # enough (another thread of the process can take the signal and Python still raises here),
-        # so the handler only notes it, and it is raised once the worker has started
-        interrupted: list[int] = []
-        handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
-        try:
-            w = self._spawn()
-        finally:
-            signal.signal(signal.SIGINT, handler)
-        if interrupted:
-            raise KeyboardInterrupt
-        return w
-
-    def _spawn(self) -> _Worker:
-        for attempt in range(3):
-            parent_end, child_end = self.ctx.Pipe()
-            proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")
-            # the child starts with SIGINT blocked (inherited mask): a Ctrl-C during its start-up
-            # cannot interrupt it half-way; the batch alone reacts and stops the workers
-            old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-            try:
-                proc.start()
-            except OSError:
-                # killed while spawn handed it its start-up data (a broken pipe): it never ran
-                # a job; start another
-                parent_end.close()
-                child_end.close()
-                if attempt == 2:
-                    raise
-                continue
-            finally:
-                signal.pthread_sigmask(signal.SIG_SETMASK, old)
-            child_end.close()
-            w = _Worker(proc, parent_end)
-            self.workers.append(w)
-            return w
-        raise AssertionError("unreachable")
-
-    def stop(self, now: bool) -> None:
-        for w in self.workers:
-            if now:
-                w.proc.kill()
-            else:
-                w.release()
-        for w in self.workers:
-            w.proc.join(timeout=10)
-            if w.proc.is_alive():
-                w.proc.kill()
-                w.proc.join()
-            w.conn.close()
-        self.workers = []
 
 
 def plan(scenarios: list[str], modes: list[str], seeds: int, jobs: int) -> list[tuple[str, str, str]]:
@@ -234,8 +100,9 @@ def run_batch(
     sumo_outputs: tuple[str, ...] = (),
     engine: str = "local",
     address: str | None = None,
+    pool: Pool | None = None,
 ) -> int:
-    return run_jobs(batch_jobs(scenarios, modes, seeds, jobs), out, jobs, force, sumo_outputs, engine=engine, address=address)
+    return run_jobs(batch_jobs(scenarios, modes, seeds, jobs), out, jobs, force, sumo_outputs, engine=engine, address=address, pool=pool)
 
 
 def run_jobs(
@@ -248,14 +115,19 @@ def run_jobs(
     engine: str = "local",
     address: str | None = None,
     what: str = "batch",
+    pool: Pool | None = None,
 ) -> int:
     """Run what is not done yet on an engine, then the combined summary; the exit code (0 ok, 1 a
-    run failed, 130 interrupted)."""
+    run failed, 130 interrupted). ``pool``: the local engine's workers, started early
+    (:meth:`Pool.prestarted`, for ``out`` and ``sumo_outputs``); stopped here."""
     if engine not in ENGINES:
         raise ScenarioError(f"--engine {engine!r}: use one of {', '.join(ENGINES)}")
     if jobs < 1:
         raise ScenarioError(f"--jobs {jobs}: give at least 1 worker process")
     out = out.resolve()  # the workers (Ray: on other nodes) write here
+    if pool is not None and (engine != "local" or (pool.root, pool.sumo_outputs) != (out, sumo_outputs)):
+        raise ValueError(f"a pool started for {pool.root} {pool.sumo_outputs} cannot run a {engine} batch into {out} {sumo_outputs}")
+    parquet_io.skip_pandas()  # for the combined summary
     layout = BatchLayout(out)
     todo = [j for j in all_jobs if force or not is_done(layout, j)]  # resumable: a completed run is not redone (a failed or stale one is)
     skipped = len(all_jobs) - len(todo)
@@ -282,8 +154,8 @@ def run_jobs(
     else:
         jobs = min(jobs, max(len(todo), 1))
         print(f"{what}: {len(todo)} runs to do, {skipped} already done, {jobs} worker process(es) -> {out}/", flush=True)
-        pool = _Pool(jobs, out, sumo_outputs)
-        interrupted = _run_local(todo, pool, layout, progress)
+        pool = pool or Pool(jobs, out, sumo_outputs)
+        interrupted = run_local(todo, pool, layout, progress)
         try:  # each worker was told to stop when it ran out of runs: they exit meanwhile
             finish()
         finally:
@@ -299,65 +171,3 @@ def run_jobs(
         f"results: {out}/summary/, ego/, vehicles/, events/ (hive-partitioned scenario=/mode=/seed=), {rows} runs in {layout.combined}, {progress.failed} failed"
     )
     return 1 if progress.failed else 0
-
-
-def _run_local(
-    todo: Sequence[Job],
-    pool: _Pool,
-    layout: BatchLayout,
-    report: Callable[[RunKey, str, float | None, str], None],
-) -> bool:
-    """The jobs on the pool's worker processes; True if interrupted (Ctrl-C, SIGTERM), when the
-    workers have been killed. Otherwise each worker has been told to stop as it ran out of runs
-    (the caller joins them: :meth:`_Pool.stop`)."""
-    queue = deque(todo)
-    jobs = pool.size
-
-    def assign(w: _Worker) -> None:
-        w.job = queue.popleft() if queue else None
-        if w.job is None:
-            w.release()  # nothing left for it: it exits while the others finish
-            return
-        try:
-            w.conn.send(w.job)
-        except OSError:
-            pass  # the worker died before it got the job: its sentinel reports the run failed
-
-    interrupted = False
-    try:
-        for _ in range(jobs if todo else 0):
-            assign(pool.start())
-        while any(w.job is not None for w in pool.workers):
-            for w in pool.workers:
-                if w.released:
-                    w.proc.join(timeout=0)  # reaped once it has exited (no zombie until the batch ends)
-            busy = [w for w in pool.workers if w.job is not None]
-            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
-            for w in busy:
-                if w.conn in ready or w.conn.poll():
-                    try:
-                        status, key, peak, error = w.conn.recv()
-                    except (EOFError, OSError):
-                        pass  # the worker died: its sentinel says how, below
-                    else:
-                        report(key, status, peak, error)
-                        assign(w)
-                        continue
-                if w.proc.sentinel in ready or not w.proc.is_alive():
-                    w.proc.join()
-                    assert w.job is not None
-                    error = _death_reason(w.proc.exitcode)
-                    layout.write_failed(w.job.key, error, _params(w.job))
-                    report(w.job.key, "failed", None, error)
-                    w.conn.close()
-                    pool.workers.remove(w)
-                    if queue:
-                        assign(pool.start())
-    except KeyboardInterrupt:
-        interrupted = True
-    except BaseException:
-        pool.stop(now=True)
-        raise
-    if interrupted:
-        pool.stop(now=True)
-    return interrupted

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import CoopSimError, ScenarioError
@@ -76,16 +76,40 @@ def _sumo_outputs(text: str | None) -> tuple[str, ...]:
     return parse_outputs(text)
 
 
+def _early_pool(args: argparse.Namespace, outputs: tuple[str, ...]) -> Any:
+    """The local engine's workers, started before this process imports the batch's modules: they
+    import theirs meanwhile (:meth:`coop_sim.apps.pool.Pool.prestarted`)."""
+    import contextlib
+
+    from coop_sim.apps.pool import Pool
+
+    if args.engine != "local":
+        return contextlib.nullcontext()
+    return Pool.prestarted(args.jobs, Path(args.out).resolve(), outputs)
+
+
 def cmd_batch(args: argparse.Namespace) -> int:
     import signal
-
-    from coop_sim.apps.batch import run_batch
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the batch as Ctrl-C does
     scenarios = [s for s in args.scenarios.split(",") if s]
     modes = [m for m in args.modes.split(",") if m]
     outputs = _sumo_outputs(args.sumo_output)
-    return run_batch(scenarios, modes, args.seeds, Path(args.out), args.jobs, args.force, outputs, engine=args.engine, address=args.address)
+    with _early_pool(args, outputs) as pool:
+        from coop_sim.apps.batch import run_batch
+
+        return run_batch(
+            scenarios,
+            modes,
+            args.seeds,
+            Path(args.out),
+            args.jobs,
+            args.force,
+            outputs,
+            engine=args.engine,
+            address=args.address,
+            pool=pool,
+        )
 
 
 def _engine_arguments(p: argparse.ArgumentParser) -> None:
@@ -140,10 +164,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """A sweep file (scenarios, modes, seeds, parameter axes) as runs of a batch dataset."""
     import signal
 
-    from coop_sim.apps.sweep import run_sweep
-
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the sweep as Ctrl-C does
-    return run_sweep(Path(args.file), Path(args.out), args.jobs, engine=args.engine, address=args.address, force=args.force)
+    with _early_pool(args, ()) as pool:
+        from coop_sim.apps.sweep import run_sweep
+
+        return run_sweep(Path(args.file), Path(args.out), args.jobs, engine=args.engine, address=args.address, force=args.force, pool=pool)
 
 
 def cmd_serve(args: argparse.Namespace) -> int:

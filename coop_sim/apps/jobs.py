@@ -44,11 +44,21 @@ def is_done(layout: BatchLayout, job: Job) -> bool:
     return all(have.get(c, [None])[0] == v for c, v in job.columns)
 
 
+def prepare_worker() -> None:
+    """What a worker process imports for its runs (numpy, scipy, pyarrow, libsumo, the loop), done
+    before its first job; pyarrow spared its import of pandas."""
+    import coop_sim.apps.runner
+    import coop_sim.sim.sumo  # noqa: F401  (libsumo)
+
+    parquet_io.skip_pandas()
+
+
 def execute_job(job: Job, layout: BatchLayout, sumo_outputs: tuple[str, ...]) -> tuple[str, RunKey, float | None, str]:
     """Run one job into the batch (any engine's worker calls this): its files appear complete, the
     summary last; a run that raises is recorded as failed. Returns (status, key, peak decel, error)."""
     from coop_sim.apps.runner import run_in_batch
 
+    parquet_io.skip_pandas()  # a worker never meets a pandas object
     layout.clear(job.key)  # what an interrupted attempt left
     try:
         summary = run_in_batch(job.source, job.key, layout, sumo_outputs, overrides=job.overrides, columns=dict(job.columns))

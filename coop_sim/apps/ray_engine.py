@@ -125,14 +125,16 @@ def _run_tasks(
     """Submit, wait, report; True if interrupted. Every object reference is gone when it returns
     (before Ray shuts down)."""
     task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False, max_calls=1 if fresh_workers else 0)(_run_task)
-    # As many runs in flight as the cluster has CPUs now, the next submitted as one finishes:
-    # submitted all at once, Ray queued several on one leased worker, and one node ran the last
-    # five of 16 alone while the other sat idle (the nodes a cluster gains are used as runs finish)
+    # As many runs in flight as the cluster has CPUs now, and one more, the next submitted as one
+    # finishes: submitted all at once, Ray queued several on one leased worker, and one node ran
+    # the last five of 16 alone while the other sat idle (the nodes a cluster gains are used as runs
+    # finish). The one more waits at the driver for the first worker free: without it, every worker
+    # sat idle for the round trip to the driver and back (50-100 ms between runs of 0.4 s)
     queue = deque(todo)
     pending: dict[Any, Job] = {}
 
     def submit() -> None:
-        slots = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        slots = max(int(ray.cluster_resources().get("CPU", 1)), 1) + 1
         while queue and len(pending) < slots:
             job = queue.popleft()
             pending[task.remote(job, str(out), sumo_outputs)] = job

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from coop_sim.apps.jobs import Job
+from coop_sim.apps.pool import Pool
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.results.run_files import RunKey, param_column
@@ -181,7 +182,9 @@ def sweep_jobs(sweep: Sweep) -> list[Job]:
     return jobs
 
 
-def run_sweep(path: Path, out: Path, jobs: int, *, engine: str = "local", address: str | None = None, force: bool = False) -> int:
+def run_sweep(
+    path: Path, out: Path, jobs: int, *, engine: str = "local", address: str | None = None, force: bool = False, pool: Pool | None = None
+) -> int:
     from coop_sim.apps.batch import run_jobs
 
     sweep = load_sweep(path)
@@ -191,4 +194,4 @@ def run_sweep(path: Path, out: Path, jobs: int, *, engine: str = "local", addres
         f"{len(sweep.seeds)} seeds, {len(todo)} runs (baselines included)",
         flush=True,
     )
-    return run_jobs(todo, out, jobs, force, engine=engine, address=address, what=f"sweep {sweep.name}")
+    return run_jobs(todo, out, jobs, force, engine=engine, address=address, what=f"sweep {sweep.name}", pool=pool)

@@ -9,8 +9,10 @@ caller puts the file that marks the group done (a run's summary) last.
 
 from __future__ import annotations
 
+import importlib.abc
 import json
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -33,6 +35,37 @@ def table(columns: Mapping[str, Sequence[Any]], kinds: Mapping[str, str], metada
         arrays.append(pa.array(list(values), type=typ, from_pandas=False))
     meta = {k: v if isinstance(v, str) else json.dumps(v, sort_keys=True) for k, v in metadata.items()}
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+
+
+class _HidePandas(importlib.abc.MetaPathFinder):
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> None:
+        if fullname == "pandas":
+            raise ModuleNotFoundError("hidden from pyarrow's first look (coop_sim.results.parquet_io.skip_pandas)", name="pandas")
+        return None
+
+
+_pandas_checked = False
+
+
+def skip_pandas() -> None:
+    """Spare this process pyarrow's import of pandas (0.3 s) when nothing here has imported it.
+
+    pyarrow, the first time it converts any value, imports pandas if it is installed, only to
+    recognise pandas objects; a batch's runs and its combined summary never have one, and the 0.3 s
+    was paid by the batch command and by every worker process. pandas is hidden from that first
+    look only: pyarrow then treats it as absent (a configuration it supports), and anything that
+    needs pandas (``Table.to_pandas``) imports it as usual; ``pandas`` imported later in the
+    process is found by that too."""
+    global _pandas_checked
+    if _pandas_checked or "pandas" in sys.modules:
+        return
+    _pandas_checked = True
+    hide = _HidePandas()
+    sys.meta_path.insert(0, hide)
+    try:
+        pa.array([0])  # pyarrow's one look for pandas happens here
+    finally:
+        sys.meta_path.remove(hide)
 
 
 def tmp_path(path: Path) -> Path:

@@ -14,8 +14,6 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-import sumolib
-
 from coop_sim.world.types import EGO_ID
 
 #: SUMO's standard outputs a run can write, and each one's file name in the run's ``sumo/`` folder.
@@ -26,6 +24,14 @@ SUMO_OUTPUTS: dict[str, str] = {"fcd": "fcd.xml", "ssm": "ssm.xml", "lanechange"
 SSM_MEASURES = ("TTC", "DRAC", "PET")
 SSM_THRESHOLDS = (3.0, 3.0, 2.0)
 SSM_RANGE_M = 100.0
+
+
+def _sumolib() -> Any:
+    # imported where a file is read, not with this module: 0.2 s that the batch command, which
+    # checks --sumo-output before it starts its workers, does not need
+    import sumolib
+
+    return sumolib
 
 
 def parse_outputs(text: str) -> tuple[str, ...]:
@@ -61,13 +67,13 @@ def output_options(outputs: Mapping[str, Path]) -> list[str]:
 
 def vtype_dimensions(vtypes_file: Path) -> dict[str, tuple[float, float]]:
     """(length, width) in metres of every ``<vType>`` of an additional file."""
-    return {str(t.id): (float(t.length), float(t.width)) for t in sumolib.xml.parse(str(vtypes_file), "vType")}
+    return {str(t.id): (float(t.length), float(t.width)) for t in _sumolib().xml.parse(str(vtypes_file), "vType")}
 
 
 def ssm_conflicts(ssm_file: Path) -> list[dict[str, Any]]:
     """The conflicts of an SSM output: ego, foe, begin/end time and the minimum TTC (s, with its time)."""
     out = []
-    for c in sumolib.xml.parse(str(ssm_file), "conflict"):
+    for c in _sumolib().xml.parse(str(ssm_file), "conflict"):
         row: dict[str, Any] = {"ego": c.ego, "foe": c.foe, "begin_s": float(c.begin), "end_s": float(c.end)}
         for m in c.getChild("minTTC") if c.hasChild("minTTC") else []:
             value = float(m.value) if m.value not in (None, "NA") else math.inf
@@ -86,7 +92,7 @@ def ssm_ttc_series(ssm_file: Path, vehicle_id: str = EGO_ID) -> list[tuple[float
     """(time, TTC, foe) of every step SUMO's SSM device computed a TTC for ``vehicle_id`` (the
     trajectories of its conflicts)."""
     out: list[tuple[float, float, str]] = []
-    for c in sumolib.xml.parse(str(ssm_file), "conflict"):
+    for c in _sumolib().xml.parse(str(ssm_file), "conflict"):
         if c.ego != vehicle_id or not c.hasChild("TTCSpan"):
             continue
         times = _floats(c.getChild("timeSpan")[0].values)
@@ -101,7 +107,7 @@ def _floats(text: str) -> list[float]:
 
 def read_net(net_file: Path) -> Any:
     """The network as a ``sumolib.net.Net`` (edges, lanes, shapes)."""
-    return sumolib.net.readNet(str(net_file))
+    return _sumolib().net.readNet(str(net_file))
 
 
 def lane_ids(net: Any) -> Iterable[str]:

@@ -135,3 +135,32 @@ def test_aligned_series_share_the_cut_in_step(small_batch: Path) -> None:
         assert 0.0 in set(map(float, r.t_rel_s.round(6))), "step zero is the cut-in"
         assert r.marks["button"] and all(t < 0 for t in r.marks["button"]), "the press comes before the cut-in"
         assert all(math.isfinite(t) for ts in r.marks.values() for t in ts)
+
+
+_SKIP_PANDAS = """
+import sys
+from pathlib import Path
+from coop_sim.results import parquet_io
+
+parquet_io.skip_pandas()
+path = Path(sys.argv[1])
+parquet_io.write_files([(path, parquet_io.table({"speed_mps": [1.5, 2.5], "vehicle_id": ["a", "b"]}, {"vehicle_id": "str"}, {}))])
+assert "pandas" not in sys.modules, "pyarrow imported pandas"
+frame = parquet_io.read_table(path).to_pandas()  # pandas still there for whoever needs it
+assert "pandas" in sys.modules and list(frame["speed_mps"]) == [1.5, 2.5]
+import pandas as pd
+back = parquet_io.pq.ParquetFile(path).read()
+assert parquet_io.pa.Table.from_pandas(pd.DataFrame({"x": [1]})).num_rows == 1 and back.num_rows == 2
+print("ok")
+"""
+
+
+def test_skip_pandas_spares_the_import_and_leaves_pandas_usable(tmp_path: Path) -> None:
+    """A batch process writes its files without pyarrow importing pandas (0.3 s per process), and
+    pandas still works afterwards in that process (a fresh interpreter: this one has pandas)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("pandas")
+    done = subprocess.run([sys.executable, "-c", _SKIP_PANDAS, str(tmp_path / "t.parquet")], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr

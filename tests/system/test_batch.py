@@ -250,8 +250,8 @@ def test_every_worker_starts_with_ctrl_c_blocked_even_the_first(tmp_path) -> Non
             masks.append(signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []))
             return original(path, args, passfds)
         util.spawnv_passfds = spy
-        from coop_sim.apps.batch import _Pool
-        pool = _Pool(2, Path({str(tmp_path)!r}), ())
+        from coop_sim.apps.pool import Pool
+        pool = Pool(2, Path({str(tmp_path)!r}), ())
         pool.start()
         pool.start()
         pool.stop(now=True)
@@ -282,8 +282,8 @@ def test_a_ctrl_c_while_a_worker_is_handed_its_start_up_data_waits_until_it_has_
             time.sleep(0.2)
             return original(obj, file, protocol)
         reduction.dump = dump
-        from coop_sim.apps.batch import _Pool
-        pool = _Pool(1, Path({str(tmp_path)!r}), ())
+        from coop_sim.apps.pool import Pool
+        pool = Pool(1, Path({str(tmp_path)!r}), ())
         try:
             pool.start()
             print("not interrupted")
@@ -299,3 +299,31 @@ def test_a_ctrl_c_while_a_worker_is_handed_its_start_up_data_waits_until_it_has_
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().splitlines()[-1] == "interrupted after the start; worker exit 0", done.stdout + done.stderr
     assert "Traceback" not in done.stderr, done.stderr
+
+
+def test_workers_started_early_are_stopped_when_not_needed_or_when_the_batch_fails_first(tmp_path) -> None:
+    """The batch command starts its workers before it knows what is to do (they import meanwhile):
+    one batch of one run on a pool of two uses one worker (the other, never given a job, is killed
+    at once, not waited for); a batch that fails before its runs (an unknown scenario) stops both."""
+    from coop_sim.apps.batch import run_batch
+    from coop_sim.apps.pool import Pool
+    from coop_sim.contracts.errors import ScenarioError
+
+    out = (tmp_path / "one").resolve()
+    with Pool.prestarted(2, out, ()) as pool:
+        procs = [w.proc for w in pool.workers]
+        assert len(procs) == 2 and all(p.is_alive() for p in procs)
+        assert run_batch(["s1_truck_overtake"], ["automated"], 1, out, 2, pool=pool) == 0
+        assert sorted(p.exitcode for p in procs) == [-signal.SIGKILL, 0], "one ran the run and stopped, one was never needed"
+    assert [(r["scenario"], r["status"]) for r in runs(out)] == [("s1_truck_overtake", "ok")]
+
+    with Pool.prestarted(2, tmp_path / "bad", ()) as pool:
+        procs = [w.proc for w in pool.workers]
+        try:
+            run_batch(["no_such_scenario"], ["automated"], 1, tmp_path / "bad", 2, pool=pool)
+        except ScenarioError:
+            pass
+        else:
+            raise AssertionError("an unknown scenario is an error")
+    assert all(p.exitcode is not None for p in procs), "both stopped when the batch failed"
+    assert not (tmp_path / "bad").exists()
