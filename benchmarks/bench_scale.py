@@ -8,8 +8,9 @@
 
 Both batch figures are measured on 16 runs (``--seeds 8``) and again on a larger batch of 64
 (``--large-seeds 32``, ``--large-rounds 2``; 0 seeds skips it): a batch's fixed costs (the command's start, each
-worker process's imports and first run, the combined summary, about 1 s on this machine) weigh
-less on more runs, as in a study's batches (the paper's families are 189 runs).
+worker process's imports, the combined summary: about 0.9 s on this machine with the local pool,
+about 1.3 s more with Ray) weigh less on more runs, as in a study's batches (the paper's families
+are 189 runs).
 
     python benchmarks/bench_scale.py [--seeds 8] [--large-seeds 32] [--no-ray] [--no-dense]
 """

@@ -11,6 +11,7 @@ let the controller decide the ego's next move and actuate it; hand the step to t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import subprocess
 import time
@@ -39,7 +40,10 @@ from coop_sim.world.road import Corridor, corridor_to_dict
 from coop_sim.world.types import EGO_ID, Event, WorldSnapshot
 
 
+@functools.cache
 def git_revision() -> str:
+    """The checkout's revision of the code this process runs (asked once: a process's code does
+    not change; a batch worker asked git at every run, 3 ms each)."""
     try:
         out = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5, check=True
