@@ -28,7 +28,6 @@ from coop_sim.apps.jobs import Job, is_done
 from coop_sim.apps.pool import Pool, run_local
 from coop_sim.contracts.columns import MODES
 from coop_sim.contracts.errors import ScenarioError
-from coop_sim.results import parquet_io
 from coop_sim.results.run_files import BatchLayout, RunKey
 from coop_sim.scenario import loader
 
@@ -119,7 +118,8 @@ def run_jobs(
 ) -> int:
     """Run what is not done yet on an engine, then the combined summary; the exit code (0 ok, 1 a
     run failed, 130 interrupted). ``pool``: the local engine's workers, started early
-    (:meth:`Pool.prestarted`, for ``out`` and ``sumo_outputs``); stopped here."""
+    (:meth:`Pool.prestarted`, for ``out`` and ``sumo_outputs``; at most ``pool.size`` run at once),
+    stopped here once the runs have started (the caller's ``with`` stops it on an error before)."""
     if engine not in ENGINES:
         raise ScenarioError(f"--engine {engine!r}: use one of {', '.join(ENGINES)}")
     if jobs < 1:
@@ -127,7 +127,6 @@ def run_jobs(
     out = out.resolve()  # the workers (Ray: on other nodes) write here
     if pool is not None and (engine != "local" or (pool.root, pool.sumo_outputs) != (out, sumo_outputs)):
         raise ValueError(f"a pool started for {pool.root} {pool.sumo_outputs} cannot run a {engine} batch into {out} {sumo_outputs}")
-    parquet_io.skip_pandas()  # for the combined summary
     layout = BatchLayout(out)
     todo = [j for j in all_jobs if force or not is_done(layout, j)]  # resumable: a completed run is not redone (a failed or stale one is)
     skipped = len(all_jobs) - len(todo)

@@ -76,16 +76,23 @@ def _sumo_outputs(text: str | None) -> tuple[str, ...]:
     return parse_outputs(text)
 
 
-def _early_pool(args: argparse.Namespace, outputs: tuple[str, ...]) -> Any:
-    """The local engine's workers, started before this process imports the batch's modules: they
-    import theirs meanwhile (:meth:`coop_sim.apps.pool.Pool.prestarted`)."""
+def _early_pool(args: argparse.Namespace, outputs: tuple[str, ...], runs: int | None) -> Any:
+    """The local engine's workers (``--jobs``, no more than ``runs`` if known), started before this
+    process imports the batch's modules: they import theirs meanwhile
+    (:meth:`coop_sim.apps.pool.Pool.prestarted`). pyarrow is spared its import of pandas in this
+    process (:func:`coop_sim.results.parquet_io.skip_pandas`: the command never meets pandas)."""
     import contextlib
 
     from coop_sim.apps.pool import Pool
 
     if args.engine != "local":
-        return contextlib.nullcontext()
-    return Pool.prestarted(args.jobs, Path(args.out).resolve(), outputs)
+        pool: Any = contextlib.nullcontext()
+    else:
+        pool = Pool.prestarted(args.jobs if runs is None else min(args.jobs, max(runs, 0)), Path(args.out).resolve(), outputs)
+    from coop_sim.results.parquet_io import skip_pandas  # pyarrow: once the workers have started
+
+    skip_pandas()
+    return pool
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
@@ -95,7 +102,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     scenarios = [s for s in args.scenarios.split(",") if s]
     modes = [m for m in args.modes.split(",") if m]
     outputs = _sumo_outputs(args.sumo_output)
-    with _early_pool(args, outputs) as pool:
+    with _early_pool(args, outputs, len(scenarios) * len(modes) * args.seeds) as pool:
         from coop_sim.apps.batch import run_batch
 
         return run_batch(
@@ -165,7 +172,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     import signal
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the sweep as Ctrl-C does
-    with _early_pool(args, ()) as pool:
+    with _early_pool(args, (), None) as pool:
         from coop_sim.apps.sweep import run_sweep
 
         return run_sweep(Path(args.file), Path(args.out), args.jobs, engine=args.engine, address=args.address, force=args.force, pool=pool)

@@ -8,7 +8,7 @@
   ``PR_SET_PDEATHSIG``), and never waits on a pipe nobody writes.
 
 Only the standard library is imported here, so the batch command starts its workers before it
-imports anything heavy (:meth:`Pool.prestart`): a worker imports the run's modules (numpy, scipy,
+imports anything heavy (:meth:`Pool.prestarted`): a worker imports the run's modules (numpy, scipy,
 pyarrow, libsumo: about half a second) while the batch process imports its own and works out what is
 to do. What a job is and how it runs: :mod:`coop_sim.apps.jobs`.
 """
@@ -135,15 +135,24 @@ class Pool:
         # A Ctrl-C while spawn hands the worker its start-up data must not cut that short (the
         # worker would die reading it, with a traceback): blocking SIGINT in this thread is not
         # enough (another thread of the process can take the signal and Python still raises here),
-        # so the handler only notes it, and it is raised once the worker has started
+        # so the handler only notes it, and it is raised once the worker has started. The same for
+        # SIGTERM where the batch made it an exception (the command does: it stops as Ctrl-C does)
         interrupted: list[int] = []
-        handler = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+        term = signal.getsignal(signal.SIGTERM)
+        saved: dict[int, Any] = {signal.SIGINT: signal.getsignal(signal.SIGINT)}
+        if callable(term):
+            saved[signal.SIGTERM] = term
+        for sig in saved:
+            signal.signal(sig, lambda signum, frame: interrupted.append(signum))
         try:
             w = self._spawn()
         finally:
-            signal.signal(signal.SIGINT, handler)
-        if interrupted:
-            raise KeyboardInterrupt
+            for sig, handler in saved.items():
+                signal.signal(sig, handler)
+        for signum in interrupted[:1]:
+            if signum == signal.SIGINT or not callable(term):
+                raise KeyboardInterrupt
+            term(signum, None)  # SIGTERM: the batch's own reaction (the command's: KeyboardInterrupt)
         return w
 
     def _spawn(self) -> _Worker:
@@ -210,6 +219,10 @@ def run_local(
 
     interrupted = False
     try:
+        for w in [w for w in pool.workers if not w.proc.is_alive()]:  # died starting up: no run was theirs
+            w.proc.join()
+            w.conn.close()
+            pool.workers.remove(w)
         while len(pool.workers) < min(pool.size, len(todo)):
             pool.start()
         for w in list(pool.workers):  # those started early included; one with no run is stopped

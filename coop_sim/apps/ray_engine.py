@@ -5,9 +5,10 @@ module only submits one task per run and reports each as it finishes. What is to
 run's files and the combined summary are :mod:`coop_sim.apps.batch`'s, the same as the local pool's.
 
 - As many runs in flight as the cluster has CPUs (read again as each run finishes, so nodes that
-  join are used), the next submitted as one finishes: what a local pool does, and no node idles
-  at the end while another works through a queue Ray gave it. A cluster that autoscales on
-  pending demand needs its nodes up front (KubeRay: ``minReplicas``), since none are pending.
+  join are used) and one more, which waits for the first worker free; the next is submitted as
+  one finishes: what a local pool does, and no node idles at the end while another works through a
+  queue Ray gave it. On a cluster that autoscales on pending demand the one waiting run makes it
+  add nodes, one at a time up to its maximum (KubeRay: ``maxReplicas``).
 - One run per task, one CPU per task: a Ray worker process runs one task at a time, so one libsumo
   simulation per process. Each run closes its simulation when it ends, failed or not (the loop's
   ``finally``), so the next task on that worker starts from a reset libsumo, as a worker of the

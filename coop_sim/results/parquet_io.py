@@ -53,9 +53,11 @@ def skip_pandas() -> None:
     pyarrow, the first time it converts any value, imports pandas if it is installed, only to
     recognise pandas objects; a batch's runs and its combined summary never have one, and the 0.3 s
     was paid by the batch command and by every worker process. pandas is hidden from that first
-    look only: pyarrow then treats it as absent (a configuration it supports), and anything that
-    needs pandas (``Table.to_pandas``) imports it as usual; ``pandas`` imported later in the
-    process is found by that too."""
+    look only: pyarrow then treats it as absent (a configuration it supports). What needs pandas
+    (``Table.to_pandas``, ``Table.from_pandas``) still imports it, and from then on pyarrow knows
+    it; until then a pandas object given to ``pa.array`` is read as a plain sequence (NaN not
+    null, a categorical as its values). So only for processes coop-sim owns: the batch and sweep
+    commands and their workers (never a library call, which may run where pandas is used)."""
     global _pandas_checked
     if _pandas_checked or "pandas" in sys.modules:
         return

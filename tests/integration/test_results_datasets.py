@@ -149,15 +149,17 @@ assert "pandas" not in sys.modules, "pyarrow imported pandas"
 frame = parquet_io.read_table(path).to_pandas()  # pandas still there for whoever needs it
 assert "pandas" in sys.modules and list(frame["speed_mps"]) == [1.5, 2.5]
 import pandas as pd
-back = parquet_io.pq.ParquetFile(path).read()
-assert parquet_io.pa.Table.from_pandas(pd.DataFrame({"x": [1]})).num_rows == 1 and back.num_rows == 2
+# and once it is, pyarrow knows pandas objects again (a NaN of a Series is null)
+assert parquet_io.pa.array(pd.Series([1.0, float("nan")])).null_count == 1
+assert parquet_io.pa.Table.from_pandas(pd.DataFrame({"x": [1]})).num_rows == 1
 print("ok")
 """
 
 
 def test_skip_pandas_spares_the_import_and_leaves_pandas_usable(tmp_path: Path) -> None:
     """A batch process writes its files without pyarrow importing pandas (0.3 s per process), and
-    pandas still works afterwards in that process (a fresh interpreter: this one has pandas)."""
+    what needs pandas still gets it afterwards in that process (a fresh interpreter: this one has
+    pandas)."""
     import subprocess
     import sys
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pyarrow.dataset as ds
 import pyarrow.parquet as pq
+import pytest
 
 from tests.helpers import wait_until
 
@@ -265,20 +266,23 @@ def test_every_worker_starts_with_ctrl_c_blocked_even_the_first(tmp_path) -> Non
     assert masks[1:] == [True, True], f"SIGINT blocked at each worker's spawn: {masks}"
 
 
-def test_a_ctrl_c_while_a_worker_is_handed_its_start_up_data_waits_until_it_has_it(tmp_path) -> None:
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_a_ctrl_c_while_a_worker_is_handed_its_start_up_data_waits_until_it_has_it(tmp_path, signame) -> None:
     """In a fresh process with a second thread (which, not blocking SIGINT, takes the signal, as
-    libraries' threads do in a batch), a Ctrl-C arrives while spawn writes the worker's start-up
-    data: the start completes, the worker gets all of it (it starts and stops cleanly, exit 0, no
-    traceback), and the interrupt is raised after."""
+    libraries' threads do in a batch), a Ctrl-C (or a SIGTERM, which the batch command makes an
+    interrupt) arrives while spawn writes the worker's start-up data: the start completes, the
+    worker gets all of it (it starts and stops cleanly, exit 0, no traceback), and the interrupt is
+    raised after."""
     probe = textwrap.dedent(
         f"""
         import os, signal, threading, time
         from multiprocessing import reduction
         from pathlib import Path
+        signal.signal(signal.SIGTERM, signal.default_int_handler)  # as the batch command does
         threading.Thread(target=time.sleep, args=(60,), daemon=True).start()
         original = reduction.dump
         def dump(obj, file, protocol=None):
-            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the start-up data is written
+            os.kill(os.getpid(), signal.{signame})  # while the start-up data is written
             time.sleep(0.2)
             return original(obj, file, protocol)
         reduction.dump = dump
@@ -316,6 +320,10 @@ def test_workers_started_early_are_stopped_when_not_needed_or_when_the_batch_fai
         assert run_batch(["s1_truck_overtake"], ["automated"], 1, out, 2, pool=pool) == 0
         assert sorted(p.exitcode for p in procs) == [-signal.SIGKILL, 0], "one ran the run and stopped, one was never needed"
     assert [(r["scenario"], r["status"]) for r in runs(out)] == [("s1_truck_overtake", "ok")]
+    with Pool.prestarted(2, out, ()) as pool:  # resumed: nothing to do
+        procs = [w.proc for w in pool.workers]
+        assert run_batch(["s1_truck_overtake"], ["automated"], 1, out, 2, pool=pool) == 0
+        assert [p.exitcode for p in procs] == [-signal.SIGKILL, -signal.SIGKILL], "neither was needed"
 
     with Pool.prestarted(2, tmp_path / "bad", ()) as pool:
         procs = [w.proc for w in pool.workers]
@@ -327,3 +335,18 @@ def test_workers_started_early_are_stopped_when_not_needed_or_when_the_batch_fai
             raise AssertionError("an unknown scenario is an error")
     assert all(p.exitcode is not None for p in procs), "both stopped when the batch failed"
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_worker_that_died_starting_up_is_replaced_and_no_run_is_blamed(tmp_path) -> None:
+    """A worker started early that dies before its first job (here SIGKILL; in life the OOM
+    killer while all import at once) is replaced: every run is done, none recorded as failed."""
+    from coop_sim.apps.batch import run_batch
+    from coop_sim.apps.pool import Pool
+
+    out = tmp_path.resolve()
+    with Pool.prestarted(2, out, ()) as pool:
+        dead = pool.workers[0].proc
+        dead.kill()
+        wait_until(lambda: not dead.is_alive(), timeout_s=30, what="the killed worker gone")
+        assert run_batch(["s1_truck_overtake"], ["automated"], 2, out, 2, pool=pool) == 0
+    assert sorted((r["seed"], r["status"]) for r in runs(out)) == [(0, "ok"), (1, "ok")]
