@@ -45,8 +45,9 @@ def is_done(layout: BatchLayout, job: Job) -> bool:
 
 
 def prepare_worker() -> None:
-    """What a worker process imports for its runs (numpy, scipy, pyarrow, libsumo, the loop), done
-    before its first job; pyarrow spared its import of pandas."""
+    """What a worker process (the local pool's, or Ray's for a task) imports for its runs (numpy,
+    scipy, pyarrow, libsumo, the loop), done before its first job; pyarrow spared its import of
+    pandas. Cheap once done."""
     import coop_sim.apps.runner
     import coop_sim.sim.sumo  # noqa: F401  (libsumo)
 
@@ -58,7 +59,6 @@ def execute_job(job: Job, layout: BatchLayout, sumo_outputs: tuple[str, ...]) ->
     summary last; a run that raises is recorded as failed. Returns (status, key, peak decel, error)."""
     from coop_sim.apps.runner import run_in_batch
 
-    parquet_io.skip_pandas()  # a worker never meets a pandas object
     layout.clear(job.key)  # what an interrupted attempt left
     try:
         summary = run_in_batch(job.source, job.key, layout, sumo_outputs, overrides=job.overrides, columns=dict(job.columns))

@@ -105,7 +105,7 @@ class Pool:
         self.size = size
         self.root = root
         self.sumo_outputs = sumo_outputs
-        self.args = (os.getpid(), str(root), sumo_outputs)
+        self.parent_pid = os.getpid()
         self.workers: list[_Worker] = []
 
     @classmethod
@@ -149,16 +149,21 @@ class Pool:
         finally:
             for sig, handler in saved.items():
                 signal.signal(sig, handler)
-        for signum in interrupted[:1]:
-            if signum == signal.SIGINT or not callable(term):
-                raise KeyboardInterrupt
-            term(signum, None)  # SIGTERM: the batch's own reaction (the command's: KeyboardInterrupt)
+        if interrupted and interrupted[0] == signal.SIGTERM:
+            saved[signal.SIGTERM](signal.SIGTERM, None)  # the batch's own reaction (the command's: KeyboardInterrupt)
+        elif interrupted:
+            raise KeyboardInterrupt
         return w
 
     def _spawn(self) -> _Worker:
         for attempt in range(3):
             parent_end, child_end = self.ctx.Pipe()
-            proc = self.ctx.Process(target=worker_main, args=(child_end, *self.args), daemon=True, name="coop-sim batch worker")
+            proc = self.ctx.Process(
+                target=worker_main,
+                args=(child_end, self.parent_pid, str(self.root), self.sumo_outputs),
+                daemon=True,
+                name="coop-sim batch worker",
+            )
             # the child starts with SIGINT blocked (inherited mask): a Ctrl-C during its start-up
             # cannot interrupt it half-way; the batch alone reacts and stops the workers
             old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
@@ -179,6 +184,12 @@ class Pool:
             self.workers.append(w)
             return w
         raise AssertionError("unreachable")
+
+    def discard(self, w: _Worker) -> None:
+        """A worker that has exited: reaped and forgotten."""
+        w.proc.join()
+        w.conn.close()
+        self.workers.remove(w)
 
     def stop(self, now: bool) -> None:
         for w in self.workers:
@@ -204,6 +215,8 @@ def run_local(
     """The jobs on the pool's worker processes; True if interrupted (Ctrl-C, SIGTERM), when the
     workers have been killed. Otherwise each worker has been told to stop as it ran out of runs
     (the caller joins them: :meth:`Pool.stop`)."""
+    from coop_sim.apps.jobs import _params
+
     queue = deque(todo)
 
     def assign(w: _Worker) -> None:
@@ -220,9 +233,7 @@ def run_local(
     interrupted = False
     try:
         for w in [w for w in pool.workers if not w.proc.is_alive()]:  # died starting up: no run was theirs
-            w.proc.join()
-            w.conn.close()
-            pool.workers.remove(w)
+            pool.discard(w)
         while len(pool.workers) < min(pool.size, len(todo)):
             pool.start()
         for w in list(pool.workers):  # those started early included; one with no run is stopped
@@ -244,15 +255,11 @@ def run_local(
                         assign(w)
                         continue
                 if w.proc.sentinel in ready or not w.proc.is_alive():
-                    w.proc.join()
+                    pool.discard(w)
                     assert w.job is not None
                     error = _death_reason(w.proc.exitcode)
-                    from coop_sim.apps.jobs import _params
-
                     layout.write_failed(w.job.key, error, _params(w.job))
                     report(w.job.key, "failed", None, error)
-                    w.conn.close()
-                    pool.workers.remove(w)
                     if queue:
                         assign(pool.start())
     except KeyboardInterrupt:

@@ -44,7 +44,7 @@ from typing import Any
 
 import ray
 
-from coop_sim.apps.jobs import Job, _params, execute_job
+from coop_sim.apps.jobs import Job, _params, execute_job, prepare_worker
 from coop_sim.results.run_files import BatchLayout, RunKey
 
 #: Ray runs a task again this many times when its worker process dies (not when the run raises:
@@ -53,6 +53,7 @@ MAX_RETRIES = 3
 
 
 def _run_task(job: Job, root: str, sumo_outputs: tuple[str, ...]) -> tuple[str, RunKey, float | None, str]:
+    prepare_worker()
     return execute_job(job, BatchLayout(Path(root)), sumo_outputs)
 
 

@@ -11,6 +11,7 @@ let the controller decide the ego's next move and actuate it; hand the step to t
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import subprocess
 import time
@@ -38,22 +39,21 @@ from coop_sim.sim.traffic import check_inserted, spawn
 from coop_sim.world.road import Corridor, corridor_to_dict
 from coop_sim.world.types import EGO_ID, Event, WorldSnapshot
 
-_git_revision: list[str] = []
+
+@functools.cache  # a process's code does not change (a batch worker asked git at every run, 3 ms each)
+def _asked_git() -> str:
+    out = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5, check=True
+    )
+    return out.stdout.strip()
 
 
 def git_revision() -> str:
-    """The checkout's revision of the code this process runs (kept once known: a process's code
-    does not change, and a batch worker asked git at every run, 3 ms each; "unknown" is asked again)."""
-    if _git_revision:
-        return _git_revision[0]
+    """The checkout's revision of the code this process runs ("unknown" is not kept: asked again)."""
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5, check=True
-        )
+        return _asked_git()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    _git_revision.append(out.stdout.strip())
-    return _git_revision[0]
 
 
 def _scripted_injection(
