@@ -20,8 +20,7 @@ from coop_sim.contracts.events import EventKind
 from coop_sim.planning.clarabel_solver import ClarabelSolver
 from coop_sim.planning.fallback import fallback_accel, integrate
 from coop_sim.planning.inputs import EgoState, PlannerConfig
-from coop_sim.planning.lateral import LateralPlan
-from coop_sim.planning.minimum_risk import MinimumRisk, minimum_risk
+from coop_sim.planning.lateral import Candidate, LateralPlan
 from coop_sim.planning.planner import Planner, TickPlan
 from coop_sim.planning.solver import Solver
 from coop_sim.prediction.foresight import ForesightOutput
@@ -59,6 +58,7 @@ class AutomatedController:
         self.hazard = False
         """Hazard lights (both indicators): on in the minimum-risk manoeuvre."""
         self._fallback_reason = ""
+        self._emergency = False
         self._alternatives_due_t_s = -math.inf
         self._changers: frozenset[tuple[str, int]] = frozenset()
         self._moving = False
@@ -124,18 +124,6 @@ class AutomatedController:
         )
         return EgoCommand(x_m=x, y_m=y, yaw_rad=yaw, speed_mps=v, signals=signals)
 
-    def _minimum_risk(self, state: EgoState, tick: TickPlan) -> MinimumRisk:
-        """The least braking that restores safety against every branch of the committed candidate
-        (the ego's lateral plan stays as it is): up to the planner's full braking at its jerk limit,
-        the emergency braking only when that does not restore it."""
-        cfg, lim = self.config, self.planner.limits
-        committed = tick.all[0]  # keep, or continue the lane change in progress
-        return minimum_risk(
-            s0_m=state.s_m, v0_mps=state.v_mps, a0_mps2=state.a_mps2, times_s=tick.times_s[1:], bounds_m=committed.safety_bounds_m,
-            t_safe_s=lim.t_safe_s, tolerance_m=cfg.safety_slack_tolerance_m, max_decel_mps2=-lim.a_min_mps2, jerk_mps3=lim.j_max_mps3,
-            emergency_decel_mps2=cfg.emergency_decel_mps2, emergency_jerk_mps3=cfg.emergency_jerk_mps3, step_s=self.dt_s,
-        )  # fmt: skip
-
     def _tick(self, snapshot: WorldSnapshot, foresight: ForesightOutput) -> None:
         ego = snapshot.ego
         assert ego is not None
@@ -157,49 +145,72 @@ class AutomatedController:
         if alternatives:
             self._alternatives_due_t_s = t + self.config.alternatives_period_s
         lim = self.planner.limits
-        if tick.chosen is None:
-            unsafe = [r for r in tick.all if r.solved]
-            if unsafe:
-                # solved but none safe: the minimum-risk plan, the least braking that restores safety
-                risk = self._minimum_risk(state, tick)
-                j = risk.jerk_mps3
-                self.jerk_mps3 = max(-j, min(j, (-risk.decel_mps2 - self.a_mps2) / self.dt_s))
-                reason = "no safe plan"
-                braking = "emergency braking" if risk.emergency else f"minimum-risk braking {risk.decel_mps2:.2f} m/s^2"
-                detail = f"no safe plan: safety bound violated by {min(r.safety_slack_m for r in unsafe):.2f} m at best; {braking}"
-                emergency = risk.emergency
+        lr = self.config.least_risk
+        if tick.status != "ok":
+            if tick.status == "least_risk":
+                # the same optimisation within the physical limits restores safety: follow it
+                cand = tick.chosen.candidate if tick.chosen is not None else None
+                self._adopt(cand, t)
+                self.jerk_mps3 = max(-tick.jerk_limit_mps3, min(tick.jerk_limit_mps3, tick.jerk_first_mps3))
+                how = (
+                    f"an evasive lane change {label(cand.lateral.direction)}" if cand is not None and cand.evasive else "least-risk braking"
+                )
+                reason, emergency = "no safe plan", False
+            elif tick.status == "emergency":
+                # not even that: full braking at the physical limit, with an evasive move if it leaves less of the conflict
+                evade = tick.chosen.candidate if tick.chosen is not None else None
+                self._adopt(evade, t)
+                self.jerk_mps3 = max(-lr.jerk_mps3, min(lr.jerk_mps3, (-lr.decel_mps2 - self.a_mps2) / self.dt_s))
+                how = f"evasive lane change {label(evade.lateral.direction)}, emergency braking" if evade else "emergency braking"
+                reason, emergency = "no safe plan", True
             else:
                 # no solution at all (solver failures): follow the leader as a careful driver would
                 a_target = fallback_accel(state, tracks, self.corridor, self.desired_speed_mps)
                 self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, (a_target - self.a_mps2) / self.dt_s))
-                reason, detail = "no feasible plan", f"all {len(tick.all)} candidates failed"
-                emergency = False
+                how, reason, emergency = "", "no feasible plan", False
+            if reason == "no safe plan":
+                # never ease off while the need stays above the comfort bound
+                if tick.need_mps2 > lr.comfort_decel_mps2 and self.fallback:
+                    self.jerk_mps3 = min(self.jerk_mps3, 0.0)
+                slack = min((r.safety_slack_m for r in tick.all if r.solved), default=math.inf)
+                detail = f"no safe plan: safety bound violated by {slack:.2f} m at best; need {tick.need_mps2:.2f} m/s^2; {how}"
+            else:
+                detail = f"all {len(tick.all)} candidates failed"
             self.hazard = emergency
-            if not self.fallback or reason != self._fallback_reason:
+            if not self.fallback or reason != self._fallback_reason or (emergency and not self._emergency):
                 self._events.append(events.fallback(t, EGO_ID, detail, reason))
+            self._emergency = emergency
             self._fallback_reason = reason
             self.fallback = True
             status, behaviour, cost = "fallback", "keep" if self.lateral is None else self.lateral.behaviour, math.nan
         else:
             self.fallback = False
             self.hazard = False
+            self._emergency = False
             self._fallback_reason = ""
-            cand = tick.chosen.candidate
-            if cand.new_lane_change:
-                self._events.append(events.indicator_on(t, EGO_ID, label(cand.lateral.direction), cand.lateral.move_start_t_s))
-                self.lateral = cand.lateral
-            elif cand.name == "abort":
-                back = cand.lateral.origin_lane
-                self._lane_change(EventKind.LANE_CHANGE_ABORT, t, f"back to lane {back}", to_lane=back)
-                if self._moving:
-                    self._lane_change(EventKind.LANE_CHANGE_END, t, f"aborted, back on lane {back}", to_lane=back, reason="aborted")
-                self._moving = False
-                self.lateral = cand.lateral
+            assert tick.chosen is not None
+            self._adopt(tick.chosen.candidate, t)
             self.jerk_mps3 = max(-lim.j_max_mps3, min(lim.j_max_mps3, tick.jerk_first_mps3))
             status = "ok"
             behaviour = self.lateral.behaviour if self.lateral is not None else "keep"
             cost = tick.chosen.expected_cost
         self._record = self._control_record(tick, t, behaviour=behaviour, status=status, cost=cost, plan_ms=plan_ms)
+
+    def _adopt(self, cand: Candidate | None, t: float) -> None:
+        """Take up a candidate's lateral plan: a new lane change (its indicator), an abort, or what
+        the ego is doing already."""
+        if cand is None:
+            return
+        if cand.new_lane_change:
+            self._events.append(events.indicator_on(t, EGO_ID, label(cand.lateral.direction), cand.lateral.move_start_t_s))
+            self.lateral = cand.lateral
+        elif cand.name == "abort":
+            back = cand.lateral.origin_lane
+            self._lane_change(EventKind.LANE_CHANGE_ABORT, t, f"back to lane {back}", to_lane=back)
+            if self._moving:
+                self._lane_change(EventKind.LANE_CHANGE_END, t, f"aborted, back on lane {back}", to_lane=back, reason="aborted")
+            self._moving = False
+            self.lateral = cand.lateral
 
     def _control_record(self, tick: TickPlan, t: float, *, behaviour: str, status: str, cost: float, plan_ms: float) -> ControlRecord:
         """What this tick reports: its behaviour and status, and the plan's knots in road coordinates."""

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from coop_sim.planning.least_risk import LeastRiskLimits
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -22,13 +24,10 @@ class PlannerConfig:
     """Brake light on below this acceleration."""
     safety_slack_tolerance_m: float = 0.5
     """A plan whose safety bound is violated by more than this (the QP's slack) is not safe: it
-    counts as infeasible; with no safe candidate left the ego takes the minimum-risk plan
-    (:mod:`coop_sim.planning.minimum_risk`: the least braking that restores safety)."""
-    emergency_decel_mps2: float = 9.0
-    """The minimum-risk plan's emergency braking, when nothing up to the planner's full braking
-    restores safety (m/s^2; SUMO's emergency deceleration of a car) ..."""
-    emergency_jerk_mps3: float = 25.0
-    """... reached at this jerk (an emergency brake builds up in about 0.3 s)."""
+    counts as infeasible; with no safe candidate left the ego takes the least-risk plan, the same
+    optimisation within the vehicle's physical limits (:mod:`coop_sim.planning.least_risk`)."""
+    least_risk: LeastRiskLimits = field(default_factory=LeastRiskLimits)
+    """The physical limits of the least-risk plan and the emergency braking."""
     no_passing_on_the_right: bool = True
     """Keep-right rules as on European motorways: the ego never passes a vehicle on its right."""
     alternatives_period_s: float = 0.3

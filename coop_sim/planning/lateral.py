@@ -96,6 +96,8 @@ class Candidate:
     """keep, change_left, change_right, continue, abort."""
     lateral: LateralPlan
     new_lane_change: bool
+    evasive: bool = False
+    """An evasive lane change: it signals and moves at once (only when no plan is safe)."""
 
 
 def candidates(ego: EgoState, current: LateralPlan | None, corridor: Corridor, cfg: PlannerConfig) -> list[Candidate]:
@@ -124,4 +126,21 @@ def candidates(ego: EgoState, current: LateralPlan | None, corridor: Corridor, c
             move_start_t_s=t, duration_s=max(1.0, moved), decided_t_s=t,
         )  # fmt: skip
         out.append(Candidate(name="abort", lateral=abort, new_lane_change=False))
+    return out
+
+
+def evasive_candidates(ego: EgoState, current: LateralPlan | None, corridor: Corridor, duration_s: float) -> list[Candidate]:
+    """Lane changes out of a conflict that start moving now (no indicator lead), over ``duration_s``:
+    what the ego may do when no plan is safe, from its lane (not during a lane change)."""
+    if current is not None and current.kind == "change" and ego.t_s < current.end_t_s:
+        return []
+    out = []
+    for d, name in ((1, "evade_left"), (-1, "evade_right")):
+        lane = ego.lane + d
+        if 0 <= lane < corridor.main_lanes:
+            lat = LateralPlan(
+                kind="change", origin_lane=ego.lane, to_lane=lane, from_d_m=ego.d_m,
+                move_start_t_s=ego.t_s, duration_s=duration_s, decided_t_s=ego.t_s,
+            )  # fmt: skip
+            out.append(Candidate(name=name, lateral=lat, new_lane_change=True, evasive=True))
     return out

@@ -58,6 +58,10 @@ WINDOW_BRANCHES = 3
 #: comfortable deceleration b = 1.5 m/s^2 for highways, Treiber & Kesting, Traffic Flow Dynamics,
 #: 2013), so the earliest crossing asks no more of the ego than easing off.
 LET_IN_DECEL_MPS2 = 1.5
+#: The keep-right rule's exception (German StVO section 7 (2a)): where the traffic on the left
+#: moves slower than 60 km/h, passing it on the right is allowed. A vehicle ahead to the ego's
+#: left slower than this does not hold the ego back (a broken-down car, a queue).
+NO_PASSING_MIN_SPEED_MPS = 60.0 / 3.6
 #: Lateral clearance (m) between the ego's side and another vehicle's below which the two overlap
 #: (they occupy the same stretch of road across): the ego must keep behind a leader it overlaps.
 LATERAL_CLEARANCE_M = 0.5
@@ -279,7 +283,7 @@ class Occupancy:
         if self.no_passing_on_the_right:
             # no passing on the right: while it is to the left of the ego, the ego's centre stays
             # behind its centre (the safety row's headway term taken out at the ego's speed)
-            left_of_ego = (d_veh - ego_d[None, :] >= reach) & self._ahead[:, None]
+            left_of_ego = (d_veh - ego_d[None, :] >= reach) & (self._ahead & (self._speed >= NO_PASSING_MIN_SPEED_MPS))[:, None]
             upper = np.minimum(upper, np.where(left_of_ego, self._no_passing_bound, np.inf).min(axis=0))
         leading = occ_ego & lead[:, None]
         bound = self._leader_bound

@@ -12,6 +12,7 @@ only before the ego crosses the lane line.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -20,7 +21,8 @@ import numpy as np
 
 from coop_sim.perception.tracker import Track
 from coop_sim.planning.inputs import EgoState, PlannerConfig
-from coop_sim.planning.lateral import Candidate, LateralPlan, candidates
+from coop_sim.planning.lateral import Candidate, LateralPlan, candidates, evasive_candidates
+from coop_sim.planning.least_risk import braking_need, relaxed_bounds
 from coop_sim.planning.occupancy import Occupancy
 from coop_sim.planning.qp import QPInstance, QPLimits, QPTemplate, TreeInstance, TreeTemplate, build, build_tree, consistent_initial_accel
 from coop_sim.planning.selection import FAILED_COST, CandidateResult, select_behaviour
@@ -42,6 +44,16 @@ class TickPlan:
     times_s: np.ndarray = field(repr=False)
     s_plan_m: np.ndarray = field(repr=False)
     v_plan_mps: np.ndarray = field(repr=False)
+    status: str = "ok"
+    """``ok`` (a safe plan within the comfort limits), ``least_risk`` (none: the same optimisation
+    within the physical limits restores safety), ``emergency`` (not even that: full braking) or
+    ``failed`` (no candidate could be solved at all). An emergency with a chosen candidate: an evasive
+    lane change with the full braking."""
+    jerk_limit_mps3: float = math.inf
+    """The jerk limit the executed interval keeps (the comfort limit, or the physical one)."""
+    need_mps2: float = 0.0
+    """The least constant braking that keeps the committed behaviour's safety bounds (a kinematic
+    figure, for the events; 0 when nothing needs braking)."""
 
 
 def window_weights(window: tuple[float, ...], shared_s: float) -> tuple[float, ...]:
@@ -73,7 +85,11 @@ class Planner:
         self.solver = solver
         self.desired_speed_mps = desired_speed_mps
         self.templates = {f: QPTemplate(config.horizon_knots, config.knot_dt_s, with_follower=f) for f in (False, True)}
-        for tpl in self.templates.values():  # build the fixed matrices once, before the first tick
+        # the least-risk problem: the same optimisation within the vehicle's physical limits
+        lr = config.least_risk
+        physical = dataclasses.replace(QPLimits(), a_min_mps2=-lr.decel_mps2, j_max_mps3=lr.jerk_mps3)
+        self.relaxed = {f: QPTemplate(config.horizon_knots, config.knot_dt_s, with_follower=f, limits=physical) for f in (False, True)}
+        for tpl in (*self.templates.values(), *self.relaxed.values()):  # build the fixed matrices once, before the first tick
             _ = tpl.P, tpl.A
         self._trees: dict[tuple[bool, int], TreeTemplate] = {}
 
@@ -98,18 +114,84 @@ class Planner:
             ego.t_s, ego, tracks, times, self.corridor, self.limits.standstill_gap_m,
             no_passing_on_the_right=cfg.no_passing_on_the_right, t_safe_s=self.limits.t_safe_s,
         )  # fmt: skip
-        cache: dict[bytes, tuple[SolveResult, tuple[SolveResult, ...]]] = {}
-        solve_ms = 0.0
-        results = []
         options = candidates(ego, current, self.corridor, cfg)
         if not alternatives:
             options = options[:1]  # keep / continue: what the ego is doing
+        results, solve_ms, n_qps = self._evaluate(options, ego, prediction, occ, self.templates)
+        chosen = select_behaviour(results, self.config.hysteresis)
+        status, jerk_limit = "ok", self.limits.j_max_mps3
+        committed = results[0]
+        need = 0.0
+        if chosen is None and not any(r.solved for r in results):
+            status = "failed"  # the solver fails (not the scene): the careful driver's fallback
+        elif chosen is None:
+            need = braking_need(ego.s_m, ego.v_mps, times[1:], committed.safety_bounds_m)
+            # no safe plan within the comfort limits: the same optimisation within the physical
+            # ones, over what the ego is doing and an evasive lane change that moves at once
+            extra = evasive_candidates(ego, current, self.corridor, cfg.least_risk.evasive_lane_change_s)
+            every = candidates(ego, current, self.corridor, cfg)
+            now = Occupancy(
+                ego.t_s, ego, tracks, np.zeros(2), self.corridor, self.limits.standstill_gap_m,
+                no_passing_on_the_right=cfg.no_passing_on_the_right, t_safe_s=self.limits.t_safe_s,
+            )  # fmt: skip
+            risky, ms, n = self._evaluate([*every, *extra], ego, prediction, occ, self.relaxed, now)
+            solve_ms, n_qps = solve_ms + ms, n_qps + n
+            # braking first, the committed behaviour kept as in any tick; an evasive lane change
+            # only where braking alone cannot restore safety
+            chosen = select_behaviour([r for r in risky if not r.candidate.evasive], cfg.hysteresis)
+            if chosen is None:
+                chosen = select_behaviour([r for r in risky if r.candidate.evasive], 0.0)
+            if chosen is not None:
+                status, jerk_limit = "least_risk", cfg.least_risk.jerk_mps3
+            else:
+                # not even that: the emergency, full braking; out of the lane too where an evasive
+                # move leaves less of the conflict than braking in it
+                status = "emergency"
+                solved = [r for r in risky if r.solved]
+                straight = min((r.safety_slack_m for r in solved if not r.candidate.evasive), default=math.inf)
+                evasive = min((r for r in solved if r.candidate.evasive), key=lambda r: r.safety_slack_m, default=None)
+                if evasive is not None and evasive.safety_slack_m < straight - cfg.safety_slack_tolerance_m:
+                    chosen = evasive
+            results = [*results, *risky]
+        jerk, s_plan, v_plan = 0.0, np.full(len(times), ego.s_m), np.full(len(times), ego.v_mps)
+        if chosen is not None:
+            # the shared first interval is the same in every branch: what is executed
+            first = chosen.results[0][1]
+            jerk = self._first_jerk(first, ego)
+            best = max(chosen.results, key=lambda cr: cr[0].probability)[1]
+            s_plan, v_plan = self._profile(best)
+        return TickPlan(chosen=chosen, all=tuple(results), qps_solved=n_qps, solve_time_ms=solve_ms,
+                        jerk_first_mps3=jerk, times_s=times, s_plan_m=s_plan, v_plan_mps=v_plan,
+                        status=status, jerk_limit_mps3=jerk_limit, need_mps2=need)  # fmt: skip
+
+    def _evaluate(
+        self,
+        options: list[Candidate],
+        ego: EgoState,
+        prediction: Prediction,
+        occ: Occupancy,
+        templates: dict[bool, QPTemplate],
+        now: Occupancy | None = None,
+    ) -> tuple[list[CandidateResult], float, int]:
+        """Each candidate's optimisation over its branches: (results, solve time in ms, QPs solved).
+        ``now``: the occupancy at this instant, for the least-risk problem
+        (:func:`~coop_sim.planning.least_risk.relaxed_bounds`: the violation may not grow)."""
+        cfg = self.config
+        cache: dict[bytes, tuple[SolveResult, tuple[SolveResult, ...]]] = {}
+        solve_ms = 0.0
+        results = []
         v0 = max(ego.v_mps, 0.0)
         for cand in options:
             behaviour = cand.lateral.behaviour
             branches = self._branches(prediction, behaviour, occ)
             bounds = [occ.bounds(cand.lateral, comp, ego.t_s, crossing) for _, comp, crossing in branches]
-            tpl = self.templates[any(bool(np.isfinite(lower).any()) for _, _, lower in bounds)]
+            if now is not None:  # the least-risk problem: no closer than now, safe by the horizon's end
+                front = ego.s_m + self.limits.t_safe_s * v0
+                bounds = [
+                    (relaxed_bounds(u, front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0])), c, lo)
+                    for (u, c, lo), (_, comp, crossing) in zip(bounds, branches, strict=True)
+                ]
+            tpl = templates[any(bool(np.isfinite(lower).any()) for _, _, lower in bounds)]
             qp, of_branch, n_merged = self._problem(tpl, ego, v0, bounds, [w for w, _, _ in branches])
             key = qp.key() + bytes([tpl.with_follower, n_merged])
             hit = cache.get(key)
@@ -120,8 +202,15 @@ class Planner:
             res, per_merged = hit
             per_branch = tuple(per_merged[k] for k in of_branch)
             pairs = tuple((comp, r) for (_, comp, _), r in zip(branches, per_branch, strict=True))
-            slack = self._safety_slack(tpl, per_branch) if res.ok else math.inf
-            safe = res.ok and slack <= cfg.safety_slack_tolerance_m
+            if res.ok:
+                slack = float(self._violation(tpl, per_branch).max(initial=0.0))
+                safe = slack <= cfg.safety_slack_tolerance_m
+                if now is not None and tpl.with_follower:
+                    # out of a conflict, never into the side of another: the target lane's follower
+                    # bound is as hard as the leader's
+                    safe = safe and float(self._violation(tpl, per_branch, kind=2).max(initial=0.0)) <= cfg.safety_slack_tolerance_m
+            else:
+                slack, safe = math.inf, False
             expected = (res.cost if safe else FAILED_COST) + self._behaviour_cost(cand)
             results.append(
                 CandidateResult(
@@ -129,16 +218,7 @@ class Planner:
                     safety_bounds_m=tuple(upper for upper, _, _ in bounds),
                 )
             )  # fmt: skip
-        chosen = select_behaviour(results, self.config.hysteresis)
-        jerk, s_plan, v_plan = 0.0, np.full(len(times), ego.s_m), np.full(len(times), ego.v_mps)
-        if chosen is not None:
-            # the shared first interval is the same in every branch: what is executed
-            first = chosen.results[0][1]
-            jerk = self._first_jerk(first, ego)
-            best = max(chosen.results, key=lambda cr: cr[0].probability)[1]
-            s_plan, v_plan = self._profile(best)
-        return TickPlan(chosen=chosen, all=tuple(results), qps_solved=len(cache), solve_time_ms=solve_ms,
-                        jerk_first_mps3=jerk, times_s=times, s_plan_m=s_plan, v_plan_mps=v_plan)  # fmt: skip
+        return results, solve_ms, len(cache)
 
     def _problem(
         self, tpl: QPTemplate, ego: EgoState, v0: float, bounds: list[tuple[np.ndarray, np.ndarray, np.ndarray]], weights: list[float]
@@ -194,10 +274,11 @@ class Planner:
         return out
 
     @staticmethod
-    def _safety_slack(tpl: QPTemplate, branches: tuple[SolveResult, ...]) -> float:
-        """The largest violation of the safety bound (m) in any branch of a solved plan."""
-        idx = [tpl.slack(0, i) for i in range(1, tpl.n_knots + 1)]
-        return max(float(np.max(r.x[idx])) for r in branches)
+    def _violation(tpl: QPTemplate, branches: tuple[SolveResult, ...], kind: int = 0) -> np.ndarray:
+        """Per knot 1..N, the largest violation of the safety bound (``kind`` 2: the follower bound;
+        m, >= 0) over the branches of a solved plan."""
+        idx = [tpl.slack(kind, i) for i in range(1, tpl.n_knots + 1)]
+        return np.maximum(np.max([r.x[idx] for r in branches], axis=0), 0.0)
 
     def _tree(self, base: QPTemplate, n: int) -> TreeTemplate:
         key = (base.with_follower, n)

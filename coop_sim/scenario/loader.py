@@ -307,7 +307,8 @@ def _actors(top: Table, net: NetworkInfo, ego: EgoSpec, origin: str) -> tuple[Ac
             rel_to=rel_to,
             s_m=anchors[rel_to] + rel_s_m,
             speed_mps=t.number("speed_mps", lo=0.0, hi=60.0, unit=" m/s"),
-            desired_speed_mps=t.number("desired_speed_mps", lo=1.0, hi=60.0, unit=" m/s"),
+            # 0: a stationary vehicle (broken down, the end of a standing queue)
+            desired_speed_mps=t.number("desired_speed_mps", lo=0.0, hi=60.0, unit=" m/s"),
             lane_changes=t.boolean("lane_changes", False),
             lane_change_model=lane_change_model(t),
             min_gap_m=t.number("min_gap_m", None, lo=0.0, hi=50.0, unit=" m"),

@@ -162,7 +162,7 @@ def test_a_collision_that_can_be_avoided_is_avoided_wherever_sumos_driver_avoids
     if gap_m <= 60.0:
         assert fallbacks and fallbacks[0][0] == "no safe plan", "the planner knows it cannot plan a safe stop"
         ego = result.recorder.ego
-        assert min(ego["accel_mps2"]) <= -8.9, "the strongest braking"
+        assert min(ego["accel_mps2"]) <= -8.5, "braking near the physical limit (9 m/s^2)"
         assert any(left and right for left, right in zip(ego["indicator_left"], ego["indicator_right"], strict=True)), "hazard lights"
     if gap_m >= 60.0:
         assert ours == 0

@@ -173,8 +173,8 @@ def test_a_second_fallback_after_recovering_is_reported_again() -> None:
 
 def test_a_faster_car_that_cut_in_too_close_makes_it_ease_off_not_brake_at_the_emergency_limit() -> None:
     """No plan keeps the 0.5 s headway to a car 6 m ahead (it is too close for a moment whatever the
-    ego does), but the car is 5 m/s faster and pulls away: the minimum-risk plan brakes the least
-    that keeps the gap from shrinking, far from the 9 m/s^2 emergency braking."""
+    ego does), but the car is 5 m/s faster and pulls away: the least-risk plan (the same optimisation
+    within the physical limits) brakes the least that keeps the gap from shrinking, far from the 9 m/s^2 emergency braking."""
     car = lambda t: vehicle("car", 300.0 + 4.8 / 2 + 6.0 + 4.5 / 2 + 32.0 * t, 1, 32.0)  # noqa: E731
     commands, records, events = drive(
         AutomatedController(),
@@ -183,7 +183,7 @@ def test_a_faster_car_that_cut_in_too_close_makes_it_ease_off_not_brake_at_the_e
         tracks=lambda t: {"car": track("car", car(t).s_m, 1, 32.0)},
     )
     fallbacks = [e for e in events if e.kind == "planner_fallback"]
-    assert fallbacks and fallbacks[0].reason == "no safe plan" and "minimum-risk braking" in fallbacks[0].detail, fallbacks
+    assert fallbacks and fallbacks[0].reason == "no safe plan" and "least-risk braking" in fallbacks[0].detail, fallbacks
     accel = end_accels(commands)
     assert accel.min() > -3.0, accel
     assert not any(c.signals.indicator_left and c.signals.indicator_right for c in commands), "no hazard lights: no emergency"
@@ -200,6 +200,6 @@ def test_a_slow_car_too_close_ahead_is_an_emergency() -> None:
     )
     assert events[0].kind == "planner_fallback" and events[0].detail.endswith("emergency braking"), events
     accel = end_accels(commands)
-    assert accel[0] == pytest.approx(-2.5), "towards SUMO's emergency limit at 25 m/s^3"
+    assert accel[0] == pytest.approx(-9.0), "SUMO's emergency limit of a car, within one step"
     assert accel.min() < -7.0
     assert commands[0].signals.indicator_left and commands[0].signals.indicator_right, "hazard lights"

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from coop_sim.perception.tracker import Track
 from coop_sim.planning.inputs import EgoState
 from coop_sim.planning.lateral import LateralPlan
-from coop_sim.planning.occupancy import EGO_WIDTH_M, FOLLOWER_HEADWAY_S, LATERAL_CLEARANCE_M, Occupancy
+from coop_sim.planning.occupancy import EGO_WIDTH_M, FOLLOWER_HEADWAY_S, LATERAL_CLEARANCE_M, NO_PASSING_MIN_SPEED_MPS, Occupancy
 from coop_sim.prediction.predictor import Composition
 from tests.unit.builders import HIGHWAY, LANE_W, SIZE
 
@@ -51,7 +51,7 @@ def bounds_reference(
         if not lead and t_cross is not None:
             k = min(int(np.searchsorted(occ.times, t_cross)), len(occ.times) - 1)
             lead = occ.pos[tr.vehicle_id][k] > ego.s_m + max(ego.v_mps, 0.0) * occ.times[k] - half
-        if occ.no_passing_on_the_right and tr.s_m > ego.s_m:
+        if occ.no_passing_on_the_right and tr.s_m > ego.s_m and max(tr.speed_mps, 0.0) >= NO_PASSING_MIN_SPEED_MPS:
             # no passing on the right: while it is to the left of the ego, the ego's centre stays
             # behind its centre (the safety row's headway term taken out at the ego's speed)
             left_of_ego = d_veh - ego_d >= ego_half_width + 0.5 * tr.width_m + LATERAL_CLEARANCE_M

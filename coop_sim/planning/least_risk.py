@@ -1,0 +1,74 @@
+"""When no plan is safe within the comfort limits: what "restores safety" means, and the braking need.
+
+The least-risk plan is not a separate rule: it is the same optimisation with the comfort bounds
+relaxed up to the vehicle's physical limit (:class:`LeastRiskLimits`), over the candidates the ego
+has plus an evasive lane change that moves at once. Its braking so follows the need by construction
+(the safety rows at every knot, the acceleration cost pulling towards the least braking that meets
+them). A solved plan of the relaxed problem *restores safety* when it keeps its safety bounds
+within the planner's tolerance, where each bound allows, until the horizon's last knot, the
+violation there is now: a vehicle that cut in too close is too close for a moment whatever the ego
+does; what matters is that it gets no closer and that the safe gap is back by the horizon's end. So a faster vehicle that cut in close asks for
+little braking and a stopped one for as much as stops the ego behind it. When not even that is
+possible, the ego brakes at the physical limit (the emergency) and the event gives the need.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LeastRiskLimits:
+    """The vehicle's physical limits the relaxed problem may use."""
+
+    decel_mps2: float = 9.0
+    """Full braking (positive): SUMO's emergency deceleration of a passenger car (``emergencyDecel``
+    9 m/s^2, the friction limit of a dry road with ABS)."""
+    jerk_mps3: float = 90.0
+    """How fast full braking builds up: within one 0.1 s simulation step. Brake assist builds full
+    pressure in about 0.1-0.2 s; the property the planner is held to (never hit what braking at the
+    limit from the first tick avoids) asks for no slower."""
+    evasive_lane_change_s: float = 2.5
+    """Duration of an evasive lane change (quintic profile over one lane width, 3.5 m: peak
+    lateral acceleration 5.77 * 3.5 / 2.5^2 = 3.2 m/s^2, well inside the 8 m/s^2 a tyre gives on a
+    dry road and the 4 m/s^2 of double-lane-change tests at 80 km/h, ISO 3888-2)."""
+    comfort_decel_mps2: float = 3.0
+    """Once the need exceeds this (m/s^2) the ego never eases off its braking while in the
+    least-risk plan: the DRAC threshold of a serious conflict (3.35 m/s^2 in the SSM literature,
+    rounded down; SUMO's SSM device uses 3 m/s^2)."""
+
+
+def relaxed_bounds(upper_m: np.ndarray, violation_now_m: float) -> np.ndarray:
+    """A branch's safety bound for the least-risk problem: the violation there is now (a vehicle
+    that cut in too close) is allowed until the horizon's last knot, where the true bound holds
+    again: the violation may not grow, and it must be gone. Unchanged where nothing is violated."""
+    if not violation_now_m > 0.0:
+        return upper_m
+    out = upper_m + violation_now_m
+    out[-1] = upper_m[-1]
+    return out
+
+
+def braking_need(s0_m: float, v0_mps: float, times_s: np.ndarray, bounds_m: Sequence[np.ndarray]) -> float:
+    """The least constant deceleration (m/s^2, from now) that keeps the ego's centre within every
+    branch's bound at every knot (``bounds_m``: one array per branch at ``times_s``, relative);
+    inf when a bound is already behind the ego. A kinematic figure for the events, independent of
+    any cost."""
+    v = max(v0_mps, 0.0)
+    need = 0.0
+    for upper in bounds_m:
+        for t, u in zip(times_s, upper, strict=True):
+            room = float(u) - s0_m
+            if not math.isfinite(room) or v * t <= room:
+                continue
+            if room <= 0.0:
+                return math.inf
+            a = 2.0 * (v * t - room) / (t * t)  # still moving at t
+            if a * t > v:
+                a = v * v / (2.0 * room)  # stops before t
+            need = max(need, a)
+    return need
