@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from coop_sim import atomic
 from coop_sim.contracts.errors import RunDirError
 
 READY_TIMEOUT_MS = 180_000
@@ -89,24 +90,20 @@ def _record(page: Any, clip: Clip, options: CaptureOptions, encoder: Any) -> int
     from PIL import Image
 
     clip.path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = clip.path.with_name(f".{clip.path.name}.tmp{clip.path.suffix}")
     size = (options.width_px, options.height_px)
-    writer = encoder.write_frames(str(tmp), size, fps=options.fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=2,
-                                  quality=8, ffmpeg_log_level="error")  # fmt: skip
-    writer.send(None)
     frames = 0
-    try:
-        for t in frame_times(clip, options.fps):
-            page.evaluate("t => window.driver.seek(t)", t)
-            img = Image.open(io.BytesIO(page.screenshot(type="png"))).convert("RGB")
-            writer.send(img.tobytes())
-            frames += 1
-        writer.close()
-    except BaseException:
-        writer.close()
-        tmp.unlink(missing_ok=True)
-        raise
-    tmp.replace(clip.path)
+    with atomic.replacing(clip.path, suffix=clip.path.suffix) as tmp:
+        writer = encoder.write_frames(str(tmp), size, fps=options.fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=2,
+                                      quality=8, ffmpeg_log_level="error")  # fmt: skip
+        writer.send(None)
+        try:
+            for t in frame_times(clip, options.fps):
+                page.evaluate("t => window.driver.seek(t)", t)
+                img = Image.open(io.BytesIO(page.screenshot(type="png"))).convert("RGB")
+                writer.send(img.tobytes())
+                frames += 1
+        finally:
+            writer.close()
     return frames
 
 

@@ -14,10 +14,10 @@ driver, the background inflow, the actors held to their lanes. For a whole run a
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from coop_sim import atomic
 from coop_sim.scenario import loader
 from coop_sim.scenario.model import TRIGGER_THRESHOLDS, Scenario
 from coop_sim.scenario.networks import VTYPES_FILE
@@ -35,8 +35,8 @@ def export_sumocfg(name_or_path: str, out: Path, *, seed: int | None = None, ove
         vehicles = backend.departures()
     out.mkdir(parents=True, exist_ok=True)
     net = out / sc.network.net_file.name
-    shutil.copyfile(sc.network.net_file, net)
-    shutil.copyfile(VTYPES_FILE, out / VTYPES_FILE.name)
+    atomic.copy(sc.network.net_file, net)
+    atomic.copy(VTYPES_FILE, out / VTYPES_FILE.name)
     routes = out / f"{sc.name}.rou.xml"
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
@@ -51,18 +51,20 @@ def export_sumocfg(name_or_path: str, out: Path, *, seed: int | None = None, ove
         lines.append(f'        <param key="coop_sim.desired_speed_mps" value={quoteattr(v["maxSpeed"])}/>')
         lines.append("    </vehicle>")
     lines.append("</routes>")
-    routes.write_text("\n".join(lines) + "\n")
+    atomic.write_text(routes, "\n".join(lines) + "\n")
     cfg = out / f"{sc.name}.sumocfg"
     missing = left_out(sc)
     comment = "\n".join(f"     - {line}" for line in missing).replace("--", "- -")  # "--" may not appear in an XML comment
-    (out / "README.md").write_text(
+    atomic.write_text(
+        out / "README.md",
         f"# {sc.name} for plain SUMO\n\n{sc.description}.\n\n"
         f"`sumo-gui -c {cfg.name}` runs the scenario (seed {sc.seed}) from the vehicles as a coop-sim run starts; SUMO's own models "
         "drive every vehicle, the ego included (as coop-sim's `reactive` mode does). Left out, because plain SUMO cannot do it "
         "from these files:\n\n" + "".join(f"- {line}\n" for line in missing) + "\nFor a whole run as it happened: "
-        f"`coop-sim run {sc.name} --mode automated --sumo-output fcd,lanechange --out DIR`.\n"
+        f"`coop-sim run {sc.name} --mode automated --sumo-output fcd,lanechange --out DIR`.\n",
     )
-    cfg.write_text(
+    atomic.write_text(
+        cfg,
         f"""<?xml version="1.0" encoding="UTF-8"?>
 <!-- {sc.name}: {sc.description}.
      SUMO's own models drive every vehicle, the ego included (coop-sim's reactive mode). Left out (README.md):
@@ -87,7 +89,7 @@ def export_sumocfg(name_or_path: str, out: Path, *, seed: int | None = None, ove
         <seed value="{sc.seed}"/>
     </random_number>
 </configuration>
-"""
+""",
     )
     return cfg
 

@@ -28,6 +28,8 @@ import re
 import sys
 from pathlib import Path
 
+from coop_sim import atomic
+
 GAZE_SCHEMA = "coop.gaze/1"
 BUTTON_SCHEMA = "coop.button/1"
 SYNC_SCHEMA = "coop.sync/1"
@@ -113,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
 
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0]) if args else hmi_page_dir() / "js" / "contracts.js"
-    out.write_text(js_module())
+    atomic.write_text(out, js_module())
     print(out)
     return 0
 

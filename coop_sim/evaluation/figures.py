@@ -7,7 +7,6 @@ report also writes the mode names in them."""
 from __future__ import annotations
 
 import csv
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ import matplotlib.pyplot as plt
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from coop_sim import atomic
 from coop_sim.contracts.columns import MODES
 from coop_sim.evaluation.report_stats import MARKS, SWEEP_BINS, AlignedRun, SweepCurve, band, ok_rows
 from coop_sim.evaluation.tables import PairedDifference, quartiles
@@ -39,13 +39,12 @@ class Figure:
 
 
 def _replace(path: Path, write: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    with atomic.replacing(path) as tmp:
+        write(tmp)
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with path.open("w", newline="") as f:
+    with atomic.open_replacing(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else [])
         writer.writeheader()
         writer.writerows(rows)
@@ -58,7 +57,7 @@ def _save(fig: Any, path: Path, rows: list[dict[str, Any]]) -> Figure:
     _replace(path, lambda tmp: fig.savefig(tmp, format="png", dpi=90, bbox_inches="tight"))
     _replace(svg, lambda tmp: fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None}))
     plt.close(fig)
-    _replace(table, lambda tmp: _write_csv(tmp, rows))
+    _write_csv(table, rows)
     return Figure(svg.name, path.name, table.name)
 
 

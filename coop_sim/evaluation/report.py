@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import datetime
 import math
-import os
 from pathlib import Path
 from typing import Any
 
-from coop_sim import __version__
+from coop_sim import __version__, atomic
 from coop_sim.contracts.columns import MODES, RUN_TABLES
 from coop_sim.evaluation import figures
 from coop_sim.evaluation.figures import COLOURS
@@ -189,7 +188,5 @@ def write_report(dataset: Path, command: str | None = None) -> Path:
         "runs": run_rows(dataset, every_run),
     }
     page = out / "index.html"
-    tmp = page.with_name(".index.html.tmp")
-    tmp.write_text(render(context))
-    os.replace(tmp, page)
+    atomic.write_text(page, render(context))
     return page

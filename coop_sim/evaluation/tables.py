@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from coop_sim import atomic
+
 QUANTILE_METHOD = "linear"
 #: scipy.stats.bootstrap settings of every interval the report shows.
 BOOTSTRAP = {"confidence_level": 0.95, "n_resamples": 9999, "method": "percentile"}
@@ -85,4 +87,4 @@ def update_markdown_block(path: Path, name: str, text: str) -> None:
         doc = doc[: doc.index(begin)] + block + doc[doc.index(end) + len(end) :]
     else:
         doc += "\n" + block + "\n"
-    path.write_text(doc)
+    atomic.write_text(path, doc)

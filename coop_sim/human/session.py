@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from coop_sim.atomic import open_replacing
 from coop_sim.contracts.errors import SessionError
 from coop_sim.contracts.wire import SESSION_SCHEMA
 
@@ -79,9 +80,8 @@ def delivery_us(message: dict[str, Any]) -> int:
 
 
 def write_session(path: Path, session: Session) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w") as f:
+    """Write ``path`` whole or not at all (:mod:`coop_sim.atomic`: nothing is left on a full disk)."""
+    with open_replacing(path) as f:
         f.write(json.dumps({"schema": SESSION_SCHEMA, "scenario": session.scenario, "description": session.description}) + "\n")
         for topic, m in session.messages:
             f.write(json.dumps({"topic": topic, **m}) + "\n")
-    tmp.replace(path)

@@ -1,10 +1,11 @@
 """Parquet writing and reading: the only module of coop-sim that imports pyarrow.
 
 Floats are stored finite or null (NaN and infinities become null). Units go into each field's metadata (derived from the column name's suffix), the run's resolved
-scenario and versions into the file metadata. Every file is first written as a hidden
-``.NAME.parquet.tmp`` (skipped by pyarrow datasets as hidden, and by ``*.parquet`` globs in DuckDB
-and Polars) and renamed only when all files of the group are complete, in the order given: the
-caller puts the file that marks the group done (a run's summary) last.
+scenario and versions into the file metadata. Every file is first written under a hidden
+temporary name (:func:`coop_sim.atomic.temporary_name`, ``.NAME.parquet.<pid>-<hex>.tmp``: skipped
+by pyarrow datasets as hidden, and by ``*.parquet`` globs in DuckDB and Polars) and renamed only
+when all files of the group are complete, in the order given: the caller puts the file that marks
+the group done (a run's summary) last. On any error (a full disk too) the temporary files are removed.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from coop_sim import atomic
 from coop_sim.contracts.columns import unit_of
 
 _TYPES = {"str": pa.string(), "int": pa.int64(), "bool": pa.bool_(), "list": pa.list_(pa.float64())}
@@ -87,15 +89,10 @@ def skip_pandas() -> None:
         sys.meta_path.remove(hide)
 
 
-def tmp_path(path: Path) -> Path:
-    """The hidden temporary name a file is written under before it is renamed into place."""
-    return path.with_name(f".{path.name}.tmp")
-
-
 def write_files(files: Sequence[tuple[Path, pa.Table]]) -> list[Path]:
     """Write ``(path, table)`` pairs, all or nothing, renamed into place in the order given.
 
-    Every file is first written completely under :func:`tmp_path`; only then are they renamed, in
+    Every file is first written completely under a hidden temporary name; only then are they renamed, in
     order. On any error the temporary files are removed and no new file is visible. A process
     killed during the renames leaves a prefix of the files in place: put the file that marks the
     group complete last.
@@ -104,7 +101,7 @@ def write_files(files: Sequence[tuple[Path, pa.Table]]) -> list[Path]:
     try:
         for path, tab in files:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = tmp_path(path)
+            tmp = atomic.temporary_name(path)
             tmps.append((tmp, path))
             pq.write_table(tab, tmp, compression="zstd")
         for tmp, path in tmps:

@@ -17,13 +17,13 @@ summary exists, says "ok", and its other files exist (:meth:`BatchLayout.done`).
 from __future__ import annotations
 
 import math
-import os
 import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from coop_sim import atomic
 from coop_sim.contracts.columns import (
     COLUMN_KINDS,
     COMBINED_SUMMARY,
@@ -302,13 +302,11 @@ def move_sumo_outputs(files: Mapping[str, Path], dest: Path) -> None:
     dest.mkdir(parents=True, exist_ok=True)
     tmp_dir = next(iter(files.values())).parent
     for src in sorted(p for p in tmp_dir.iterdir() if p.is_file()):
-        part = dest / f".{src.name}.tmp"
-        with src.open("rb") as fin, part.open("wb") as fout:
+        with src.open("rb") as fin, atomic.open_replacing(dest / src.name, "wb") as fout:
             head = fin.read(1 << 16)
             end = head.find(b"-->")
             if end >= 0:  # only the header comment (SUMO's configuration) names the folder
                 head = head[:end].replace(str(tmp_dir).encode(), str(dest).encode()) + head[end:]
             fout.write(head)
             shutil.copyfileobj(fin, fout)
-        os.replace(part, dest / src.name)
         src.unlink()

@@ -13,6 +13,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from coop_sim import atomic
 from coop_sim.paths import nets_dir
 
 NETS_DIR = nets_dir()
@@ -90,15 +91,10 @@ def build(info: NetworkInfo, out_file: Path) -> None:
     cmd = [netconvert_binary()]
     for flag, path in info.sources():
         cmd += [flag, str(path)]
-    tmp = out_file.with_name(f".{out_file.name}.tmp")
-    cmd += [*NETCONVERT_OPTIONS, "--output-file", str(tmp), "--no-warnings"]
-    try:
+    with atomic.replacing(out_file) as tmp:
+        cmd += [*NETCONVERT_OPTIONS, "--output-file", str(tmp), "--no-warnings"]
         subprocess.run(cmd, check=True, capture_output=True, text=True)
-        text = _HEADER.sub(header(info), tmp.read_text(), count=1)
-        tmp.write_text(text)
-        tmp.replace(out_file)
-    finally:
-        tmp.unlink(missing_ok=True)
+        tmp.write_text(_HEADER.sub(header(info), tmp.read_text(), count=1))
 
 
 _HEADER = re.compile(r"<!-- generated on .*?-->", re.DOTALL)
@@ -120,7 +116,7 @@ def main() -> None:
             if info.net_file.exists() and fresh.read_bytes() == info.net_file.read_bytes():
                 print(f"{info.net_file}: up to date")
                 continue
-            shutil.copyfile(fresh, info.net_file)
+            atomic.copy(fresh, info.net_file)
             print(f"built {info.net_file}: {info.description}")
 
 

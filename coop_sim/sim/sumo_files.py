@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
+from coop_sim import atomic
 from coop_sim.world.types import EGO_ID
 
 #: SUMO's standard outputs a run can write, and each one's file name in the run's ``sumo/`` folder.
@@ -118,7 +119,7 @@ class EgoLaneChanges:
                      "speed": f"{c.speed_mps:.2f}", "pos": f"{c.pos_m:.2f}", "reason": "coop-sim"}  # fmt: skip
             lines.append("    <change " + " ".join(f"{k}={quoteattr(v)}" for k, v in attrs.items()) + "/>")
         lines.append("</lanechanges>")
-        self.path.write_text("\n".join(lines) + "\n")
+        atomic.write_text(self.path, "\n".join(lines) + "\n")
 
 
 def vtype_dimensions(vtypes_file: Path) -> dict[str, tuple[float, float]]:

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from coop_sim import atomic
 from coop_sim.contracts.errors import CoopSimError
 from coop_sim.paths import user_config_dir
 
@@ -93,14 +94,8 @@ def role_file(role: str, directory: Path | None = None) -> Path:
 
 def _write_private(path: Path, data: bytes) -> None:
     """Write ``path`` owner-only, atomically (a reader sees the old file or the new one)."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic.replacing(path) as tmp, os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
+        f.write(data)
 
 
 def _dump(creds: RoleCredentials) -> bytes:
