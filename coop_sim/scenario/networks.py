@@ -94,7 +94,10 @@ def build(info: NetworkInfo, out_file: Path) -> None:
     with atomic.replacing(out_file) as tmp:
         cmd += [*NETCONVERT_OPTIONS, "--output-file", str(tmp), "--no-warnings"]
         subprocess.run(cmd, check=True, capture_output=True, text=True)
-        tmp.write_text(_HEADER.sub(header(info), tmp.read_text(), count=1))
+        text = tmp.read_text()
+        if not text.rstrip().endswith("</net>"):  # netconvert exits 0 with a short (even empty) file on a full disk
+            raise RuntimeError(f"netconvert wrote an incomplete {out_file.name} (is the disk of {out_file.parent} full?)")
+        tmp.write_text(_HEADER.sub(header(info), text, count=1))
 
 
 _HEADER = re.compile(r"<!-- generated on .*?-->", re.DOTALL)

@@ -155,7 +155,7 @@ def full_disk_writers(tmp_path_factory) -> dict[str, dict]:
 
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("writer", ["session", "parquet", "sumo_outputs", "lane_changes", "credentials", "markdown_block",
-                                    "contracts_js", "export_sumocfg", "video"])  # fmt: skip
+                                    "contracts_js", "network", "export_sumocfg", "video"])  # fmt: skip
 def test_each_writer_on_a_full_disk_fails_and_leaves_no_file(full_disk_writers, writer) -> None:
     got = full_disk_writers[writer]
     assert got["error"] is not None, f"{writer} wrote on a full disk?"
