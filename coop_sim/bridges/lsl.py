@@ -16,11 +16,14 @@ clock to the simulation clock is measured from the service's clock messages (bot
 :class:`coop_sim.human.clocks.OneWayOffset`). ``device_time_us`` + ``clock_offset_us`` is the
 message's simulation time; the offset is also published on ``offset/lsl`` once a second. Without a
 time correction (the stream's host does not answer) a stream's samples are refused with a logged
-reason. Ctrl-C / SIGTERM stop it. pylsl (the ``[lsl]`` extra) is behind :mod:`coop_sim.transport.lsl`.
+reason; so is a sample whose time stamp or ``device_time`` channel is not a time (NaN, an
+infinity, beyond the wire's microsecond range): counted, the first of each kind logged, and the
+bridge goes on. The summary line at the end gives the counts. Ctrl-C / SIGTERM stop it. pylsl (the ``[lsl]`` extra) is behind :mod:`coop_sim.transport.lsl`.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -86,8 +89,23 @@ def main(argv: list[str] | None = None) -> int:
     except CoopSimError as exc:
         return fail(PROG, str(exc))
     say(f"stopped: {bridge.counts['gaze']} samples and {bridge.counts['button']} presses published, "
-        f"{bridge.refused()} refused, {bridge.counts['waiting']} before the simulation clock")  # fmt: skip
+        f"{bridge.refused()} refused ({bridge.counts['bad_time']} not stamped with a finite time), "
+        f"{bridge.counts['waiting']} before the simulation clock")  # fmt: skip
     return 0
+
+
+#: The largest time a message can carry, s: ``device_time_us`` is below 2**62 us on the wire.
+MAX_TIME_S = 2**62 * 1e-6
+
+
+def micros(seconds: Any) -> int | None:
+    """A time in seconds as whole microseconds; None for what is not a time (NaN, an infinity, not
+    a number, beyond :data:`MAX_TIME_S`)."""
+    try:
+        x = float(seconds)
+    except (TypeError, ValueError):
+        return None
+    return round(x * 1e6) if math.isfinite(x) and abs(x) < MAX_TIME_S else None
 
 
 class Bridge:
@@ -99,20 +117,34 @@ class Bridge:
         # simulation clock - this machine's LSL clock, from the service's clock messages of the last second
         self.sim = OneWayOffset(window_s=1.0, stale_s=1.0)
         self.device = OneWayOffset(window_s=None, keep=500, jump_us=None)  # the tracker's clock - the LSL clock, per sample
-        self.counts = {"gaze": 0, "button": 0, "waiting": 0, "unmapped": 0}
+        self.counts = {"gaze": 0, "button": 0, "waiting": 0, "unmapped": 0, "bad_time": 0}
+        self.warn: Callable[[str], None] = say
         self._next_offset = 0.0
 
     def refused(self) -> int:
-        return self.counts["unmapped"] + sum(i.refused for i in (self.gaze, self.markers) if i)
+        return self.counts["unmapped"] + self.counts["bad_time"] + sum(i.refused for i in (self.gaze, self.markers) if i)
+
+    def _time_us(self, inlet: lsl.Inlet, what: str, seconds: Any) -> int | None:
+        """``seconds`` in microseconds, or None: refused, counted, logged the first time and every 1000th."""
+        us = micros(seconds)
+        if us is None:
+            self.counts["bad_time"] += 1
+            n = self.counts["bad_time"]
+            if n == 1 or n % 1000 == 0:
+                self.warn(f"refused a sample of stream {inlet.name!r} ({n} so far): its {what} is {seconds!r}, not a time in seconds")
+        return us
 
     def step(self, now: float) -> None:
         while (t_us := self.bus.next_clock(0.0)) is not None:
             self.sim.observe(t_us, round(self.local_clock() * 1e6), now)
         if self.gaze is not None:
             for sample, t_local in self.gaze.pull(now):
-                self._gaze(self.gaze, sample, round(t_local * 1e6), now)
+                if (t_local_us := self._time_us(self.gaze, "time stamp", t_local)) is not None:
+                    self._gaze(self.gaze, sample, t_local_us, now)
         if self.markers is not None and self.mapping.buttons is not None:
             for sample, t_local in self.markers.pull(now):
+                if self._time_us(self.markers, "time stamp", t_local) is None:
+                    continue
                 sim_us = self.sim.offset_us(now)
                 if sim_us is None:
                     self.counts["waiting"] += 1
@@ -125,16 +157,21 @@ class Bridge:
             time.sleep(0.01)  # a marker stream alone: nothing else paces the loop
 
     def _gaze(self, inlet: lsl.Inlet, sample: list[Any], t_local_us: int, now: float) -> None:
+        device_us = t_local_us
+        if self.mapping.device_time is not None:
+            tracker_us = self._time_us(inlet, "device_time channel", sample[self.mapping.device_time])  # type: ignore[index]
+            if tracker_us is None:
+                return
+            device_us = tracker_us
         sim_us = self.sim.offset_us(now)
         if sim_us is None:
             self.counts["waiting"] += 1
             return
         if self.mapping.device_time is not None:
-            device_us = round(float(sample[self.mapping.device_time]) * 1e6)  # type: ignore[index]
             self.device.observe(device_us, t_local_us, now)
             offset_us = sim_us - (self.device.offset_us() or 0)
         else:
-            device_us, offset_us = t_local_us, sim_us
+            offset_us = sim_us
         msg = gaze_from_sample(self.mapping, sample, device_us * 1e-6, self.counts["gaze"], self.display, offset_us)
         if msg is None:
             self.counts["unmapped"] += 1

@@ -251,3 +251,59 @@ def test_a_stream_stamped_100_s_off_without_correction_is_refused_with_a_reason(
         proc.stop()
         bus.close()
     assert "from 'lsl'" in log[0] and ("+99.9" in log[0] or "+100.0" in log[0]) and "tolerance 0.5 s" in log[0], log
+
+
+def test_samples_stamped_nan_or_infinite_are_refused_and_counted_and_the_bridge_goes_on(tmp_path) -> None:
+    """Time stamps of NaN and +-inf on a gaze and a marker stream, NaN and +-inf in the tracker's
+    ``device_time`` channel: each refused and counted in the summary line, and the samples after
+    them still published (the bridge died of the first NaN with rc 2, of an infinity with a traceback)."""
+    from coop_sim.transport.zenoh_bus import ServiceBus
+
+    port, session, tag = headless.free_port(), "lsl-nan", uuid.uuid4().hex[:8]
+    gaze_name, marker_name = f"tracker-nan-{tag}", f"buttons-nan-{tag}"
+    text = (REPO / "gaze" / "lsl" / "coop_sim.toml").read_text().replace("# device_time = 5", "device_time = 5")
+    text = text.replace("[stream]\n", f'[stream]\nname = "{gaze_name}"\n', 1)
+    mapping = tmp_path / "nan.toml"
+    mapping.write_text(text + f'\n[buttons]\nname = "{marker_name}"\npress = ["press"]\n')
+    gaze = outlet(gaze_name, "Gaze", None, 6, "double64")
+    markers = outlet(marker_name, "Markers", None, 1, "string", pylsl.IRREGULAR_RATE)
+    bus = ServiceBus(session, port)
+    proc = bridge(tmp_path, mapping, session, port)
+    got: dict[str, int] = {"gaze": 0, "button": 0}
+
+    def sample(device_time: float) -> list[float]:
+        return [1, 0.5, 0.5, 1.0, 0.9, device_time]
+
+    def delivered(topic: str, n: int) -> Callable[[], bool]:
+        def check() -> bool:  # the simulation clock keeps coming; one more good sample each time
+            bus.publish_clock(time.monotonic())
+            now = pylsl.local_clock()
+            gaze.push_sample(sample(now), now) if topic == "gaze" else markers.push_sample(["press"], now)
+            for t, _ in bus.drain():
+                got[t] += 1
+            time.sleep(0.02)
+            return got[topic] >= n
+
+        return check
+
+    try:
+        assert bus.wait_for_bridge(30), proc.output()
+        wait_until(delivered("gaze", 1), 30, f"a first gaze sample: {proc.output()}")
+        wait_until(delivered("button", 1), 30, f"a first press: {proc.output()}")
+        now = pylsl.local_clock()
+        for stamp in (NAN, math.inf, -math.inf):
+            gaze.push_sample(sample(now), stamp)
+            markers.push_sample(["press"], stamp)
+        for device_time in (NAN, math.inf, -math.inf):
+            gaze.push_sample(sample(device_time), now)
+        before = dict(got)
+        wait_until(delivered("gaze", before["gaze"] + 3), 30, f"gaze samples after the bad ones: {proc.output()}")
+        wait_until(delivered("button", before["button"] + 3), 30, f"presses after the bad ones: {proc.output()}")
+        assert proc.proc.poll() is None, proc.output()
+    finally:
+        code = proc.stop()
+        bus.close()
+    out = proc.output()
+    assert code == 0 and "Traceback" not in out, out
+    assert "refused a sample of stream" in out and "its time stamp is nan, not a time in seconds" in out, out
+    assert "(9 not stamped with a finite time)" in out, out

@@ -40,3 +40,11 @@ def test_an_inlet_whose_host_does_not_answer_refuses_its_samples_and_warns_once(
     assert inlet.pull(now=0.0) == [] and inlet.pull(now=3.0) == []
     assert inlet.refused == 2 and inlet.tc is None
     assert len(warnings) == 1 and "no time correction from stream 'tracker' (TimeoutError)" in warnings[0]
+
+
+def test_a_time_that_is_not_one_is_none() -> None:
+    from coop_sim.bridges.lsl import MAX_TIME_S, micros
+
+    assert micros(1.5) == 1_500_000 and micros(-2) == -2_000_000 and micros("3.25") == 3_250_000
+    for bad in (float("nan"), float("inf"), -float("inf"), 1e300, MAX_TIME_S, "nan", "x", None, [1.0]):
+        assert micros(bad) is None, bad
