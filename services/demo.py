@@ -36,6 +36,8 @@ import sys
 import time
 from pathlib import Path
 
+from coop_sim.bridges.args import port_number
+
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 
@@ -43,14 +45,14 @@ BIN = Path(sys.executable).parent
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="s2_sports_car")
-    ap.add_argument("--http-port", type=int, default=8080)
-    ap.add_argument("--zenoh-port", type=int, default=7447)
+    ap.add_argument("--http-port", type=port_number, default=8080)
+    ap.add_argument("--zenoh-port", type=port_number, default=7447)
     ap.add_argument("--session", default="demo")
     ap.add_argument("--gaze", choices=("replay", "pointer", "lsl"), default="replay")
     ap.add_argument("--out", default=None, help="results and recorded sessions (study)")
     ap.add_argument("--display", default=None)
     ap.add_argument("--study", default=None, help="a study file: the experimenter console runs its drives (needs --out)")
-    ap.add_argument("--console-port", type=int, default=8090)
+    ap.add_argument("--console-port", type=port_number, default=8090)
     args = ap.parse_args(argv)
     if args.study and (args.gaze == "replay" or not args.out):
         print("demo: --study needs a person's gaze (--gaze pointer or lsl) and the study dataset (--out)", file=sys.stderr)

@@ -39,8 +39,8 @@ from coop_sim.apps.commands import (
     display_spec,
     study_runner,
 )
-from coop_sim.bridges.args import port_number
-from coop_sim.contracts.columns import MODES
+from coop_sim.bridges.args import listen_port, port_number
+from coop_sim.contracts.columns import MAX_SEED, MODES
 from coop_sim.contracts.errors import CoopSimError
 
 PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
@@ -84,6 +84,25 @@ def count(text: str) -> int:
     return n
 
 
+def seed_number(text: str) -> int:
+    """A run's seed: SUMO's ``--seed``, 0..:data:`MAX_SEED`."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{text!r}: give 0 (the nominal scenario) to {MAX_SEED} (SUMO's seed is a 32-bit integer)")
+    return n
+
+
+def seed_count(text: str) -> int:
+    """How many seeds (0..N-1), each within SUMO's range."""
+    n = count(text)
+    if n - 1 > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{text!r}: give 1 to {MAX_SEED + 1} (seeds 0..N-1; SUMO's seed is a 32-bit integer)")
+    return n
+
+
 def _engine_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--engine",
@@ -116,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", help="scenario file or name in scenarios/ (e.g. s1_truck_overtake; coop-sim list scenarios)")
     r.add_argument("--mode", choices=MODES, default="reactive", help=MODE_HELP)
     r.add_argument("--out", required=True, help="output directory")
-    r.add_argument("--seed", type=int, default=None, help=SEED_HELP)
+    r.add_argument("--seed", type=seed_number, default=None, help=SEED_HELP)
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     r.add_argument(
         "--transport",
@@ -126,16 +145,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--zenoh-port",
-        type=port_number,
+        type=listen_port,
         default=None,
-        help="--transport zenoh: loopback port of this run's Zenoh peer (default: a free one)",
+        help="--transport zenoh: loopback port of this run's Zenoh peer (default or 0: a free one)",
     )
     r.add_argument("--sumo-output", default=None, metavar="fcd,ssm,lanechange", help=SUMO_OUTPUT_HELP)
     r.set_defaults(func=cmd_run)
     b = sub.add_parser("batch", help="run scenarios x modes x seeds")
     b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS), help="comma-separated scenario names or files")
     b.add_argument("--modes", default="reactive", help=f"comma-separated modes, any of {','.join(MODES)}")
-    b.add_argument("--seeds", type=count, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
+    b.add_argument("--seeds", type=seed_count, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
     b.add_argument("--out", required=True, help="the batch dataset's directory (a batch into it again does only what is missing)")
     b.add_argument("--jobs", type=count, default=2, help="worker processes (one libsumo each)")
     b.add_argument("--force", action="store_true", help="redo runs that are already done")
@@ -149,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ex.add_argument("scenario", help="scenario file or name (coop-sim list scenarios)")
     ex.add_argument("--out", required=True, help="output directory")
-    ex.add_argument("--seed", type=int, default=None, help=SEED_HELP)
+    ex.add_argument("--seed", type=seed_number, default=None, help=SEED_HELP)
     ex.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     ex.set_defaults(func=cmd_export)
     rp = sub.add_parser("report", help="HTML report of a batch dataset (DATASET/report/index.html)")
@@ -174,11 +193,13 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("scenario", nargs="?", default="s2_sports_car", help="scenario file or name (coop-sim list scenarios)")
     sv.add_argument("--mode", choices=MODES, default="cooperative", help=MODE_HELP)
     sv.add_argument("--session", default="demo", help="Zenoh session name (key expressions coop/v1/<session>/...)")
-    sv.add_argument("--zenoh-port", type=port_number, default=7447, help="loopback port the service's Zenoh peer listens on")
+    sv.add_argument(
+        "--zenoh-port", type=listen_port, default=7447, help="loopback port the service's Zenoh peer listens on (0: a free one, printed)"
+    )
     sv.add_argument("--speed", type=float, default=1.0, help="simulation speed as a multiple of real time")
     sv.add_argument("--scene-hz", type=float, default=10.0, help="scene messages per second of simulation time")
     sv.add_argument("--repeat", action="store_true", help="start the scenario over when it ends (a demo)")
-    sv.add_argument("--seed", type=int, default=None, help=SEED_HELP)
+    sv.add_argument("--seed", type=seed_number, default=None, help=SEED_HELP)
     sv.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
     sv.add_argument("--out", default=None, help="write each run's result files to OUT/run=N/")
     sv.add_argument(
@@ -204,7 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Live, the pages' WebSockets need this process's secret: open the addresses it prints (?token=...); "
         "COOP_SIM_HMI_TOKEN sets the token (at least 16 letters, digits, - or _) instead of a fresh one.",
     )
-    h.add_argument("--port", type=port_number, default=8080, help="HTTP port of the page")
+    h.add_argument("--port", type=listen_port, default=8080, help="HTTP port of the page (0: a free one, printed)")
     h.add_argument("--host", default="127.0.0.1", help="address to bind (default: loopback only)")
     h.add_argument(
         "--replay",

@@ -23,7 +23,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from coop_sim.apps.runner import Outputs, RunSpec, execute
 
     outputs = Outputs(directory=Path(args.out), sumo=_sumo_outputs(args.sumo_output))
-    spec = RunSpec(args.scenario, args.mode, args.seed, tuple(args.set or ()), outputs, args.transport, args.zenoh_port)
+    spec = RunSpec(args.scenario, args.mode, args.seed, tuple(args.set or ()), outputs, args.transport, args.zenoh_port or None)
     summary = execute(spec).summary
     print(
         f"{args.scenario} [{args.mode}]: {summary['sim_time_s']:.1f} s simulated, peak decel "
@@ -154,10 +154,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def check_serve_args(args: argparse.Namespace) -> None:
     """The checks of ``coop-sim serve``'s numbers, before anything is imported or opened (the
     service's own constructors check them again)."""
+    from coop_sim.apps.serve import MAX_WAIT_S, SPEEDS
+
+    lo, hi = SPEEDS
     for name, value, ok, fix in (
-        ("--speed", args.speed, args.speed > 0, "a multiple of real time > 0, e.g. --speed 1"),
+        ("--speed", args.speed, lo <= args.speed <= hi, f"a multiple of real time from {lo:g} to {hi:g}, e.g. --speed 1"),
         ("--scene-hz", args.scene_hz, 1.0 <= args.scene_hz <= 50.0, "give 1-50"),
-        ("--wait", args.wait, args.wait >= 0, "seconds >= 0 (0 starts at once)"),
+        ("--wait", args.wait, 0 <= args.wait <= MAX_WAIT_S, f"seconds from 0 (start at once) to {MAX_WAIT_S:g}"),
         ("--clock-tolerance", args.clock_tolerance, args.clock_tolerance > 0, "seconds > 0, e.g. 0.5"),
     ):
         if not (math.isfinite(value) and ok):
@@ -185,7 +188,11 @@ def display_spec(spec: str | None):  # type: ignore[no-untyped-def]
 
 
 def cmd_hmi(args: argparse.Namespace) -> int:
+    from coop_sim.apps.headless import free_port
     from coop_sim.hmi.web import run
+
+    if args.port == 0:  # a free one: the addresses printed name it
+        args.port = free_port()
 
     return run(
         host=args.host, port=args.port, replay=Path(args.replay) if args.replay else None, session=args.session, zenoh_port=args.zenoh_port,

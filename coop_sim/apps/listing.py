@@ -8,10 +8,10 @@ files are given as files, so they are listed from the working directory's ``swee
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
+from coop_sim import toml_text
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.paths import displays_file, scenarios_dir, studies_dir
 
@@ -20,8 +20,8 @@ KINDS = ("scenarios", "displays", "sweeps", "studies")
 
 def _toml(path: Path) -> dict:
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        return toml_text.parse(path.read_bytes())
+    except (OSError, toml_text.TomlError) as exc:
         raise ScenarioError(f"{path}: not a readable TOML file ({exc})") from None
 
 

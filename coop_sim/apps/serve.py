@@ -8,7 +8,6 @@ bridge is offline). With ``--repeat`` it starts the scenario over when it ends (
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,12 @@ from coop_sim.scenario import loader
 from coop_sim.transport.bus import ServiceBus
 from coop_sim.world.road import Corridor
 
+#: The speeds the pacer holds steps for, as multiples of real time: slower, a 0.1 s step would be a
+#: sleep of minutes (1e-300 overflowed the sleep); faster, the pacing has no effect left.
+SPEEDS = (0.01, 1000.0)
+#: The longest wait for the bridge and an HMI page at the start, s.
+MAX_WAIT_S = 3600.0
+
 
 class WallClockPacer:
     """Loop observer that holds each step until its simulation time is due on the wall clock
@@ -31,8 +36,8 @@ class WallClockPacer:
     simulation never races to catch up."""
 
     def __init__(self, speed: float = 1.0) -> None:
-        if not (math.isfinite(speed) and speed > 0):
-            raise ValueError(f"--speed must be a number > 0 (got {speed})")
+        if not SPEEDS[0] <= speed <= SPEEDS[1]:  # NaN too
+            raise ValueError(f"--speed must be a number from {SPEEDS[0]:g} to {SPEEDS[1]:g} (got {speed})")
         self.speed = speed
         self._t0_wall = 0.0
         self._t0_sim = 0.0
@@ -120,13 +125,13 @@ def serve(
         from coop_sim.study.lsl_outlet import LslOutlets
 
         extra = (LslOutlets(session, sc.step_length_s),)
-    bus = ZenohServiceBus(session, zenoh_port, zenoh_config)
+    bus = ZenohServiceBus(session, zenoh_port or None, zenoh_config)  # 0: a free port (printed)
     try:  # from here on the session is closed whatever happens
         source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == "cooperative" else None
         online = source.online if source is not None else (lambda: None)
         publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
         print(
-            f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tls/127.0.0.1:{zenoh_port}, "
+            f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tls/127.0.0.1:{bus.port}, "
             f"scenes at {scene_hz:g} Hz" + (", repeating" if repeat else ""),
             flush=True,
         )

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import itertools
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,9 +37,10 @@ import numpy as np
 import tomli_w
 from scipy.stats import qmc
 
+from coop_sim import toml_text
 from coop_sim.apps.pool import Pool
 from coop_sim.apps.runner import Outputs, RunSpec, param_applies
-from coop_sim.contracts.columns import MODES, PARAM_PREFIX
+from coop_sim.contracts.columns import MAX_SEED, MODES, PARAM_PREFIX
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.results.run_files import param_column
 from coop_sim.scenario import loader
@@ -81,9 +81,9 @@ def latin_hypercube(ranges: list[tuple[float, float]], samples: int, seed: int) 
 def load_sweep(path: Path) -> Sweep:
     """Read and check a sweep file (every error names the file and the key)."""
     try:
-        raw = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(f"{path}: {exc}") from exc
+        raw = toml_text.parse(path.read_bytes())
+    except (OSError, toml_text.TomlError) as exc:
+        raise ScenarioError(f"{path}: not a readable TOML sweep file ({exc})") from None
     unknown = set(raw) - _KEYS
     if unknown:
         raise ScenarioError(f"{path}: unknown keys {sorted(unknown)}; a sweep file has {sorted(_KEYS)}")
@@ -103,10 +103,12 @@ def load_sweep(path: Path) -> Sweep:
     seeds_raw = raw.get("seeds", 1)
     if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool) and seeds_raw >= 1:
         seeds = tuple(range(seeds_raw))
-    elif isinstance(seeds_raw, list) and seeds_raw and all(isinstance(s, int) and s >= 0 for s in seeds_raw):
+    elif isinstance(seeds_raw, list) and seeds_raw and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds_raw):
         seeds = tuple(seeds_raw)
     else:
         raise ScenarioError(f"{path}: seeds = N (seeds 0..N-1, N >= 1) or a list of seeds >= 0, not {seeds_raw!r}")
+    if max(seeds) > MAX_SEED:
+        raise ScenarioError(f"{path}: seeds go up to {max(seeds)}, beyond SUMO's seeds (a 32-bit integer); keep them within 0..{MAX_SEED}")
     fixed = tuple(f"{k}={_toml_value(v, f'{path}: set.{k}')}" for k, v in _flatten(raw.get("set", {}), path))
     axes_raw = raw.get("axes", {})
     if not isinstance(axes_raw, dict) or not axes_raw:

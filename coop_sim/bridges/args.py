@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import signal
 import sys
 from collections.abc import Callable, Iterator
@@ -20,7 +21,7 @@ DEFAULT_PORT = 7447
 
 
 def port_number(text: str) -> int:
-    """A TCP port argument (1..65535)."""
+    """A TCP port to connect to (1..65535)."""
     try:
         port = int(text)
     except ValueError:
@@ -28,6 +29,33 @@ def port_number(text: str) -> int:
     if not 1 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port: give 1..65535")
     return port
+
+
+def listen_port(text: str) -> int:
+    """A TCP port to listen on (0..65535; 0: a free one, which the program prints)."""
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port: give 1..65535, or 0 for a free one")
+    return port
+
+
+def seconds(lo: float, hi: float) -> Callable[[str], float]:
+    """A duration argument in seconds, ``lo < s <= hi`` (a timeout: NaN, an infinity or a
+    negative one waited for ever, or raised in the middle of a wait)."""
+
+    def parse(text: str) -> float:
+        try:
+            s = float(text)
+        except ValueError:
+            s = math.nan
+        if not lo < s <= hi:  # NaN too
+            raise argparse.ArgumentTypeError(f"{text!r}: give seconds > {lo:g} and at most {hi:g}")
+        return s
+
+    return parse
 
 
 class BridgeParser(argparse.ArgumentParser):
@@ -68,6 +96,20 @@ def check_names(args: argparse.Namespace) -> str | None:
             raise ValueError(f"bridge name {args.name[:20]!r}...: at most 64 characters")
         check_session_name(args.name)
     except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def credentials_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the bridge's own credentials file (None: it loads). Read at start, so a
+    damaged file is named at once, not after the streams are found, nor seen by the service as a
+    bridge that never appears; on loopback this machine's set is made at first use."""
+    from coop_sim.contracts.errors import CoopSimError
+    from coop_sim.transport import credentials
+
+    try:
+        credentials.load("bridge", create=args.zenoh_config is None)
+    except CoopSimError as exc:
         return str(exc)
     return None
 

@@ -30,7 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from coop_sim.bridges.args import bridge_bus, check_names, fail, parser, stop_flag
+from coop_sim.bridges.args import bridge_bus, check_names, credentials_problem, fail, parser, seconds, stop_flag
 from coop_sim.contracts.errors import CoopSimError
 from coop_sim.human.clocks import OneWayOffset
 from coop_sim.human.display import Display, load_display
@@ -59,9 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = parser(PROG, __doc__, "lsl")
     ap.add_argument("--mapping", type=Path, default=None, help="the streams' mapping file (default: gaze/lsl/coop_sim.toml)")
     ap.add_argument("--display", default=None, help="the display set-up of services/displays.toml (default: the paper's three panels)")
-    ap.add_argument("--resolve-timeout", type=float, default=30.0, help="how long to look for each stream, s (default %(default)s)")
+    ap.add_argument(
+        "--resolve-timeout", type=seconds(0, 3600), default=30.0, help="how long to look for each stream, s (default %(default)s)"
+    )
     args = ap.parse_args(argv)
-    if (problem := check_names(args)) is not None:
+    if (problem := check_names(args) or credentials_problem(args)) is not None:
         return fail(PROG, problem)
     try:
         mapping = load_mapping(args.mapping or default_mapping())

@@ -17,7 +17,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from coop_sim.bridges.args import bridge_bus, check_names, fail, parser, stop_flag
+from coop_sim.bridges.args import bridge_bus, check_names, fail, parser, seconds, stop_flag
 from coop_sim.contracts.errors import CoopSimError, SessionError
 from coop_sim.human.replay_bridge import replay
 from coop_sim.human.session import read_session
@@ -33,13 +33,13 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--live", action="store_true", help="never sync; start over when the service's clock goes back")
     ap.add_argument(
         "--idle-timeout",
-        type=float,
+        type=seconds(0, 86400),
         default=60.0,
         help="lockstep: exit after this long without a clock, s (longer than the service's waits; default %(default)s)",
     )
     ap.add_argument(
         "--start-timeout",
-        type=float,
+        type=seconds(0, 86400),
         default=300.0,
         help="lockstep: exit if no first clock comes within this long, s (default %(default)s)",
     )

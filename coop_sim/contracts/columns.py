@@ -19,6 +19,8 @@ RUN_TABLES = ("summary", "ego", "vehicles", "events")
 #: The hive partition keys of a batch's datasets, outermost first (values in the paths only, so
 #: every reader infers one type: scenario and mode strings, seed an integer).
 PARTITION_COLUMNS = ("scenario", "mode", "seed")
+#: The largest seed: a run's seed is SUMO's ``--seed``, a 32-bit signed integer.
+MAX_SEED = 2**31 - 1
 #: A batch's combined summary (beside the table folders, never inside one).
 COMBINED_SUMMARY = "runs.parquet"
 #: Summary columns of a run's variant parameters: ``param_`` + the scenario path with dots as

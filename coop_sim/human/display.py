@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import functools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from coop_sim import toml_text
 from coop_sim.contracts.errors import DisplayError
 
 INCH_M = 0.0254
@@ -231,10 +231,10 @@ def load_display(spec: str | None = None, file: Path | None = None) -> Display:
         file, name = Path(path_text + ".toml"), name.removeprefix(":") or None
     file = file or displays_file()
     try:
-        tables = tomllib.loads(file.read_text(encoding="utf-8"))
+        tables = toml_text.parse(file.read_bytes())
     except FileNotFoundError:
         raise DisplayError(f"{file}: no such display file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, toml_text.TomlError) as exc:
         raise DisplayError(f"{file}: not a TOML display file ({exc})") from None
     if name is None:
         if len(tables) != 1:

@@ -26,12 +26,12 @@ as NaN, or out-of-range points) needs none.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from coop_sim import toml_text
 from coop_sim.contracts.errors import ConfigError
 from coop_sim.contracts.wire import BUTTON_SCHEMA, GAZE_SCHEMA
 from coop_sim.human.display import Display
@@ -111,10 +111,10 @@ class LslMapping:
 def load_mapping(path: Path) -> LslMapping:
     """The mapping file at ``path``, checked (a bad one: :class:`ConfigError` naming the field)."""
     try:
-        t = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        t = toml_text.parse(Path(path).read_bytes())
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such LSL mapping file (see the examples in gaze/lsl/)") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, toml_text.TomlError) as exc:
         raise ConfigError(f"{path}: not a TOML mapping file ({exc})") from None
     return _Reader(str(path), t).mapping()
 

@@ -12,10 +12,11 @@ import copy
 import dataclasses
 import hashlib
 import json
-import tomllib
 from pathlib import Path
 from typing import Any
 
+from coop_sim import toml_text
+from coop_sim.contracts.columns import MAX_SEED
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
@@ -74,9 +75,9 @@ def load(
     text = path.read_bytes()
     origin = str(path)
     try:
-        raw = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{origin}: not valid TOML: {exc}; fix the syntax at the position given") from exc
+        raw = toml_text.parse(text)
+    except toml_text.TomlError as exc:
+        raise ScenarioError(f"{origin}: not valid TOML ({exc})") from None
     return from_dict(raw, origin=origin, seed=seed, overrides=overrides, file_sha256=hashlib.sha256(text).hexdigest())
 
 
@@ -90,10 +91,12 @@ def from_dict(
 ) -> Scenario:
     raw = copy.deepcopy(raw_in)
     top = Table(raw, "", origin)
-    file_seed = top.integer("seed", 0, lo=0, hi=2**31 - 1)
+    file_seed = top.integer("seed", 0, lo=0, hi=MAX_SEED)
     run_seed = file_seed if seed is None else seed
     if run_seed < 0:
         raise ScenarioError(f"{origin}: seed {run_seed} is negative; use 0 (nominal) or a positive seed")
+    if run_seed > MAX_SEED:
+        raise ScenarioError(f"{origin}: seed {run_seed} is beyond SUMO's seeds (a 32-bit integer); use 0 (nominal) to {MAX_SEED}")
     variant_values = sample_variant(raw, run_seed, origin)
     for vpath, value in variant_values.items():
         set_path(raw, vpath, value, f"{origin} (variants.{vpath})")

@@ -8,10 +8,10 @@ files, and the questionnaires named are read from the study's ``questionnaire_di
 from __future__ import annotations
 
 import hashlib
-import tomllib
 from pathlib import Path
 from typing import Any
 
+from coop_sim import toml_text
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.scenario import loader as scenario_loader
 from coop_sim.scenario.toml_table import Table
@@ -166,8 +166,8 @@ def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
     origin = str(path)
     text = path.read_bytes()
     try:
-        data = tomllib.loads(text.decode())
-    except tomllib.TOMLDecodeError as exc:
+        data = toml_text.parse(text)
+    except toml_text.TomlError as exc:
         raise ScenarioError(f"{origin}: not valid TOML ({exc})") from None
     t = Table(data, "", origin)
     qdir = path.parent / t.string("questionnaire_dir", "questionnaires")

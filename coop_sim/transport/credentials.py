@@ -201,10 +201,42 @@ def parse(text: str, origin: str, role: str | None = None) -> RoleCredentials:
     bad = [k for k in ("password", *_PEMS) if not isinstance(data.get(k), str) or not data[k]]
     if bad or len(data["password"]) < 16 or not all(data[k].startswith("-----BEGIN ") for k in _PEMS):
         raise CredentialsError(f"{origin}: {', '.join(bad) or 'a password of 16+ characters and PEM blocks'} missing or damaged; {fix}")
+    if (damage := _damage(data)) is not None:
+        raise CredentialsError(f"{origin}: {damage}; {fix}")
     users = data.get("users") or {}
     if data["role"] == SERVER_ROLE and set(users) != set(ROLES) - {SERVER_ROLE}:
         raise CredentialsError(f"{origin}: the service's file must hold the passwords of {', '.join(ROLES[1:])} (users); {fix}")
     return RoleCredentials(role=data["role"], password=data["password"], users=dict(users), **{k: data[k] for k in _PEMS})
+
+
+def _damage(data: dict[str, Any]) -> str | None:
+    """What is wrong with a role file's certificates and key (None: they parse, the key is the
+    certificate's, and the authority issued it). Checked when a process loads its file, so that a
+    damaged one is named at start, not seen later as a peer that never connects (TLS fails quietly)."""
+    from cryptography import x509
+    from cryptography.exceptions import InvalidSignature
+    from cryptography.hazmat.primitives import serialization
+
+    try:
+        ca = x509.load_pem_x509_certificate(data["ca_pem"].encode())
+    except ValueError as exc:
+        return f"ca_pem (the authority's certificate) is damaged ({exc})"
+    try:
+        cert = x509.load_pem_x509_certificate(data["cert_pem"].encode())
+    except ValueError as exc:
+        return f"cert_pem (the {data['role']}'s certificate) is damaged ({exc})"
+    try:
+        key = serialization.load_pem_private_key(data["key_pem"].encode(), password=None)
+    except (ValueError, TypeError) as exc:
+        return f"key_pem (the {data['role']}'s private key) is damaged ({exc})"
+    raw = serialization.Encoding.DER, serialization.PublicFormat.SubjectPublicKeyInfo
+    if key.public_key().public_bytes(*raw) != cert.public_key().public_bytes(*raw):
+        return "key_pem is not the key of cert_pem"
+    try:
+        cert.verify_directly_issued_by(ca)
+    except (ValueError, TypeError, InvalidSignature) as exc:
+        return f"cert_pem was not issued by ca_pem ({type(exc).__name__}: {exc})"
+    return None
 
 
 def load(role: str, directory: Path | None = None, *, create: bool = True) -> RoleCredentials:

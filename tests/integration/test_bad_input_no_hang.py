@@ -37,6 +37,10 @@ def test_a_truck_faster_than_its_type_is_one_line(tmp_path) -> None:
         (["--wait", "-1"], "--wait -1"),
         (["--wait", "inf"], "--wait inf"),
         (["--clock-tolerance", "0"], "--clock-tolerance 0"),
+        (["--speed", "1e-300"], "--speed 1e-300: a multiple of real time from 0.01 to 1000"),
+        (["--speed", "1e300"], "--speed 1e+300"),
+        (["--wait", "1e300"], "--wait 1e+300: seconds from 0 (start at once) to 3600"),
+        (["--seed", "1000000000000000000000000000000"], "--seed: '1000000000000000000000000000000'"),
     ],
 )
 def test_serve_with_numbers_that_cannot_work_exits_at_once(args: list[str], must: str) -> None:
@@ -51,7 +55,7 @@ def test_the_service_refuses_its_speed_before_it_opens_a_session() -> None:
         f"serve('s2_sports_car', 'cooperative', session='nohang', zenoh_port={headless.free_port()}, speed=0.0)\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=30)
-    assert done.returncode == 1 and "ValueError: --speed must be a number > 0" in done.stderr, done.stderr
+    assert done.returncode == 1 and "ValueError: --speed must be a number from 0.01 to 1000" in done.stderr, done.stderr
 
 
 def test_the_hmi_missing_the_bridge_files_exits_with_one_line(tmp_path) -> None:

@@ -109,7 +109,7 @@ def test_a_malformed_session_file_for_the_bridge(kind: str, tmp_path: Path) -> N
         (["run", "s2_sports_car", "--out", "x", "--set", "seed=-3"], "use --seed N instead"),
         (["run", "s2_sports_car", "--out", "x", "--set", "background.speed_range_mps=[true, 30]"], "background.speed_range_mps"),
         (["batch", "--seeds", "-1", "--out", "x"], "--seeds: '-1': give a whole number >= 1"),
-        (["run", "s2_sports_car", "--out", "x", "--seed", "-2"], "seed -2 is negative"),
+        (["run", "s2_sports_car", "--out", "x", "--seed", "-2"], "--seed: '-2': give 0 (the nominal scenario) to 2147483647"),
     ],
 )
 def test_values_that_were_silently_ignored(args: list[str], must: str, tmp_path) -> None:
@@ -131,3 +131,54 @@ def test_the_study_console_with_lsl_without_pylsl_refuses_to_start(tmp_path) -> 
            "--port", str(headless.free_port())]  # fmt: skip
     line = one_clear_line(cmd, timeout_s=60)
     assert line == "coop-sim: error: pylsl is not installed: pip install 'coop-sim[lsl]'", line
+
+
+@pytest.fixture
+def damaged_bridge_file(tmp_path) -> tuple[dict[str, str], Path]:
+    """A credentials folder whose bridge file's certificate is cut in half (as a bad copy leaves it)."""
+    import json
+    import os
+
+    from coop_sim.transport import credentials
+
+    folder = tmp_path / "zenoh"
+    credentials.make(folder)
+    path = credentials.role_file("bridge", folder)
+    data = json.loads(path.read_text())
+    cert = data["cert_pem"]
+    data["cert_pem"] = cert[: len(cert) // 2] + "\n-----END CERTIFICATE-----\n"
+    path.write_text(json.dumps(data))
+    return {**os.environ, credentials.ENV_DIR: str(folder)}, path
+
+
+@pytest.mark.parametrize("bridge", ["replay", "lsl"])
+def test_a_bridge_with_a_damaged_certificate_names_its_file_at_start(bridge: str, damaged_bridge_file) -> None:
+    """Not "no eye-tracker bridge appeared" from the service 20 s later: the bridge itself, at once
+    (the LSL bridge before it looks for its streams)."""
+    env, path = damaged_bridge_file
+    args = [str(REPO / "gaze" / "s2_sports_car.gaze.jsonl")] if bridge == "replay" else ["--resolve-timeout", "60"]
+    cmd = [*CLI, "bridge", bridge, *args, "--session", "x", "--port", str(headless.free_port())]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=20, env=env, stdin=subprocess.DEVNULL)
+    lines = [ln for ln in done.stderr.splitlines() if ln.strip() and "INFO|" not in ln]
+    assert done.returncode == 2 and "Traceback" not in done.stderr and len(lines) == 1, done.stderr
+    assert f"{path}: cert_pem (the bridge's certificate) is damaged" in lines[0] and "credentials export" in lines[0], lines[0]
+
+
+def test_port_0_is_a_free_port_and_the_program_prints_it(tmp_path) -> None:
+    """``serve --zenoh-port 0`` and ``hmi --port 0`` listen on a free port and print the one they got."""
+    import re
+
+    from tests.helpers import Process
+
+    done = subprocess.run([*CLI, "serve", "--zenoh-port", "0", "--wait", "0", "--mode", "automated", "--set", "duration_s=0.5"],
+                          capture_output=True, text=True, cwd=REPO, timeout=60, stdin=subprocess.DEVNULL)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    port = int(re.search(r"on tls/127\.0\.0\.1:(\d+)", done.stdout).group(1))  # type: ignore[union-attr]
+    assert 0 < port <= 65535, done.stdout
+    run = tmp_path / "run"
+    subprocess.run([*CLI, "run", "s1_truck_overtake", "--set", "duration_s=1", "--out", str(run)], cwd=REPO, timeout=60, check=True)
+    with Process(*CLI[1:], "hmi", "--port", "0", "--replay", str(run), log=tmp_path / "hmi.log") as hmi:
+        out = hmi.wait_for_output("HMI: http://127.0.0.1:", 30)
+        port = int(re.search(r"HMI: http://127\.0\.0\.1:(\d+)/", out).group(1))  # type: ignore[union-attr]
+        headless.wait_http(f"http://127.0.0.1:{port}/", 20)
+    assert port > 0

@@ -74,3 +74,63 @@ def test_user_folders_follow_xdg(monkeypatch, tmp_path) -> None:
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
     monkeypatch.setenv("XDG_CONFIG_HOME", "relative/ignored")  # the spec: a relative path is ignored
     assert user_data_dir() == tmp_path / "data/coop-sim" and user_config_dir() == tmp_path / ".config/coop-sim"
+
+
+DEEP = "a = " + "[" * 50_000 + "]" * 50_000 + "\n"
+NOT_UTF8 = b'name = "x"\n\xff\xfe = 1\n'
+
+#: Bad command lines, each refused before anything opens: (arguments, what the one line must say).
+#: ``{deep}`` and ``{latin1}``: a TOML file nested 50,000 deep, one that is not UTF-8.
+BAD_LINES = [
+    (["serve", "--speed", "1e-300"], "serve --speed 1e-300: a multiple of real time from 0.01 to 1000"),
+    (["serve", "--speed", "1e300"], "serve --speed 1e+300"),
+    (["serve", "--wait", "1e300"], "serve --wait 1e+300: seconds from 0 (start at once) to 3600"),
+    (["serve", "--seed", "1000000000000000000000000000000"], "to 2147483647 (SUMO's seed is a 32-bit integer)"),
+    (["serve", "--seed", "2147483648"], "'2147483648': give 0 (the nominal scenario) to 2147483647"),
+    (["run", "s1_truck_overtake", "--out", "x", "--seed", "-1"], "--seed: '-1': give 0 (the nominal scenario)"),
+    (["export-sumocfg", "s1_truck_overtake", "--out", "x", "--seed", "1e3"], "--seed: '1e3'"),
+    (["batch", "--out", "x", "--seeds", "2147483649"], "--seeds: '2147483649': give 1 to 2147483648"),
+    (["serve", "--zenoh-port", "-1"], "'-1' is not a TCP port: give 1..65535, or 0 for a free one"),
+    (["serve", "--zenoh-port", "70000"], "'70000' is not a TCP port"),
+    (["run", "s1_truck_overtake", "--out", "x", "--zenoh-port", "65536"], "'65536' is not a TCP port"),
+    (["hmi", "--port", "-1"], "--port: '-1' is not a TCP port"),
+    (["hmi", "--zenoh-port", "0"], "--zenoh-port: '0' is not a TCP port: give 1..65535"),
+    (["bridge", "replay", "f", "--session", "s", "--port", "0"], "--port: '0' is not a TCP port: give 1..65535"),
+    (["bridge", "replay", "f", "--session", "s", "--idle-timeout", "nan"], "--idle-timeout: 'nan': give seconds > 0 and at most 86400"),
+    (["bridge", "replay", "f", "--session", "s", "--start-timeout", "-1"], "--start-timeout: '-1'"),
+    (["bridge", "lsl", "--session", "s", "--resolve-timeout", "inf"], "--resolve-timeout: 'inf': give seconds > 0 and at most 3600"),
+    (["sweep", "{deep}", "--out", "x"], "{deep}: not a readable TOML sweep file (arrays or tables nested too deep to read"),
+    (["sweep", "{latin1}", "--out", "x"], "{latin1}: not a readable TOML sweep file (not UTF-8 text"),
+    (["study", "check", "{deep}"], "{deep}: not valid TOML (arrays or tables nested too deep to read"),
+    (["study", "check", "{latin1}"], "{latin1}: not valid TOML (not UTF-8 text"),
+    (["bridge", "lsl", "--session", "s", "--mapping", "{deep}"], "{deep}: not a TOML mapping file (arrays or tables nested too deep"),
+    (["bridge", "lsl", "--session", "s", "--mapping", "{latin1}"], "{latin1}: not a TOML mapping file (not UTF-8 text"),
+    (["hmi", "--display", "{deep}", "--replay", "x"], "{deep}: not a TOML display file (arrays or tables nested too deep"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("argv", "must"), BAD_LINES, ids=[" ".join(a) for a, _ in BAD_LINES])
+def test_a_bad_command_line_is_one_line_naming_the_argument_or_file(argv: list[str], must: str, tmp_path, capsys) -> None:
+    deep, latin1 = tmp_path / "deep.toml", tmp_path / "latin1.toml"
+    deep.write_text(DEEP)
+    latin1.write_bytes(NOT_UTF8)
+    argv = [a.format(deep=deep, latin1=latin1) for a in argv]
+    try:
+        code = cli.main(argv)
+    except SystemExit as exc:  # the parser's refusal
+        code = exc.code
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip() and "INFO|" not in ln]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert must.format(deep=deep, latin1=latin1) in lines[0], lines[0]
+
+
+def test_a_scenario_seed_beyond_sumo_s_is_refused_by_the_loader() -> None:
+    from coop_sim.contracts.errors import ScenarioError
+    from coop_sim.scenario import loader
+
+    with pytest.raises(
+        ScenarioError, match=r"seed 2147483648 is beyond SUMO's seeds \(a 32-bit integer\); use 0 \(nominal\) to 2147483647"
+    ):
+        loader.load("s1_truck_overtake", seed=2**31)
+    assert loader.load("s1_truck_overtake", seed=2**31 - 1).seed == 2**31 - 1
