@@ -42,13 +42,28 @@ class LeastRiskLimits:
     rounded down; SUMO's SSM device uses 3 m/s^2)."""
 
 
+def full_braking(v0_mps: float, a0_mps2: float, t_s: float, limits: LeastRiskLimits) -> tuple[float, float]:
+    """(distance travelled, speed) after ``t_s`` braking at the physical limit from acceleration
+    ``a0_mps2`` (reached at ``limits.jerk_mps3``), never rolling backwards."""
+    v, a, j, b = max(v0_mps, 0.0), min(a0_mps2, 0.0), limits.jerk_mps3, limits.decel_mps2
+    ramp = min((a + b) / j, t_s)
+    v_ramp = v + a * ramp - 0.5 * j * ramp**2
+    if v_ramp <= 0.0:  # stops during the ramp: bounded by the distance at constant a0 braking
+        return v * v / (2.0 * max(-a, b)), 0.0
+    s = v * ramp + 0.5 * a * ramp**2 - j * ramp**3 / 6.0
+    stop = min(t_s - ramp, v_ramp / b)
+    return s + v_ramp * stop - 0.5 * b * stop**2, v_ramp - b * stop
+
+
 def relaxed_bounds(upper_m: np.ndarray, violation_now_m: float) -> np.ndarray:
-    """A branch's safety bound for the least-risk problem: the violation there is now (a vehicle
-    that cut in too close) is allowed until the horizon's last knot, where the true bound holds
-    again: the violation may not grow, and it must be gone. Unchanged where nothing is violated."""
-    if not violation_now_m > 0.0:
-        return upper_m
-    out = upper_m + violation_now_m
+    """A branch's safety bound for the least-risk problem: the violation ``violation_now_m`` (what
+    there is now, or what braking at the limit leaves at the first knot: a vehicle that cut in too
+    close) is allowed until the horizon's last knot, where the true bound holds again: the
+    violation may not grow, and it must be gone."""
+    out = upper_m + max(violation_now_m, 0.0)
+    # the first knot is held by the ones after it: the knots' piecewise-linear acceleration cannot
+    # brake as fast as the limit does within the first interval
+    out[0] = np.inf
     out[-1] = upper_m[-1]
     return out
 

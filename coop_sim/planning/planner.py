@@ -22,7 +22,7 @@ import numpy as np
 from coop_sim.perception.tracker import Track
 from coop_sim.planning.inputs import EgoState, PlannerConfig
 from coop_sim.planning.lateral import Candidate, LateralPlan, candidates, evasive_candidates
-from coop_sim.planning.least_risk import braking_need, relaxed_bounds
+from coop_sim.planning.least_risk import braking_need, full_braking, relaxed_bounds
 from coop_sim.planning.occupancy import Occupancy
 from coop_sim.planning.qp import QPInstance, QPLimits, QPTemplate, TreeInstance, TreeTemplate, build, build_tree, consistent_initial_accel
 from coop_sim.planning.selection import FAILED_COST, CandidateResult, select_behaviour
@@ -181,14 +181,26 @@ class Planner:
         solve_ms = 0.0
         results = []
         v0 = max(ego.v_mps, 0.0)
+        times_first = self.templates[False].times()[1]
         for cand in options:
             behaviour = cand.lateral.behaviour
             branches = self._branches(prediction, behaviour, occ)
             bounds = [occ.bounds(cand.lateral, comp, ego.t_s, crossing) for _, comp, crossing in branches]
-            if now is not None:  # the least-risk problem: no closer than now, safe by the horizon's end
+            if now is not None:
+                # the least-risk problem: no closer than now, or than braking at the limit leaves at
+                # the first knot (a vehicle cutting in close), and safe by the horizon's end
                 front = ego.s_m + self.limits.t_safe_s * v0
+                t1 = float(times_first)
+                ds, v1 = full_braking(v0, ego.a_mps2, t1, cfg.least_risk)
+                front1 = ego.s_m + ds + self.limits.t_safe_s * v1
                 bounds = [
-                    (relaxed_bounds(u, front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0])), c, lo)
+                    (
+                        relaxed_bounds(
+                            u, max(front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0]), front1 - float(u[0]))
+                        ),
+                        c,
+                        lo,
+                    )
                     for (u, c, lo), (_, comp, crossing) in zip(bounds, branches, strict=True)
                 ]
             tpl = templates[any(bool(np.isfinite(lower).any()) for _, _, lower in bounds)]

@@ -12,16 +12,19 @@ from coop_sim.planning.least_risk import braking_need, relaxed_bounds
 TIMES = 0.5 * np.arange(1, 17)
 
 
-def test_nothing_violated_now_leaves_the_bound_as_it_is() -> None:
+def test_nothing_violated_now_leaves_the_bound_as_it_is_after_the_first_knot() -> None:
     upper = 50.0 + 20.0 * TIMES
-    assert relaxed_bounds(upper, 0.0) is upper
-    assert relaxed_bounds(upper, -3.0) is upper
+    for now in (0.0, -3.0):
+        out = relaxed_bounds(upper, now)
+        assert out[0] == np.inf
+        np.testing.assert_array_equal(out[1:], upper[1:])
 
 
 def test_a_violation_now_is_allowed_until_the_last_knot_where_the_true_bound_holds() -> None:
     upper = 5.0 + 32.0 * TIMES
     out = relaxed_bounds(upper, 4.0)
-    np.testing.assert_allclose(out[:-1], upper[:-1] + 4.0)
+    assert out[0] == np.inf, "the first knot is held by the ones after it"
+    np.testing.assert_allclose(out[1:-1], upper[1:-1] + 4.0)
     assert out[-1] == upper[-1]
     assert upper[0] == 5.0 + 16.0, "the input is not changed"
 
