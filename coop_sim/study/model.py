@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from coop_sim.contracts.errors import ScenarioError
 from coop_sim.human.participant import STYLES as DRIVER_STYLES
 from coop_sim.study.questionnaires import Questionnaire
 
@@ -84,7 +85,11 @@ class Study:
     responses: ResponseModel
 
     def questionnaire(self, name: str) -> Questionnaire:
-        return next(q for q in self.questionnaires if q.name == name)
+        for q in self.questionnaires:
+            if q.name == name:
+                return q
+        names = ", ".join(q.name for q in self.questionnaires) or "none"
+        raise ScenarioError(f"questionnaire {name!r}: study {self.name!r} uses {names}")
 
     def instruction(self, key: str) -> str:
         return dict(self.instructions).get(key, "")

@@ -89,6 +89,7 @@ class Session:
 
     def begin(self, number: int) -> Drive:
         """Mark drive ``number`` running (a repeat clears what it left)."""
+        drive = self.drive(number)
         state = self.states[number]
         if any(s.status == "running" for s in self.states.values()):
             raise ScenarioError(f"participant {self.code}: a drive is running; abort it first")
@@ -97,7 +98,7 @@ class Session:
         state.status, state.attempts, state.error, state.answered = "running", state.attempts + 1, "", []
         state.started_unix_s, state.ended_unix_s = time.time(), None
         self.save()
-        return self.drive(number)
+        return drive
 
     def end(self, number: int, status: str, error: str = "") -> None:
         state = self.states[number]
@@ -112,16 +113,22 @@ class Session:
         return entry
 
     def answer(self, number: int, questionnaire: str, positions: dict[int, int]) -> None:
-        """Store the answers to one questionnaire after drive ``number`` (raw positions, scores beside)."""
+        """Store the answers to one questionnaire after drive ``number`` (raw positions, scores beside).
+        Only after a drive that is done; answering the same questionnaire again replaces its answers."""
+        d = self.drive(number)
         q = self.study.questionnaire(questionnaire)
-        if questionnaire not in self.drive(number).questionnaires:
-            raise ScenarioError(
-                f"drive {number} has no questionnaire {questionnaire!r}; it has {', '.join(self.drive(number).questionnaires) or 'none'}"
-            )
-        missing = [i.number for i in q.items if i.number not in positions]
+        if questionnaire not in d.questionnaires:
+            raise ScenarioError(f"drive {number} has no questionnaire {questionnaire!r}; it has {', '.join(d.questionnaires) or 'none'}")
+        status = self.states[number].status
+        if status != "done":
+            raise ScenarioError(f"drive {number} is {status}: its questionnaires are answered once it is done")
+        items = {i.number for i in q.items}
+        extra = sorted(set(positions) - items)
+        if extra:
+            raise ScenarioError(f"{questionnaire}: no item {extra[0]}; its items are {min(items)}..{max(items)}")
+        missing = sorted(items - set(positions))
         if missing:
             raise ScenarioError(f"{questionnaire}: item {missing[0]} unanswered; answer every item")
-        d = self.drive(number)
         old = [r for r in dataset.rows(_read_file(self.layout.responses_path(self.code, number))) if r["questionnaire"] != questionnaire]
         new = [
             {"questionnaire": questionnaire, "item": n, "position": positions[n], "score": q.item_score(n, positions[n]),
@@ -129,7 +136,8 @@ class Session:
             for n in sorted(positions)
         ]  # fmt: skip
         dataset.write_responses(self.layout, self.code, number, old + new, self.study.file_sha256)
-        self.states[number].answered.append(questionnaire)
+        if questionnaire not in self.states[number].answered:
+            self.states[number].answered.append(questionnaire)
         self.save()
 
     def save(self) -> None:

@@ -200,11 +200,18 @@ def test_a_session_reopened_marks_its_running_drive_interrupted_and_numbers_part
     assert again.number == 1 and again.states[1].status == "interrupted" and again.next_drive() == again.drive(1)
     assert session.open_session(study, layout, "P02").number == 2 and session.open_session(study, layout, "P02").order_group == 1
     again.begin(1)
+    with pytest.raises(ScenarioError, match="drive 1 is running: its questionnaires are answered once it is done"):
+        again.answer(1, "van_der_laan", {i: 3 for i in range(1, 10)})
     again.end(1, "done")
     again.answer(1, "van_der_laan", {i: 3 for i in range(1, 10)})
+    again.answer(1, "van_der_laan", {i: 2 for i in range(1, 10)})  # a re-submit replaces, recorded once
     assert session.open_session(study, layout, "P01").states[1].answered == ["van_der_laan"]
     with pytest.raises(ScenarioError, match="item 9 unanswered"):
         again.answer(1, "van_der_laan", {i: 3 for i in range(1, 9)})
+    with pytest.raises(ScenarioError, match=r"van_der_laan: no item 10; its items are 1\.\.9"):
+        again.answer(1, "van_der_laan", {i: 3 for i in range(1, 11)})
+    with pytest.raises(ScenarioError, match=f"questionnaire 'nasa_tlx': study {study.name!r} uses "):
+        again.answer(1, "nasa_tlx", {1: 3})
 
 
 def test_drive_overrides_reach_every_drive_but_the_practice_and_make_their_own_runs(tmp_path: Path) -> None:
