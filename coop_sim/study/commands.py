@@ -66,6 +66,26 @@ def cmd_report(args: argparse.Namespace, capture: Capture | None) -> int:
     return 0
 
 
+def _port(text: str, lo: int) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not lo <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a TCP port: give {lo}..65535" + (" (0: a free one)" if lo == 0 else ""))
+    return port
+
+
+def _listen_port(text: str) -> int:
+    """The console's HTTP port: 0..65535, 0 a free one (the console prints the one it got)."""
+    return _port(text, 0)
+
+
+def _zenoh_port(text: str) -> int:
+    """The drives' Zenoh port: 1..65535 (the HMI and the bridge are told it, so it cannot be a free one)."""
+    return _port(text, 1)
+
+
 def _size(text: str) -> tuple[int, int]:
     w, sep, h = text.lower().partition("x")
     if not sep or not w.isdigit() or not h.isdigit():
@@ -97,7 +117,7 @@ def add_parser(
     k.add_argument("study", help="a study file (studies/NAME.toml) or its name")
     k.add_argument("--out", required=True, help="the study dataset; the same command resumes a session")
     k.add_argument("--participant", default=None, help="open this participant's session at once (a pseudonymous code such as P07)")
-    k.add_argument("--port", type=int, default=8090, help="loopback HTTP port of the console")
+    k.add_argument("--port", type=_listen_port, default=8090, help="loopback HTTP port of the console (0: a free one, printed)")
     k.add_argument(
         "--runner",
         choices=("headless", "live"),  # coop_sim.study.live's runners (not imported here: it loads numpy)
@@ -105,7 +125,7 @@ def add_parser(
         help="live: each drive as coop-sim serve for the driver station; headless: as coop-sim run (a pilot)",
     )
     k.add_argument("--session", default="study", help="live: the Zenoh session name the HMI and the bridge use")
-    k.add_argument("--zenoh-port", type=int, default=7447, help="live: the co-simulation's Zenoh port")
+    k.add_argument("--zenoh-port", type=_zenoh_port, default=7447, help="live: the co-simulation's Zenoh port")
     k.add_argument("--display", default=None, help="live: the display set-up (services/displays.toml)")
     k.add_argument("--lsl", action="store_true", help="live: the drives publish their events and the ego's state on LSL (for LabRecorder)")
     k.set_defaults(func=cmd_console)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -272,12 +273,17 @@ def make_app(console: Console) -> web.Application:
 
 
 def serve_console(console: Console, port: int, participant: str | None = None) -> int:
+    """Serve on loopback ``port`` (0: a free one); the addresses printed are those of the port bound."""
     if participant:
         console.open(participant)
-    base = f"http://127.0.0.1:{port}"
+    try:
+        sock = socket.create_server(("127.0.0.1", port))
+    except OSError as exc:
+        raise CoopSimError(f"--port {port}: {exc.strerror or exc}; give another port (0: a free one)") from None
+    base = f"http://127.0.0.1:{sock.getsockname()[1]}"
     print(
         f"study console: {base}/ (experimenter), participant's page: {base}/participant  (Ctrl-C stops; the same command resumes)",
         flush=True,
     )
-    web.run_app(make_app(console), host="127.0.0.1", port=port, print=None, handle_signals=True)
+    web.run_app(make_app(console), sock=sock, print=None, handle_signals=True)
     return 0
