@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
 import socket
 from pathlib import Path
 from typing import Any
@@ -175,20 +176,97 @@ class Console:
 def _guard(request: web.Request) -> None:
     host = (request.host or "").rsplit(":", 1)[0]
     if host not in LOOPBACK:
-        raise web.HTTPForbidden(text=f"host {request.host!r}: the console answers on loopback only")
+        raise _refuse(f"host {request.host!r}: the console answers on loopback only", web.HTTPForbidden)
     origin = request.headers.get("Origin")
     if request.method == "POST" and origin is not None and origin != f"{request.scheme}://{request.host}":
-        raise web.HTTPForbidden(text="a request from another site's page")
+        raise _refuse("a request from another site's page", web.HTTPForbidden)
+
+
+#: What a request body may be: at most this many bytes, objects and lists nested at most this deep
+#: (the answers are two deep); more is refused with a 4xx, never parsed into a 500.
+MAX_BODY_BYTES = 64 * 1024
+MAX_DEPTH = 4
+ITEM_KEY = re.compile(r"[0-9]{1,4}")
+
+
+def _refuse(text: str, status: type[web.HTTPClientError] = web.HTTPBadRequest) -> web.HTTPClientError:
+    """A refusal the pages show: ``{"error": text}``."""
+    return status(text=json.dumps({"error": text}), content_type="application/json")
+
+
+def _depth(value: Any) -> int:
+    """How deep objects and lists nest in a parsed JSON value (without recursion)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, dict | list):
+            deepest = max(deepest, d)
+            stack.extend((c, d + 1) for c in (v.values() if isinstance(v, dict) else v))
+    return deepest
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
 
 
 async def _json(request: web.Request) -> dict[str, Any]:
+    """The request's JSON object (an empty body is ``{}``), within the size and depth above."""
     try:
-        body = await request.json()
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise web.HTTPBadRequest(text="expected a JSON object") from None
+        raw = await request.read()
+    except web.HTTPRequestEntityTooLarge as exc:
+        error = json.dumps({"error": f"a request body of more than {MAX_BODY_BYTES // 1024} KiB"})
+        raise web.HTTPRequestEntityTooLarge(
+            MAX_BODY_BYTES, request.content_length or 0, text=error, content_type="application/json"
+        ) from exc
+    if not raw.strip():
+        return {}
+    try:
+        body = json.loads(raw.decode("utf-8"), parse_constant=_no_constant)
+    except RecursionError:
+        raise _refuse(f"a JSON body nested more than {MAX_DEPTH} deep") from None
+    except ValueError:  # not JSON, not UTF-8, NaN or Infinity, an integer of thousands of digits
+        raise _refuse("expected a JSON object (UTF-8)") from None
     if not isinstance(body, dict):
-        raise web.HTTPBadRequest(text="expected a JSON object")
+        raise _refuse("expected a JSON object")
+    if _depth(body) > MAX_DEPTH:
+        raise _refuse(f"a JSON body nested more than {MAX_DEPTH} deep")
     return body
+
+
+def _given(body: dict[str, Any], key: str) -> Any:
+    if key not in body:
+        raise _refuse(f"{key!r} missing")
+    return body[key]
+
+
+def _int(body: dict[str, Any], key: str) -> int:
+    """A whole number as JSON has it (``1``; not ``1.5``, ``1.0``, ``true`` or ``"1"``)."""
+    value = _given(body, key)
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise _refuse(f"{key}: expected a whole number, got {json.dumps(value)[:40]}")
+    return value
+
+
+def _text(body: dict[str, Any], key: str, limit: int) -> str:
+    value = _given(body, key)
+    if not isinstance(value, str):
+        raise _refuse(f"{key}: expected a text, got {json.dumps(value)[:40]}")
+    if len(value) > limit:
+        raise _refuse(f"{key}: {len(value)} characters, at most {limit}")
+    return value
+
+
+def _positions(body: dict[str, Any]) -> dict[int, int]:
+    """The answers' ``{"item": position}``: item numbers as decimal keys, positions whole numbers."""
+    given = _given(body, "positions")
+    if not isinstance(given, dict):
+        raise _refuse("positions: expected an object {item: position}")
+    out = {}
+    for key in given:
+        if not ITEM_KEY.fullmatch(key):
+            raise _refuse(f"positions: item {json.dumps(key)[:40]} is not an item number")
+        out[int(key)] = _int(given, key)
+    return out
 
 
 def make_app(console: Console) -> web.Application:
@@ -198,8 +276,8 @@ def make_app(console: Console) -> web.Application:
             body = await _json(request) if request.method == "POST" else {}
             try:
                 fn(body)
-            except (CoopSimError, ValueError, KeyError, TypeError) as exc:
-                return web.json_response({"error": str(exc).strip("'\"")}, status=400)
+            except (CoopSimError, ValueError) as exc:
+                return web.json_response({"error": str(exc)}, status=400)
             return web.json_response(console.state())
 
         return handler
@@ -222,13 +300,12 @@ def make_app(console: Console) -> web.Application:
         return web.json_response(console.participant_view())
 
     def answers(body: dict[str, Any]) -> None:
-        positions = {int(k): int(v) for k, v in dict(body["positions"]).items()}
+        code, drive, name = _text(body, "participant", 20), _int(body, "drive"), _text(body, "questionnaire", 100)
+        positions = _positions(body)
         s = console.need_session()
-        if str(body["participant"]) != s.code:  # a page left open from an earlier session
-            raise CoopSimError(
-                f"these answers are participant {body['participant']}'s, whose session is not open (now: {s.code}); reload the page"
-            )
-        s.answer(int(body["drive"]), str(body["questionnaire"]), positions)
+        if code != s.code:  # a page left open from an earlier session
+            raise CoopSimError(f"these answers are participant {code}'s, whose session is not open (now: {s.code}); reload the page")
+        s.answer(drive, name, positions)
 
     def pause(_: dict[str, Any]) -> None:
         if console.drive is None:
@@ -240,18 +317,18 @@ def make_app(console: Console) -> web.Application:
             raise CoopSimError("no drive is running")
         console.drive.resume()
 
-    app = web.Application(client_max_size=64 * 1024)
+    app = web.Application(client_max_size=MAX_BODY_BYTES)
     app.router.add_get("/", page("console.html"))
     app.router.add_get("/participant", page("participant.html"))
     app.router.add_get("/api/state", state)
     app.router.add_get("/api/participant", participant)
-    app.router.add_post("/api/open", act(lambda b: console.open(str(b["code"]))))
-    app.router.add_post("/api/start", act(lambda b: console.start(None if b.get("drive") is None else int(b["drive"]))))
+    app.router.add_post("/api/open", act(lambda b: console.open(_text(b, "code", 20))))
+    app.router.add_post("/api/start", act(lambda b: console.start(None if b.get("drive") is None else _int(b, "drive"))))
     app.router.add_post("/api/pause", act(pause))
     app.router.add_post("/api/resume", act(resume))
     app.router.add_post("/api/abort", act(lambda b: console.abort()))
     app.router.add_post("/api/close", act(lambda b: console.close()))
-    app.router.add_post("/api/note", act(lambda b: console.need_session().note(str(b["text"])[:2000])))
+    app.router.add_post("/api/note", act(lambda b: console.need_session().note(_text(b, "text", 2000))))
     app.router.add_post("/api/answers", act(answers))
 
     async def watch(app: web.Application) -> Any:
