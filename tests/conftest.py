@@ -8,6 +8,7 @@ Nothing heavy is imported here: fixtures that simulate import the loop when they
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,13 @@ from hypothesis import HealthCheck, settings
 # the tests' own Zenoh credentials (the folder of the roles' files, made when first used, a LAN
 # config's included), never the user's: every process a test starts inherits the variable
 os.environ.setdefault("COOP_SIM_ZENOH_CREDENTIALS", str(Path(tempfile.mkdtemp(prefix="coop-sim-test-")) / "zenoh"))
+
+# Ctrl-C as in a terminal for every process a test starts: a shell without job control (a script,
+# `make test &`) starts a background job with SIGINT ignored, every child inherits that, and Python
+# then leaves SIGINT ignored: a test's SIGINT (Ctrl-C) would never reach the batch, the console or a
+# service it interrupts. Handled signals are reset to the default in a child, ignored ones are not
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # the same examples on every machine: a property that fails, fails everywhere, not by chance on CI;
 # no wall-clock deadline or slowness check (a loaded machine is not a failed property: speed is
