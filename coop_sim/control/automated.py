@@ -20,6 +20,7 @@ from coop_sim.contracts.events import EventKind
 from coop_sim.planning.clarabel_solver import ClarabelSolver
 from coop_sim.planning.fallback import fallback_accel, integrate
 from coop_sim.planning.inputs import EgoState, PlannerConfig
+from coop_sim.planning.joint import JointConfig, JointPlanner
 from coop_sim.planning.lateral import Candidate, LateralPlan
 from coop_sim.planning.planner import Planner, TickPlan
 from coop_sim.planning.solver import Solver
@@ -47,7 +48,8 @@ class AutomatedController:
         self.dt_s = scenario.step_length_s
         if self._own_solver:  # a new one per run: what the last run's solvers were set up with cannot matter
             self.solver = ClarabelSolver()
-        self.planner = Planner(corridor, self.config, scenario.ego.desired_speed_mps, self.solver)
+        make = JointPlanner if isinstance(self.config, JointConfig) else Planner
+        self.planner = make(corridor, self.config, scenario.ego.desired_speed_mps, self.solver)
         self.desired_speed_mps = scenario.ego.desired_speed_mps
         self.v_mps = scenario.ego.speed_mps
         self.a_mps2 = 0.0
@@ -128,9 +130,12 @@ class AutomatedController:
         ego = snapshot.ego
         assert ego is not None
         t = snapshot.t_s
+        lat = self.lateral
         state = EgoState(
-            t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t)
-        )
+            t_s=t, s_m=ego.s_m, d_m=ego.d_m, v_mps=self.v_mps, a_mps2=self.a_mps2, length_m=ego.length_m, lane=self._lane_now(t),
+            d_rate_mps=lat.d_rate_at(t, self.corridor) if lat is not None else 0.0,
+            d_accel_mps2=lat.d_accel_at(t, self.corridor) if lat is not None else 0.0,
+        )  # fmt: skip
         tracks = list(foresight.tracks.values())
         changers = frozenset(
             item for comps in foresight.prediction.compositions.values() for comp in comps for item in comp.changers().items()
@@ -211,6 +216,8 @@ class AutomatedController:
                 self._lane_change(EventKind.LANE_CHANGE_END, t, f"aborted, back on lane {back}", to_lane=back, reason="aborted")
             self._moving = False
             self.lateral = cand.lateral
+        elif cand.lateral.profile is not None:
+            self.lateral = cand.lateral  # an optimised profile, re-planned from where the ego is
 
     def _control_record(self, tick: TickPlan, t: float, *, behaviour: str, status: str, cost: float, plan_ms: float) -> ControlRecord:
         """What this tick reports: its behaviour and status, and the plan's knots in road coordinates."""

@@ -50,3 +50,7 @@ class EgoState:
     a_mps2: float
     length_m: float
     lane: int
+    d_rate_mps: float = 0.0
+    """Lateral speed (what the executed lateral plan gives now; left positive)."""
+    d_accel_mps2: float = 0.0
+    """Lateral acceleration (likewise)."""

@@ -298,3 +298,59 @@ class Occupancy:
             )
             lower = np.maximum(lower, np.where(occ_f, self._follower_bound, -np.inf).max(axis=0))
         return upper, comfort, lower
+
+    def _vehicle_d(self, composition: Composition, crossings: dict[str, float]) -> np.ndarray:
+        """Every vehicle's predicted lateral position at the knots (vehicles x knots) in a
+        composition: where it is, or along its predicted change."""
+        d_veh = self._d_rows
+        for vid, direction in composition.changers().items():
+            i = self._row.get(vid)
+            if i is None:
+                continue
+            if d_veh is self._d_rows:
+                d_veh = self._d_rows.copy()
+            d_veh[i] = self.lateral_path(self.tracks[i], direction, crossings.get(vid))
+        return d_veh
+
+    def lateral_bounds(
+        self,
+        composition: Composition,
+        crossings: dict[str, float] | None,
+        s_ego_m: np.ndarray,
+        v_ego_mps: np.ndarray,
+        tolerance_m: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds on the ego's lateral position at knots 1..N for a longitudinal plan
+        (its positions and speeds at the knots): the joint planner's lateral half of the bounds
+        :meth:`bounds` gives the longitudinal one.
+
+        A vehicle bounds the ego sideways at a knot where the ego would be too close to it
+        longitudinally: within the safety gap behind it (the leader row's standstill gap and safety
+        headway, :meth:`bounds`) or within the follower gap ahead of it (``FOLLOWER_HEADWAY_S``),
+        each less ``tolerance_m`` (a plan on its longitudinal bound is clear). The ego then stays on
+        its side of the vehicle: its body ``LATERAL_CLEARANCE_M`` clear of the vehicle's and inside
+        its own side of the vehicle's lane's line. Which side is where the two are now; a vehicle
+        the ego overlaps sideways now is the longitudinal bounds' (a leader, or a follower), not
+        this one's."""
+        n_knots = len(self.times)
+        lo = np.full(n_knots, -np.inf)
+        hi = np.full(n_knots, np.inf)
+        if not self.tracks:
+            return lo, hi
+        d_veh = self._vehicle_d(composition, crossings or {})
+        clear_behind = s_ego_m[None, :] + self.t_safe_s * np.maximum(v_ego_mps, 0.0)[None, :] <= self._leader_bound + tolerance_m
+        clear_ahead = s_ego_m[None, :] >= self._follower_bound - tolerance_m
+        close = ~(clear_behind | clear_ahead)
+        reach = self._reach
+        d0 = self.ego.d_m
+        left = (self._d0 - d0 >= reach[:, 0])[:, None] & close
+        right = (d0 - self._d0 >= reach[:, 0])[:, None] & close
+        w = self.corridor.lane_width_m
+        lane_d = np.round(d_veh / w) * w  # the centre of the lane each vehicle is in at each knot
+        half_ego = 0.5 * EGO_WIDTH_M
+        upper = np.minimum(d_veh - reach, lane_d - 0.5 * w - half_ego)
+        lower = np.maximum(d_veh + reach, lane_d + 0.5 * w + half_ego)
+        hi = np.where(left, upper, np.inf).min(axis=0)
+        lo = np.where(right, lower, -np.inf).max(axis=0)
+        return lo, hi
+

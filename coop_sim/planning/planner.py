@@ -54,6 +54,34 @@ class TickPlan:
     need_mps2: float = 0.0
     """The least constant braking that keeps the committed behaviour's safety bounds (a kinematic
     figure, for the events; 0 when nothing needs braking)."""
+    d_plan_m: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    """The chosen plan's lateral position at the knots (its lateral plan; empty: none chosen)."""
+    cost_terms: dict[str, float] = field(default_factory=dict)
+    """The chosen plan's cost by term, its most probable branch (:func:`cost_terms`)."""
+
+    @property
+    def behaviour(self) -> str:
+        """keep, change_left or change_right: what the chosen plan does (keep when none is)."""
+        return self.chosen.candidate.lateral.behaviour if self.chosen is not None else "keep"
+
+
+def cost_terms(tpl: QPTemplate, x: np.ndarray, v_ref_mps: float) -> dict[str, float]:
+    """A longitudinal solution's cost by term: ``utility`` (speed off the reference), ``comfort``
+    (acceleration and jerk), ``safety`` (the safety and follower slacks' penalties) and ``headway``
+    (the comfort headway's slack), in the QP's cost units."""
+    w, N, dt = tpl.weights, tpl.n_knots, tpl.dt_s
+    v = x[tpl.v(1) : tpl.v(N) + 1]
+    a = x[tpl.a(0) : tpl.a(N) + 1]
+    slack = [x[tpl.slack(k, 1) : tpl.slack(k, N) + 1] for k in range(tpl.n_slack_kinds)]
+    safety = w.safety_quadratic * float(slack[0] @ slack[0]) + w.safety_linear * float(slack[0].sum())
+    if tpl.with_follower:
+        safety += w.follower_quadratic * float(slack[2] @ slack[2]) + w.follower_linear * float(slack[2].sum())
+    return {
+        "utility": w.speed * float(((v - v_ref_mps) ** 2).sum()),
+        "comfort": w.accel * float((a[1:] ** 2).sum()) + w.jerk * float((np.diff(a) / dt) @ (np.diff(a) / dt)),
+        "safety": safety,
+        "headway": w.comfort_quadratic * float(slack[1] @ slack[1]),
+    }
 
 
 def window_weights(window: tuple[float, ...], shared_s: float) -> tuple[float, ...]:
@@ -74,6 +102,18 @@ def window_weights(window: tuple[float, ...], shared_s: float) -> tuple[float, .
         return (1.0,)
     first = min(1.0 / n, shared_s / max(window[-1] - window[0], 1e-9))
     return (first, *([(1.0 - first) / (n - 1)] * (n - 1)))
+
+
+@dataclass(slots=True, kw_only=True)
+class PlanningPass:
+    """What the candidates of one planning pass share: the templates (comfort or physical limits),
+    the least-risk problem's occupancy now (None: the comfort pass), the problems solved so far
+    (identical ones are solved once) and their solve time."""
+
+    templates: dict[bool, QPTemplate]
+    now: Occupancy | None = None
+    cache: dict[bytes, tuple[SolveResult, tuple[SolveResult, ...]]] = field(default_factory=dict)
+    solve_ms: float = 0.0
 
 
 class Planner:
@@ -154,15 +194,21 @@ class Planner:
                     chosen = evasive
             results = [*results, *risky]
         jerk, s_plan, v_plan = 0.0, np.full(len(times), ego.s_m), np.full(len(times), ego.v_mps)
+        d_plan, terms = np.zeros(0), {}
         if chosen is not None:
             # the shared first interval is the same in every branch: what is executed
             first = chosen.results[0][1]
             jerk = self._first_jerk(first, ego)
             best = max(chosen.results, key=lambda cr: cr[0].probability)[1]
             s_plan, v_plan = self._profile(best)
+            d_plan = chosen.candidate.lateral.d_along(ego.t_s + times, self.corridor)
+            tpl = self.templates[bool(best.x.size > self.templates[False].n_vars)]
+            terms = cost_terms(tpl, best.x, self.desired_speed_mps) if best.ok else {}
+            terms |= {"lateral": chosen.lateral_cost, "behaviour": self._behaviour_cost(chosen.candidate)}
         return TickPlan(chosen=chosen, all=tuple(results), qps_solved=n_qps, solve_time_ms=solve_ms,
                         jerk_first_mps3=jerk, times_s=times, s_plan_m=s_plan, v_plan_mps=v_plan,
-                        status=status, jerk_limit_mps3=jerk_limit, need_mps2=need)  # fmt: skip
+                        status=status, jerk_limit_mps3=jerk_limit, need_mps2=need, d_plan_m=d_plan,
+                        cost_terms=terms)  # fmt: skip
 
     def _evaluate(
         self,
@@ -173,64 +219,71 @@ class Planner:
         templates: dict[bool, QPTemplate],
         now: Occupancy | None = None,
     ) -> tuple[list[CandidateResult], float, int]:
-        """Each candidate's optimisation over its branches: (results, solve time in ms, QPs solved).
+        """Each candidate's optimisation over its branches: (results, solve time in ms, problems solved).
         ``now``: the occupancy at this instant, for the least-risk problem
         (:func:`~coop_sim.planning.least_risk.relaxed_bounds`: the violation may not grow)."""
+        ps = PlanningPass(templates=templates, now=now)
+        results = [self._candidate(cand, ego, prediction, occ, ps) for cand in options]
+        return results, ps.solve_ms, len(ps.cache)
+
+    def _candidate(self, cand: Candidate, ego: EgoState, prediction: Prediction, occ: Occupancy, ps: PlanningPass) -> CandidateResult:
+        """One candidate's plan: here its longitudinal optimisation along its parametrised lateral
+        profile (a planner that shapes the lateral motion too overrides this)."""
+        return self._longitudinal(cand, ego, prediction, occ, ps)[0]
+
+    def _longitudinal(
+        self, cand: Candidate, ego: EgoState, prediction: Prediction, occ: Occupancy, ps: PlanningPass
+    ) -> tuple[CandidateResult, list[tuple[float, Composition, dict[str, float]]]]:
+        """The candidate's contingency QP along its lateral plan: (its result, its branches)."""
         cfg = self.config
-        cache: dict[bytes, tuple[SolveResult, tuple[SolveResult, ...]]] = {}
-        solve_ms = 0.0
-        results = []
         v0 = max(ego.v_mps, 0.0)
-        times_first = self.templates[False].times()[1]
-        for cand in options:
-            behaviour = cand.lateral.behaviour
-            branches = self._branches(prediction, behaviour, occ)
-            bounds = [occ.bounds(cand.lateral, comp, ego.t_s, crossing) for _, comp, crossing in branches]
-            if now is not None:
-                # the least-risk problem: no closer than now, or than braking at the limit leaves at
-                # the first knot (a vehicle cutting in close), and safe by the horizon's end
-                front = ego.s_m + self.limits.t_safe_s * v0
-                t1 = float(times_first)
-                ds, v1 = full_braking(v0, ego.a_mps2, t1, cfg.least_risk)
-                front1 = ego.s_m + ds + self.limits.t_safe_s * v1
-                bounds = [
-                    (
-                        relaxed_bounds(
-                            u, max(front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0]), front1 - float(u[0]))
-                        ),
-                        c,
-                        lo,
-                    )
-                    for (u, c, lo), (_, comp, crossing) in zip(bounds, branches, strict=True)
-                ]
-            tpl = templates[any(bool(np.isfinite(lower).any()) for _, _, lower in bounds)]
-            qp, of_branch, n_merged = self._problem(tpl, ego, v0, bounds, [w for w, _, _ in branches])
-            key = qp.key() + bytes([tpl.with_follower, n_merged])
-            hit = cache.get(key)
-            if hit is None:
-                res = self.solver.solve(qp)
-                solve_ms += res.solve_time_ms
-                hit = cache[key] = (res, self._split(qp, res))
-            res, per_merged = hit
-            per_branch = tuple(per_merged[k] for k in of_branch)
-            pairs = tuple((comp, r) for (_, comp, _), r in zip(branches, per_branch, strict=True))
-            if res.ok:
-                slack = float(self._violation(tpl, per_branch).max(initial=0.0))
-                safe = slack <= cfg.safety_slack_tolerance_m
-                if now is not None and tpl.with_follower:
-                    # out of a conflict, never into the side of another: the target lane's follower
-                    # bound is as hard as the leader's
-                    safe = safe and float(self._violation(tpl, per_branch, kind=2).max(initial=0.0)) <= cfg.safety_slack_tolerance_m
-            else:
-                slack, safe = math.inf, False
-            expected = (res.cost if safe else FAILED_COST) + self._behaviour_cost(cand)
-            results.append(
-                CandidateResult(
-                    candidate=cand, expected_cost=expected, results=pairs, ok=safe, solved=res.ok, safety_slack_m=slack,
-                    safety_bounds_m=tuple(upper for upper, _, _ in bounds),
+        behaviour = cand.lateral.behaviour
+        branches = self._branches(prediction, behaviour, occ)
+        bounds = [occ.bounds(cand.lateral, comp, ego.t_s, crossing) for _, comp, crossing in branches]
+        now = ps.now
+        if now is not None:
+            # the least-risk problem: no closer than now, or than braking at the limit leaves at
+            # the first knot (a vehicle cutting in close), and safe by the horizon's end
+            front = ego.s_m + self.limits.t_safe_s * v0
+            t1 = float(self.templates[False].times()[1])
+            ds, v1 = full_braking(v0, ego.a_mps2, t1, cfg.least_risk)
+            front1 = ego.s_m + ds + self.limits.t_safe_s * v1
+            bounds = [
+                (
+                    relaxed_bounds(
+                        u, max(front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0]), front1 - float(u[0]))
+                    ),
+                    c,
+                    lo,
                 )
-            )  # fmt: skip
-        return results, solve_ms, len(cache)
+                for (u, c, lo), (_, comp, crossing) in zip(bounds, branches, strict=True)
+            ]
+        tpl = ps.templates[any(bool(np.isfinite(lower).any()) for _, _, lower in bounds)]
+        qp, of_branch, n_merged = self._problem(tpl, ego, v0, bounds, [w for w, _, _ in branches])
+        key = qp.key() + bytes([tpl.with_follower, n_merged])
+        hit = ps.cache.get(key)
+        if hit is None:
+            res = self.solver.solve(qp)
+            ps.solve_ms += res.solve_time_ms
+            hit = ps.cache[key] = (res, self._split(qp, res))
+        res, per_merged = hit
+        per_branch = tuple(per_merged[k] for k in of_branch)
+        pairs = tuple((comp, r) for (_, comp, _), r in zip(branches, per_branch, strict=True))
+        if res.ok:
+            slack = float(self._violation(tpl, per_branch).max(initial=0.0))
+            safe = slack <= cfg.safety_slack_tolerance_m
+            if now is not None and tpl.with_follower:
+                # out of a conflict, never into the side of another: the target lane's follower
+                # bound is as hard as the leader's
+                safe = safe and float(self._violation(tpl, per_branch, kind=2).max(initial=0.0)) <= cfg.safety_slack_tolerance_m
+        else:
+            slack, safe = math.inf, False
+        expected = (res.cost if safe else FAILED_COST) + self._behaviour_cost(cand)
+        result = CandidateResult(
+            candidate=cand, expected_cost=expected, results=pairs, ok=safe, solved=res.ok, safety_slack_m=slack,
+            safety_bounds_m=tuple(upper for upper, _, _ in bounds),
+        )  # fmt: skip
+        return result, branches
 
     def _problem(
         self, tpl: QPTemplate, ego: EgoState, v0: float, bounds: list[tuple[np.ndarray, np.ndarray, np.ndarray]], weights: list[float]

@@ -31,8 +31,14 @@ class CandidateResult:
     safety_slack_m: float = 0.0
     """The largest safety-bound violation of the solution (m; inf when not solved)."""
     safety_bounds_m: tuple[np.ndarray, ...] = field(default=(), repr=False)
-    """Per branch, the safety row's bound on the ego's centre at knots 1..N (the minimum-risk plan
+    """Per branch, the safety row's bound on the ego's centre at knots 1..N (the least-risk plan
     is judged against them when no candidate is safe)."""
+    lateral_slack_m: float = 0.0
+    """The joint planner's: how far the lateral profile leaves the lateral bounds of the
+    longitudinal plan (m; the two halves agree when it is within the tolerance)."""
+    lateral_cost: float = 0.0
+    """The joint planner's: what the scene adds to the lateral manoeuvre's cost (its cost less the
+    free manoeuvre's; in the expected cost)."""
 
 
 def select_behaviour(results: list[CandidateResult], hysteresis: float) -> CandidateResult | None:

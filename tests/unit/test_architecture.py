@@ -32,7 +32,7 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "clarabel": "coop_sim.planning.clarabel_solver",
     "pyarrow": "coop_sim.results.parquet_io",
     "filterpy": (),  # the tests' reference of the tracker only
-    "scipy": ("coop_sim.planning.qp", "coop_sim.evaluation.tables", "coop_sim.apps.sweep"),
+    "scipy": ("coop_sim.planning.qp", "coop_sim.planning.lateral_qp", "coop_sim.evaluation.tables", "coop_sim.apps.sweep"),
     "matplotlib": "coop_sim.evaluation.figures",
     "jinja2": "coop_sim.results.html",  # the batch report's and the study report's pages
     "aiohttp": ("coop_sim.hmi.web", "coop_sim.study.console"),  # the HMI and the study console
@@ -144,7 +144,7 @@ def test_pure_stages_reach_no_adapter(graph) -> None:
     """Prediction, planning, the human stage, metrics ... never load libsumo, zenoh or pyarrow, not
     even through another module (Clarabel is reached only through the solver the planner is given)."""
     adapters = {m for v in ADAPTERS.values() for m in (v if isinstance(v, tuple) else (v,))}
-    adapters -= {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp"}
+    adapters -= {"coop_sim.planning.clarabel_solver", "coop_sim.planning.qp", "coop_sim.planning.lateral_qp"}
 
     def reach(m: str, seen: set[str]) -> set[str]:
         for d in graph[m]:
