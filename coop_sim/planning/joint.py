@@ -10,9 +10,10 @@ arXiv:1807.08048, with both halves parametrised in time):
    one the longitudinal planner solves): a vehicle constrains the ego's speed only while their
    bodies overlap sideways on the plans;
 3. the lateral bounds of that longitudinal plan (:meth:`~coop_sim.planning.occupancy.Occupancy.lateral_bounds`:
-   the ego keeps to its side of every vehicle it is longitudinally too close to); if the lateral
-   profile keeps them the two agree and the plan is done; else the lateral QP again within them,
-   and the longitudinal one along the new profile, up to ``iterations`` times.
+   the ego keeps to its side of every vehicle it is longitudinally too close to); the two agree
+   when the lateral profile keeps these bounds and is the best within them (the free one, or one
+   solved within the same bounds); else the lateral QP again within them, and the longitudinal one
+   along the new profile, up to ``iterations`` times.
 
 So when a lane change starts (after the indicator's lead, or later: it waits while the target
 gap is taken), how fast the ego moves across and whether it waits or slows for a gap are what the
@@ -53,9 +54,12 @@ class JointConfig(PlannerConfig):
 
     lateral_weights: LateralWeights = field(default_factory=LateralWeights)
     lateral_limits: LateralLimits = field(default_factory=LateralLimits)
-    iterations: int = 2
-    """Lateral re-solves after the first longitudinal one, at most (the path/speed iteration). Two
-    are enough on these scenes: the second rarely changes the profile by more than the tolerance."""
+    iterations: int = 3
+    """Lateral re-solves after the first longitudinal one, at most (the path/speed iteration)."""
+    lateral_tolerance_m: float = 0.05
+    """How far a profile may leave its lateral bounds and still agree with them (the lateral rule
+    waits at the lane's centre, so this is well inside the lane; the solver's own tolerance is far
+    below it)."""
 
     def __post_init__(self) -> None:
         PlannerConfig.__post_init__(self)
@@ -81,13 +85,14 @@ class JointPlanner(Planner):
         if cand.lateral.kind == "keep" or cand.evasive:
             return super()._candidate(cand, ego, prediction, occ, ps)
         cfg = self.config
-        tol = cfg.safety_slack_tolerance_m
+        tol = cfg.lateral_tolerance_m
         v_now = np.full(cfg.horizon_knots, max(ego.v_mps, 0.0))
         free = self._shape(cand, ego, v_now, None, ps)
         if free is None:
             return super()._candidate(cand, ego, prediction, occ, ps)
         lateral, lat_cost = free
         abs_t = ego.t_s + occ.times
+        used: tuple[np.ndarray, np.ndarray] | None = None  # the bounds the profile was solved within
         for iteration in range(cfg.iterations + 1):
             shaped = dataclasses.replace(cand, lateral=lateral)
             res, branches = self._longitudinal(shaped, ego, prediction, occ, ps)
@@ -97,15 +102,19 @@ class JointPlanner(Planner):
             v_plans = [self._profile(r)[1][1:] for _, r in res.results]
             lo, hi = np.full(len(abs_t), -np.inf), np.full(len(abs_t), np.inf)
             for (_, comp, crossing), s_b, v_b in zip(branches, s_plans, v_plans, strict=True):
-                lo_b, hi_b = occ.lateral_bounds(comp, crossing, s_b, v_b, tol)
+                lo_b, hi_b = occ.lateral_bounds(comp, crossing, s_b, v_b, cfg.safety_slack_tolerance_m)
                 lo, hi = np.maximum(lo, lo_b), np.minimum(hi, hi_b)
             off = violation(lateral.d_along(abs_t, self.corridor), lo, hi)
-            if off <= tol or iteration == cfg.iterations:
+            # agreed: the profile keeps the bounds of the plan along it, and is the best within them
+            # (the free one, or one solved within these very bounds)
+            same = used is not None and np.array_equal(used[0], lo) and np.array_equal(used[1], hi)
+            if (off <= tol and (used is None or same)) or iteration == cfg.iterations:
                 break
             again = self._shape(cand, ego, np.min(v_plans, axis=0), (lo, hi), ps)
             if again is None:
                 break
             lateral, lat_cost = again
+            used = (lo, hi)
         extra = max(lat_cost - free[1], 0.0)
         # in the least-risk pass the longitudinal criteria decide (the follower bound is hard there)
         ok = res.ok and (off <= tol or ps.now is not None)

@@ -285,11 +285,25 @@ class Occupancy:
             # behind its centre (the safety row's headway term taken out at the ego's speed)
             left_of_ego = (d_veh - ego_d[None, :] >= reach) & (self._ahead & (self._speed >= NO_PASSING_MIN_SPEED_MPS))[:, None]
             upper = np.minimum(upper, np.where(left_of_ego, self._no_passing_bound, np.inf).min(axis=0))
-        leading = occ_ego & lead[:, None]
+        lead_k = np.repeat(lead[:, None], n_knots, axis=1)
+        if lateral.profile is not None:
+            # an optimised profile moves the ego next to vehicles over seconds: a vehicle that will
+            # be ahead of the ego (at its present speed) is a leader from then on, so a car passing
+            # the ego in the target lane is one once it is ahead, not a follower for ever; one ahead
+            # now stays one (the plan never counts on overrunning it)
+            ahead_k = np.logical_or.accumulate(self._pos > (ego.s_m + max(ego.v_mps, 0.0) * self.times)[None, :], axis=1)
+            lead_k |= ahead_k
+        leading = occ_ego & lead_k
         bound = self._leader_bound
         upper = np.minimum(upper, np.where(leading, bound, np.inf).min(axis=0))
         comfort = np.minimum(comfort, np.where(leading, bound, np.inf).min(axis=0))
-        if follower_lane is not None:
+        if follower_lane is not None and lateral.profile is not None:
+            # an optimised lateral profile: a vehicle behind bounds the ego while their bodies
+            # overlap sideways on the plans, one the ego moves next to (not one behind it in its lane now)
+            beside_now = np.abs(ego.d_m - self._d0) < reach[:, 0]
+            occ_f = ~lead_k & occ_ego & ~beside_now[:, None]
+            lower = np.maximum(lower, np.where(occ_f, self._follower_bound, -np.inf).max(axis=0))
+        elif follower_lane is not None:
             intruding = abs_t >= lateral.move_start_t_s
             occ_f = (
                 ~lead[:, None]
@@ -328,8 +342,9 @@ class Occupancy:
         longitudinally: within the safety gap behind it (the leader row's standstill gap and safety
         headway, :meth:`bounds`) or within the follower gap ahead of it (``FOLLOWER_HEADWAY_S``),
         each less ``tolerance_m`` (a plan on its longitudinal bound is clear). The ego then stays on
-        its side of the vehicle: its body ``LATERAL_CLEARANCE_M`` clear of the vehicle's and inside
-        its own side of the vehicle's lane's line. Which side is where the two are now; a vehicle
+        its side of the vehicle: its body ``LATERAL_CLEARANCE_M`` clear of the vehicle's, and its
+        centre no nearer the vehicle's lane than the centre of the lane next to it (a lane change
+        waits at the lane's centre, it does not edge towards a car beside it). Which side is where the two are now; a vehicle
         the ego overlaps sideways now is the longitudinal bounds' (a leader, or a follower), not
         this one's."""
         n_knots = len(self.times)
@@ -347,9 +362,8 @@ class Occupancy:
         right = (d0 - self._d0 >= reach[:, 0])[:, None] & close
         w = self.corridor.lane_width_m
         lane_d = np.round(d_veh / w) * w  # the centre of the lane each vehicle is in at each knot
-        half_ego = 0.5 * EGO_WIDTH_M
-        upper = np.minimum(d_veh - reach, lane_d - 0.5 * w - half_ego)
-        lower = np.maximum(d_veh + reach, lane_d + 0.5 * w + half_ego)
+        upper = np.minimum(d_veh - reach, lane_d - w)
+        lower = np.maximum(d_veh + reach, lane_d + w)
         hi = np.where(left, upper, np.inf).min(axis=0)
         lo = np.where(right, lower, -np.inf).max(axis=0)
         return lo, hi

@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from coop_sim.perception.tracker import Track
 from coop_sim.planning.clarabel_solver import ClarabelSolver
 from coop_sim.planning.inputs import EgoState, PlannerConfig
+from coop_sim.planning.joint import JointPlanner
 from coop_sim.planning.planner import Planner
 from coop_sim.planning.qp import QPInstance
 from coop_sim.planning.solver import SolveResult
@@ -39,9 +40,9 @@ class RecordingSolver:
         return self.inner.solve(qp)
 
 
-def plan(pred: Prediction, ego: EgoState, tracks: list[Track]):
+def plan(pred: Prediction, ego: EgoState, tracks: list[Track], make: type[Planner] = Planner):
     solver = RecordingSolver()
-    tick = Planner(HIGHWAY, PlannerConfig(), 30.0, solver).plan(ego, None, pred, tracks)
+    tick = make(HIGHWAY, PlannerConfig(), 30.0, solver).plan(ego, None, pred, tracks)
     return tick, solver.keys
 
 
@@ -63,6 +64,7 @@ others = st.lists(
 )
 
 
+@pytest.mark.parametrize("make", [Planner, JointPlanner], ids=["longitudinal", "joint"])
 @settings(max_examples=25, deadline=None)
 @given(
     target=st.tuples(st.floats(-10.0, 90.0), st.integers(0, 2), st.floats(15.0, 35.0)),
@@ -70,7 +72,7 @@ others = st.lists(
     rest=others,
     ego_speed=st.floats(20.0, 35.0),
 )
-def test_a_change_the_system_predicts_with_p_1_and_the_same_change_injected_are_planned_alike(target, direction, rest, ego_speed) -> None:
+def test_a_change_the_system_predicts_with_p_1_and_the_same_change_injected_are_planned_alike(make, target, direction, rest, ego_speed) -> None:
     rel, lane, speed = target
     if not 0 <= lane + direction <= 2:
         direction = -direction
@@ -89,8 +91,8 @@ def test_a_change_the_system_predicts_with_p_1_and_the_same_change_injected_are_
         assert theirs.injected and theirs.p("left" if direction > 0 else "right") == 1.0
         assert (mine.window_left, mine.window_right) == (theirs.window_left, theirs.window_right), "an injection changes P only"
     ego = EgoState(t_s=0.0, s_m=500.0, d_m=ego_lane * LANE_W, v_mps=ego_speed, a_mps2=0.0, length_m=EGO_LENGTH_M, lane=ego_lane)
-    tick_injected, qps_injected = plan(injected, ego, tracks)
-    tick_own, qps_own = plan(as_the_systems_own(injected), ego, tracks)
+    tick_injected, qps_injected = plan(injected, ego, tracks, make)
+    tick_own, qps_own = plan(as_the_systems_own(injected), ego, tracks, make)
     assert qps_injected == qps_own, "the same QPs"
     assert len(tick_injected.all) == len(tick_own.all)
     for a, b in zip(tick_injected.all, tick_own.all, strict=True):
