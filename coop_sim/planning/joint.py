@@ -141,14 +141,19 @@ class JointPlanner(Planner):
         n = tpl.n_knots
         lo, hi = np.full(n, lo_road), np.full(n, hi_road)
         cap = np.maximum(lim.heading_tan * np.maximum(v_plan_mps, 0.0), lim.min_cap_mps)
+        # a lane change one way only, towards its target (moving back is an abort, which may first
+        # have to take out the ego's lateral speed the other way)
+        towards = np.sign(target - d0) if lat.kind == "change" else 0.0
+        rate_lo = np.where(towards > 0, 0.0, -cap) if towards != 0 else -cap
+        rate_hi = np.where(towards < 0, 0.0, cap) if towards != 0 else cap
         if lat.kind == "change":
             # the indicator's lead: no lateral move before it is over
             held = abs_t[1:] <= lat.decided_t_s + self.config.indicator_lead_s + 1e-9
             lo[held] = hi[held] = d0
-            cap[held] = 0.0
+            rate_lo[held] = rate_hi[held] = 0.0
         qp = build_lateral(
             tpl, d0_m=d0, rate0_mps=ego.d_rate_mps, accel0_mps2=ego.d_accel_mps2, target_d_m=target,
-            road_lo_m=lo, road_hi_m=hi, cap_mps=cap,
+            road_lo_m=lo, road_hi_m=hi, rate_lo_mps=rate_lo, rate_hi_mps=rate_hi,
             vehicle_lo_m=None if vehicles is None else vehicles[0], vehicle_hi_m=None if vehicles is None else vehicles[1],
         )  # fmt: skip
         res = self._solve_lateral(qp, ps)

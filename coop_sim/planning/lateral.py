@@ -67,7 +67,8 @@ class Profile:
     rate_mps: tuple[float, ...]
     accel_mps2: tuple[float, ...]
     move_start_t_s: float
-    """The first knot ``MOVE_START_EPS_M`` or more off where the move started (inf: not in the horizon)."""
+    """The knot before the first one ``MOVE_START_EPS_M`` or more off where the move started (inf:
+    not in the horizon)."""
     crossing_t_s: float
     """The first knot on the target's side of the lane line (inf: not in the horizon)."""
     end_t_s: float
@@ -78,9 +79,13 @@ class Profile:
         """A profile with its start, crossing and end found on its knots."""
         side = float(np.sign(to_d_m - from_d_m))
         line = 0.5 * (from_d_m + to_d_m)
+        off = np.abs(d - from_d_m) >= MOVE_START_EPS_M
+        # the move starts at the last knot at rest before the first one off its start (the motion
+        # between two knots begins at the first of them)
+        started = off | np.append(off[1:], False)
         return cls(
             t_s=tuple(map(float, t_s)), d_m=tuple(map(float, d)), rate_mps=tuple(map(float, rate)), accel_mps2=tuple(map(float, accel)),
-            move_start_t_s=first_time(t_s, np.abs(d - from_d_m) >= MOVE_START_EPS_M),
+            move_start_t_s=first_time(t_s, started),
             crossing_t_s=first_time(t_s, side * (d - line) >= 0.0) if side != 0 else math.inf,
             end_t_s=first_time(t_s, np.abs(d - to_d_m) < MOVE_END_EPS_M, staying=True),
         )  # fmt: skip

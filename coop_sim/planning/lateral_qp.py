@@ -14,8 +14,9 @@ Constraints (Clarabel form ``A x + s = b``, zero cone first, then the non-negati
 * initial state ``d_0, r_0, c_0``; piecewise-jerk dynamics between knots;
 * road: ``lo_i <= d_i <= hi_i`` (the lanes the move spans; pinned where the ego waits out the
   indicator's lead);
-* heading: ``|r_i| <= cap_i`` (the lateral speed at most ``heading_tan`` times the planned speed:
-  a stopped car cannot move sideways);
+* heading: ``rate_lo_i <= r_i <= rate_hi_i`` (the lateral speed at most ``heading_tan`` times the
+  planned speed: a stopped car cannot move sideways; and one way only: a lane change never moves
+  back towards where it came from, going back is an abort);
 * ``|c_i| <= accel_max``, ``|c_i - c_{i-1}| <= jerk_max dt``;
 * vehicles (soft): ``d_i - slack_hi_i <= veh_hi_i``, ``d_i + slack_lo_i >= veh_lo_i``: the side of
   every vehicle the ego's body would be too close to longitudinally at that knot
@@ -202,7 +203,8 @@ def build_lateral(
     target_d_m: float,
     road_lo_m: np.ndarray,
     road_hi_m: np.ndarray,
-    cap_mps: np.ndarray,
+    rate_lo_mps: np.ndarray,
+    rate_hi_mps: np.ndarray,
     vehicle_lo_m: np.ndarray | None = None,
     vehicle_hi_m: np.ndarray | None = None,
 ) -> LateralInstance:
@@ -215,7 +217,7 @@ def build_lateral(
             raise ValueError(f"lateral QP {name} = {value}: not finite")
     lo_v = np.full(N, -np.inf) if vehicle_lo_m is None else vehicle_lo_m
     hi_v = np.full(N, np.inf) if vehicle_hi_m is None else vehicle_hi_m
-    for arr in (road_lo_m, road_hi_m, cap_mps, lo_v, hi_v):
+    for arr in (road_lo_m, road_hi_m, rate_lo_mps, rate_hi_mps, lo_v, hi_v):
         if arr.shape != (N,) or np.isnan(arr).any():
             raise ValueError(f"lateral bounds must have shape ({N},) without NaN")
     b = np.zeros(template.n_eq + template.n_ineq)
@@ -224,7 +226,7 @@ def build_lateral(
     k = template.n_eq
     jd = lim.jerk_mps3 * template.dt_s
     for i in range(N):
-        b[k : k + 10] = (road_hi_m[i], -road_lo_m[i], cap_mps[i], cap_mps[i], lim.accel_mps2, lim.accel_mps2, jd, jd, hi_v[i], -lo_v[i])
+        b[k : k + 10] = (road_hi_m[i], -road_lo_m[i], rate_hi_mps[i], -rate_lo_mps[i], lim.accel_mps2, lim.accel_mps2, jd, jd, hi_v[i], -lo_v[i])
         k += 10
     q = np.zeros(template.n_vars)
     for i in range(1, N + 1):
