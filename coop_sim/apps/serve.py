@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.cosim.runs import run_mode
 from coop_sim.hmi.scene import ScenePublisher
 from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, ClockMap
@@ -127,7 +128,7 @@ def serve(
         extra = (LslOutlets(session, sc.step_length_s),)
     bus = ZenohServiceBus(session, zenoh_port or None, zenoh_config)  # 0: a free port (printed)
     try:  # from here on the session is closed whatever happens
-        source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == "cooperative" else None
+        source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == Mode.COOPERATIVE else None
         online = source.online if source is not None else (lambda: None)
         publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
         print(

@@ -12,9 +12,21 @@ A batch writes one hive-partitioned dataset per table, ``OUT/<table>/scenario=S/
 
 from __future__ import annotations
 
-#: The ego is driven by SUMO's own models (``reactive``), by our system (``automated``), or by our
-#: system with the driver's gaze-and-button input (``cooperative``).
-MODES = ("reactive", "automated", "cooperative")
+from enum import StrEnum
+
+
+class Mode(StrEnum):
+    """Who drives the ego: SUMO's own models (``reactive``), our system (``automated``), or our
+    system with the driver's gaze-and-button input (``cooperative``). The values are the ``mode``
+    column's strings (a member equals its string)."""
+
+    REACTIVE = "reactive"
+    AUTOMATED = "automated"
+    COOPERATIVE = "cooperative"
+
+
+#: The modes' strings, in this order (for choices and orderings).
+MODES: tuple[str, ...] = tuple(m.value for m in Mode)
 RUN_TABLES = ("summary", "ego", "vehicles", "events")
 #: The hive partition keys of a batch's datasets, outermost first (values in the paths only, so
 #: every reader infers one type: scenario and mode strings, seed an integer).

@@ -17,12 +17,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from coop_sim.contracts.columns import MODES
 from coop_sim.evaluation.dataset import Dataset, first_event_t, mean_cut_in_probabilities
 from coop_sim.evaluation.tables import median_iqr
 
 #: family -> the actor whose change to the left is its cut-in
 FAMILIES = {"s1_truck_overtake": "car", "s2_sports_car": "sports_car", "s3_ramp_merge": "van"}
-MODES = ("reactive", "automated", "cooperative")
 #: The conditioning is read over this long before the cut-in starts (s).
 WINDOW_S = 3.0
 #: A difference of the two probabilities that counts as conditioning at work.

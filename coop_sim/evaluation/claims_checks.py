@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.evaluation.claims_tables import EMERGENCY_MPS2, NOT_RECORDED, Row, cut_before, has, num, other_braking, pressed_before
 from coop_sim.evaluation.tables import quartiles
 
@@ -60,7 +61,7 @@ def s1_checks(rows: Sequence[Row]) -> list[Check]:
 
 def _pressers(styles: Sequence[Row], family: str) -> list[Row]:
     """The runs of every style in which the participant pressed the vehicle that cut in before it moved."""
-    return [r for r in styles if r["family"] == family and r["mode"] == "cooperative" and pressed_before(r)]
+    return [r for r in styles if r["family"] == family and r["mode"] == Mode.COOPERATIVE and pressed_before(r)]
 
 
 def s2_checks(rows: Sequence[Row], styles: Sequence[Row]) -> list[Check]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.evaluation.dataset import Dataset, first_event_t, mean_cut_in_probabilities
 from coop_sim.evaluation.tables import median_iqr
 
@@ -43,7 +44,7 @@ def table(rows: list[dict[str, Any]]) -> str:
         "car's cut-in start (s) | runs with a cut-in | ego's first lane change (s) | peak braking (m/s^2) | collisions |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for mode in ("reactive", "automated"):
+    for mode in (Mode.REACTIVE, Mode.AUTOMATED):
         rs = [r for r in rows if r["mode"] == mode]
         if not rs:
             continue

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.evaluation.dataset import Dataset
 from coop_sim.evaluation.tables import median_iqr
 
@@ -51,11 +52,12 @@ def table(rows: list[dict[str, Any]]) -> str:
     families = sorted({r["sweep_scenario"] for r in rows})
     styles = [s for s in STYLES if any(r.get(STYLE_COLUMN) == s for r in rows)]
     for fam in families:
-        base = [r for r in rows if r["sweep_scenario"] == fam and r["sweep_point"] == -1 and r["mode"] == "automated"]
+        base = [r for r in rows if r["sweep_scenario"] == fam and r["sweep_point"] == -1 and r["mode"] == Mode.AUTOMATED]
         auto = {r["seed"]: _number(r["peak_decel_mps2"]) for r in base}
         groups = [("automated (no driver)", base)]
         groups += [
-            (s, [r for r in rows if r["sweep_scenario"] == fam and r.get(STYLE_COLUMN) == s and r["mode"] == "cooperative"]) for s in styles
+            (s, [r for r in rows if r["sweep_scenario"] == fam and r.get(STYLE_COLUMN) == s and r["mode"] == Mode.COOPERATIVE])
+            for s in styles
         ]
         for label, rs in groups:
             if not rs:

@@ -13,11 +13,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.evaluation.dataset import Dataset
 from coop_sim.evaluation.tables import median_iqr, quartiles
 
 FAMILIES = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
-MODES = ("automated", "cooperative")
+MODES = (Mode.AUTOMATED, Mode.COOPERATIVE)
 BLOCK = "need_table"
 #: A run "at the emergency step" peaks at SUMO's emergency deceleration of a car (9 m/s^2), to the
 #: recorded acceleration's rounding.

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from coop_sim.contracts.columns import MODES, Mode
 from coop_sim.evaluation.dataset import Dataset
 from coop_sim.evaluation.tables import median_iqr
 
 FAMILIES = ("o1_stopped_car", "o2_broken_truck", "o3_queue_tail")
-MODES = ("reactive", "automated", "cooperative")
 BLOCK = "obstacles"
 
 
@@ -38,7 +38,7 @@ def measures(ds: Dataset, row: dict[str, Any]) -> dict[str, Any]:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    reactive_ok = {(r["family"], r["seed"]) for r in rows if r["mode"] == "reactive" and r["collisions"] == 0}
+    reactive_ok = {(r["family"], r["seed"]) for r in rows if r["mode"] == Mode.REACTIVE and r["collisions"] == 0}
     out = [
         "| family | mode | runs | runs in which the ego hit something | of them where SUMO's driver came through | runs in which something hit the ego | "
         "runs with a planner fallback | with an emergency tick | ego's peak braking (m/s^2) |",

@@ -19,7 +19,7 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any
 
-from coop_sim.contracts.columns import MODES
+from coop_sim.contracts.columns import MODES, Mode
 from coop_sim.evaluation import claims_checks
 from coop_sim.evaluation.claims_runs import measures, non_finite
 from coop_sim.evaluation.claims_tables import (
@@ -78,15 +78,15 @@ def _false_injection(row: Row) -> tuple[str, float]:
 
 
 def _row(ds: Dataset, r: Row, family: str, group: str, **extra: Any) -> Row:
-    fires = family == "s1_truck_overtake" and r["mode"] == "automated"
+    fires = family == "s1_truck_overtake" and r["mode"] == Mode.AUTOMATED
     return {**r, "family": family, "group": group, **extra, **measures(ds, r, fires=fires)}
 
 
 def rows_of(ds: Dataset) -> ClaimRuns:
     families = [_row(ds, r, r["scenario"], r["mode"]) for r in ds.select(modes=MODES) if r["scenario"] in FAMILIES]
     swept = [r for r in ds.select(sweep=STYLES_SWEEP) if r["sweep_scenario"] in FAMILIES]
-    styles = [_row(ds, r, r["sweep_scenario"], str(r.get(STYLE_COLUMN))) for r in swept if r["mode"] == "cooperative"]
-    base = [_row(ds, r, r["sweep_scenario"], "automated") for r in swept if r["mode"] == "automated"]
+    styles = [_row(ds, r, r["sweep_scenario"], str(r.get(STYLE_COLUMN))) for r in swept if r["mode"] == Mode.COOPERATIVE]
+    base = [_row(ds, r, r["sweep_scenario"], Mode.AUTOMATED) for r in swept if r["mode"] == Mode.AUTOMATED]
     false = [
         _row(ds, r, r["sweep_scenario"], "false injection", false_injection=_false_injection(r))
         for sweep in FALSE_INJECTION_SWEEPS
@@ -101,7 +101,7 @@ def false_injection_table(false: list[Row], families: list[Row]) -> str:
         "mean speed lost, median (m/s) | collisions |"
     )
     out = [header, rule(header)]
-    base = {(r["family"], r["seed"]): r for r in families if r["mode"] == "automated"}
+    base = {(r["family"], r["seed"]): r for r in families if r["mode"] == Mode.AUTOMATED}
     for family, vehicle in FALSE_INJECTIONS:
         for at in FALSE_INJECTION_AT_S:
             rs = [r for r in false if r["family"] == family and tuple(r["false_injection"]) == (vehicle, at)]
@@ -123,13 +123,13 @@ def tables(runs: ClaimRuns, non_finite_values: tuple[int, int] | None) -> str:
     fams, modes = list(FAMILIES), list(MODES)
     styles = [s for s in STYLES if any(r["group"] == s for r in runs.styles)]
     styles += sorted({r["group"] for r in runs.styles} - set(styles))
-    auto = [r for r in runs.families if r["mode"] == "automated"]
+    auto = [r for r in runs.families if r["mode"] == Mode.AUTOMATED]
     sections = [
         "**The claims (the paper).** " + " ".join(f"{f}: {c}." for f, c in CLAIMS.items()),
         "**(a) The claims per family and mode** (the family's own runs: the nominal scenario and 20 variants):",
         claims_table(runs.families, fams, modes),
         "Paired per seed with the automated run:",
-        paired_table([r for r in runs.families if r["mode"] != "automated"], auto, fams, [m for m in modes if m != "automated"]),
+        paired_table([r for r in runs.families if r["mode"] != Mode.AUTOMATED], auto, fams, [m for m in modes if m != Mode.AUTOMATED]),
         "**(b) The same with virtual participants, by style** (cooperative, the styles sweep):",
     ]
     if runs.styles:

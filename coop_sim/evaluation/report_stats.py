@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from coop_sim.contracts.columns import COMBINED_SUMMARY, MODES
+from coop_sim.contracts.columns import COMBINED_SUMMARY, MODES, Mode
 from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean, median_iqr, quartiles
 from coop_sim.results import parquet_io
 from coop_sim.results.run_files import BatchLayout, RunKey
@@ -215,7 +215,7 @@ def paper_table(runs: dict[str, list[Any]]) -> list[dict[str, str]]:
             lc = [runs["lane_change_minus_cut_in_s"][i] for i in idx]
             before = sum(1 for v in lc if v is not None and math.isfinite(v) and v < 0)
             row[f"LC before cut-in {mode}"] = f"{before}/{len(idx)}"
-            if mode == "cooperative":
+            if mode == Mode.COOPERATIVE:
                 inj = sum(runs["interventions"][i] for i in idx)
                 red = sum(runs["interventions_redundant"][i] for i in idx)
                 row["redundant injections"] = f"{red}/{inj}" if inj else "-"

@@ -18,12 +18,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from coop_sim.contracts.columns import MODES
 from coop_sim.evaluation.claims_runs import SSM_FILE
 from coop_sim.evaluation.dataset import Dataset
 from coop_sim.results import sumo_ssm
 
 FAMILIES = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
-MODES = ("reactive", "automated", "cooperative")
 BLOCK = "safety_metrics"
 #: The table's runs per family and mode: seeds 0 .. SEEDS - 1 (one row each).
 SEEDS = 5

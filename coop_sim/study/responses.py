@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.study.model import Study
 from coop_sim.study.questionnaires import Questionnaire
 
@@ -37,8 +38,8 @@ def drive_latent(study: Study, participant: int, drive: int, mode: str, peak_dec
     """The latent rating of one drive (see the module's docstring); a drive without a result is neutral braking."""
     m = study.responses
     peak = m.decel_ref_mps2 if peak_decel_mps2 is None else peak_decel_mps2
-    z = (m.cooperative_effect if mode == "cooperative" else 0.0) - m.decel_weight_per_mps2 * (peak - m.decel_ref_mps2)
-    z += m.control_bonus * (mode == "cooperative" and interventions > 0)
+    z = (m.cooperative_effect if mode == Mode.COOPERATIVE else 0.0) - m.decel_weight_per_mps2 * (peak - m.decel_ref_mps2)
+    z += m.control_bonus * (mode == Mode.COOPERATIVE and interventions > 0)
     z += participant_offset(study, participant)
     z += float(np.random.default_rng([study.seed, participant, drive, 0xD1]).normal(0.0, m.noise_sd))
     return float(np.clip(z, -1.0, 1.0))

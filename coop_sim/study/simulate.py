@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from coop_sim.contracts.columns import Mode
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.human.participant import STYLES as DRIVER_STYLES
 from coop_sim.results import parquet_io
@@ -82,7 +83,7 @@ def style_overrides(style: str, participant: int) -> tuple[str, ...]:
 
 def drive_run(p: VirtualParticipant, drive: Drive, hashes: dict[str, str]) -> DriveRun:
     mode = drive.condition.mode
-    style = style_overrides(p.style, p.number) if mode == "cooperative" else ()
+    style = style_overrides(p.style, p.number) if mode == Mode.COOPERATIVE else ()
     name = drive.scenario if not style else f"{drive.scenario}~{p.style}-p{p.number}"
     if drive.overrides:  # the study's overrides make other runs than the scenario's own
         tag = zlib.crc32("\n".join(drive.overrides).encode())
