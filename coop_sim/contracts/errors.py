@@ -14,6 +14,10 @@ class ScenarioError(CoopSimError, ValueError):
     """A scenario file or override is malformed or inconsistent; the message says how to fix it."""
 
 
+class PlannerError(ScenarioError):
+    """A planner name or parameter that is not registered or not valid; the message names the valid ones."""
+
+
 class BackendError(CoopSimError, RuntimeError):
     """The simulator refused or lost something (a vehicle it cannot insert, a network it cannot load)."""
 
