@@ -17,11 +17,12 @@ from typing import Any
 
 from coop_sim import toml_text
 from coop_sim.contracts.columns import MAX_SEED
-from coop_sim.contracts.errors import ScenarioError
+from coop_sim.contracts.errors import PlannerError, ScenarioError
 from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
 from coop_sim.paths import scenarios_dir
 from coop_sim.perception.tracker import SensorConfig
+from coop_sim.planning.registry import planner_from_table
 from coop_sim.prediction.predictor import PredictionConfig
 from coop_sim.scenario.lane_changes import forced_reason, lane_change_model
 from coop_sim.scenario.limits import check_vehicle_limits
@@ -140,6 +141,10 @@ def _validate(
     selection = _config_table(top, "selection", SelectionConfig)
     injections = _injections(top, actors, origin)
     driver = _config_table(top, "driver", DriverSpec)
+    try:  # [planner]: a registered planner's name and its parameters
+        planner = planner_from_table(top.raw("planner", {}))
+    except PlannerError as exc:
+        raise ScenarioError(f"{origin}: {exc}") from None
     top.raw("variants", {})
     top.done()
     return Scenario(
@@ -162,6 +167,7 @@ def _validate(
         selection=selection,
         injections=injections,
         driver=driver,
+        planner=planner,
         variant_values=variant_values,
         overrides=overrides,
         resolved=json.loads(json.dumps(raw)),

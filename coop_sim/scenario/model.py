@@ -6,12 +6,13 @@ overrides; every other stage reads a scenario through these types only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
 from coop_sim.perception.tracker import SensorConfig
+from coop_sim.planning.registry import PlannerChoice
 from coop_sim.prediction.predictor import PredictionConfig
 from coop_sim.scenario.networks import NetworkInfo
 
@@ -166,6 +167,9 @@ class Scenario:
     injections: tuple[InjectionSpec, ...]
     driver: DriverSpec
     """The virtual participant of cooperative runs (``[driver]``; defaults where it is missing)."""
+    planner: PlannerChoice = field(default_factory=PlannerChoice)
+    """The ego's planner in automated and cooperative runs (``[planner]``: ``name`` and its
+    parameters; default: :data:`~coop_sim.planning.registry.DEFAULT_PLANNER` as registered)."""
     variant_values: dict[str, Any]
     overrides: tuple[str, ...] = ()
     """The ``--set key=value`` overrides applied (a committed gaze session belongs to the file as it is)."""
