@@ -64,6 +64,7 @@ SUMMARY_COLUMNS = (
     "mean_speed_mps", "speed_loss_mps", "planner_fallbacks", "interventions", "interventions_redundant", "injection_lead_s",
     "max_imposed_decel_mps2", "max_imposed_vehicle_id", "emergency_brakings", "emergency_brakings_for_ego", "teleports", "emergency_stops",
     "selected_cut_in_vehicle",
+    "planner", "planner_params",
     "wall_time_s", "real_time_factor",
     "scenario_file", "scenario_sha256", "coop_sim_version", "sumo_version", "git_revision",
 )  # fmt: skip
@@ -92,7 +93,7 @@ COLUMN_KINDS: dict[str, str] = {
     "scenario": "str", "mode": "str", "status": "str", "end_reason": "str", "error": "str", "variant": "int", "seed": "int",
     "scenario_file": "str", "scenario_sha256": "str", "coop_sim_version": "str", "sumo_version": "str", "git_revision": "str",
     "collisions": "int", "lane_changes": "int", "interventions": "int", "interventions_redundant": "int", "planner_fallbacks": "int",
-    "selected_cut_in_vehicle": "bool",
+    "selected_cut_in_vehicle": "bool", "planner": "str", "planner_params": "str",
     "bad_messages": "int", "bad_message_reasons": "str", "duplicate_messages": "int",
     "imposed_vehicle_id": "str", "max_imposed_vehicle_id": "str", "emergency_brakings": "int", "emergency_brakings_for_ego": "int",
     "teleports": "int", "emergency_stops": "int",

@@ -20,8 +20,10 @@ from coop_sim.contracts.events import EventKind
 from coop_sim.planning.clarabel_solver import ClarabelSolver
 from coop_sim.planning.fallback import fallback_accel, integrate
 from coop_sim.planning.inputs import EgoState, PlannerConfig
+from coop_sim.planning.interface import TrajectoryPlanner
 from coop_sim.planning.lateral import Candidate, LateralPlan
-from coop_sim.planning.planner import Planner, TickPlan
+from coop_sim.planning.planner import TickPlan
+from coop_sim.planning.registry import DEFAULT_PLANNER, PlannerChoice
 from coop_sim.planning.solver import Solver
 from coop_sim.prediction.foresight import ForesightOutput
 from coop_sim.scenario.model import Scenario
@@ -35,8 +37,16 @@ class AutomatedController:
     reports_lane_changes = True
     """It emits the ego's lane_change_start/end itself (when the planned lateral move starts/ends)."""
 
-    def __init__(self, config: PlannerConfig | None = None, solver: Solver | None = None) -> None:
-        self.config = config or PlannerConfig()
+    def __init__(self, config: PlannerConfig | None = None, solver: Solver | None = None, planner: PlannerChoice | None = None) -> None:
+        """``planner``: the planner (a registered name and its parameters) instead of the scenario's
+        (``config``: the default planner with these parameters); ``solver``: the QP solver (None: a
+        fresh Clarabel solver per run)."""
+        if planner is None and config is not None:
+            planner = PlannerChoice(name=DEFAULT_PLANNER, config=config)
+        self._given_planner = planner
+        self.planner_choice: PlannerChoice | None = planner
+        """The planner this controller drives with (the scenario's once set up, unless one was given)."""
+        self.config = planner.config if planner is not None else PlannerConfig()
         self._own_solver = solver is None
         self.solver = solver or ClarabelSolver()
         self._events: list[Event] = []
@@ -47,7 +57,9 @@ class AutomatedController:
         self.dt_s = scenario.step_length_s
         if self._own_solver:  # a new one per run: what the last run's solvers were set up with cannot matter
             self.solver = ClarabelSolver()
-        self.planner = Planner(corridor, self.config, scenario.ego.desired_speed_mps, self.solver)
+        choice = self._given_planner or scenario.planner
+        self.planner_choice, self.config = choice, choice.config
+        self.planner: TrajectoryPlanner = choice.build(corridor, scenario.ego.desired_speed_mps, self.solver)
         self.desired_speed_mps = scenario.ego.desired_speed_mps
         self.v_mps = scenario.ego.speed_mps
         self.a_mps2 = 0.0

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from coop_sim.contracts.columns import MODES
+from coop_sim.contracts.columns import MODES, Mode
+from coop_sim.planning.registry import PlannerChoice
 from coop_sim.prediction.foresight import ForesightOutput
 from coop_sim.scenario.model import Scenario
 from coop_sim.world.road import Corridor
@@ -25,6 +26,8 @@ class Controller(Protocol):
     reports_lane_changes: bool
     """True if the controller emits the ego's lane_change_start/end events itself (else the loop
     detects them from the ego's lateral position)."""
+    planner_choice: PlannerChoice | None
+    """The planner it drives with (a run records its name and parameters); None: it does not plan."""
 
     def setup(self, scenario: Scenario, corridor: Corridor) -> None: ...
 
@@ -50,6 +53,7 @@ class ReactiveController:
     name = "reactive"
     takes_ego = False
     reports_lane_changes = False
+    planner_choice: PlannerChoice | None = None
 
     def setup(self, scenario: Scenario, corridor: Corridor) -> None:
         pass
@@ -64,13 +68,15 @@ class ReactiveController:
         return []
 
 
-def make_controller(mode: str) -> Controller:
-    if mode == "reactive":
+def make_controller(mode: str, planner: PlannerChoice | None = None) -> Controller:
+    """The controller of ``mode``; ``planner``: the planner it drives with (None: the scenario's,
+    when it is set up). A reactive run has no planner."""
+    if mode == Mode.REACTIVE:
         return ReactiveController()
-    if mode in ("automated", "cooperative"):
+    if mode in (Mode.AUTOMATED, Mode.COOPERATIVE):
         from coop_sim.control.automated import AutomatedController
 
-        ctrl = AutomatedController()
+        ctrl = AutomatedController(planner=planner)
         ctrl.name = mode  # the same system; cooperative adds the driver's input in the loop
         return ctrl
     raise ValueError(f"unknown mode {mode!r}: use one of {', '.join(MODES)}")

@@ -166,6 +166,10 @@ class Simulation:
         wall = time.perf_counter() - self.wall0
         summary = metrics.summarise(self.recorder.ego, self.recorder.events, self.scenario.step_length_s)
         summary.update(self.human.input_summary() if self.human is not None else input_summary())
+        # the system under test: which planner drove the ego, with which parameters (none: SUMO drove it)
+        choice = getattr(self.controller, "planner_choice", None) if self.controller.takes_ego else None
+        summary["planner"] = choice.name if choice is not None else None
+        summary["planner_params"] = choice.params_json() if choice is not None else None
         summary["wall_time_s"] = wall
         summary["real_time_factor"] = summary["sim_time_s"] / wall if wall > 0 else math.nan
         return RunResult(
