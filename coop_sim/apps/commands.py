@@ -93,14 +93,14 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_make_gaze(args: argparse.Namespace) -> int:
-    from coop_sim.cosim.runs import sumo_backend
-    from coop_sim.cosim.sessions import record_session, session_path
+    from coop_sim.cosim.runs import record_session
+    from coop_sim.cosim.sessions import session_path
     from coop_sim.human.session import write_session
     from coop_sim.scenario import loader
 
     for name in args.scenarios.split(","):
         sc = loader.load(name)
-        session = record_session(sc, sumo_backend())
+        session = record_session(sc)
         path = Path(args.out or gaze_sessions_dir()) / f"{sc.name}.gaze.jsonl"
         path.parent.mkdir(parents=True, exist_ok=True)
         write_session(path, session)

@@ -2,15 +2,16 @@
 
 ``coop-sim run``, ``coop-sim batch`` and ``coop-sim sweep`` (on the local pool or on Ray) all
 describe each run as a :class:`RunSpec` (scenario, mode, seed, overrides, where its results go)
-and hand it to :func:`execute`, which loads the scenario, assembles the mode's parts (SUMO, the
-mode's controller, for ``cooperative`` the scenario's driver) and calls
-:func:`coop_sim.cosim.loop.run_scenario`, then writes the files. Code that holds a scenario object
-and its own parts (tests, the live service, benchmarks) calls
-:func:`coop_sim.cosim.runs.run_mode` instead.
+and hand it to :func:`execute`, which loads the scenario (its planner included: ``[planner]``,
+``--planner`` and ``--set planner.*`` are overrides like any other), chooses the driver's input
+and SUMO's output files, hands the run to :func:`coop_sim.cosim.runs.run_mode` (the one function
+that assembles a run's parts) and writes the files. Code that holds a scenario object and its own
+parts (tests, the live service, benchmarks) calls :func:`coop_sim.cosim.runs.run_mode` directly.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
@@ -19,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from coop_sim.contracts.columns import Mode
+from coop_sim.contracts.errors import ScenarioError
 from coop_sim.human.session import SESSION_FILE
 from coop_sim.results.run_files import BatchLayout, RunKey, RunResult, move_sumo_outputs, param_column, value_at, write_result
 
@@ -29,7 +32,7 @@ if TYPE_CHECKING:
 
 TRANSPORTS = ("inprocess", "zenoh")
 #: Scenario tables only one mode uses: the driver's is the cooperative runs' alone.
-MODE_ONLY = {"driver": "cooperative"}
+MODE_ONLY = {"driver": Mode.COOPERATIVE}
 
 
 def param_applies(column: str, mode: str) -> bool:
@@ -62,7 +65,7 @@ class RunSpec:
     driver replayed by the bridge process over Zenoh (``zenoh_port`` None: a free loopback port)."""
 
     scenario: str
-    mode: str = "reactive"
+    mode: str = Mode.REACTIVE
     seed: int | None = None
     overrides: tuple[str, ...] = ()
     outputs: Outputs = Outputs()
@@ -104,17 +107,17 @@ def _driver(spec: RunSpec, sc: Scenario, stack: ExitStack) -> tuple[Source | Non
     the committed session, or the scenario's virtual participant taking part in the run (its
     recording). Over Zenoh the bridge process replays a file: the committed session, else the
     participant recorded in the same run made in process first (never writing SUMO outputs)."""
-    from coop_sim.cosim.runs import sumo_backend
-    from coop_sim.cosim.sessions import committed_session, participant_source, session_for
+    from coop_sim.cosim.runs import session_for
+    from coop_sim.cosim.sessions import committed_session, participant_source
     from coop_sim.human.session import write_session
     from coop_sim.human.sources import ReplaySource
 
-    if spec.mode != "cooperative":
+    if spec.mode != Mode.COOPERATIVE:
         return None, lambda: None
     if spec.transport == "zenoh":
         from coop_sim.apps.bridge import bridged_source
 
-        session = session_for(sc, sumo_backend)
+        session = session_for(sc)
         file = Path(stack.enter_context(tempfile.TemporaryDirectory())) / f"{sc.name}.gaze.jsonl"
         write_session(file, session)
         return stack.enter_context(bridged_source(file, f"{sc.name}-{sc.seed}", spec.zenoh_port)).source, lambda: session
@@ -151,9 +154,7 @@ def _axis_values(result: RunResult, columns: dict[str, Any]) -> dict[str, Any]:
 def execute(spec: RunSpec) -> RunResult:
     """Load, run and write one run as ``spec`` says: the files appear complete, the summary last.
     The simulator and the loop are imported here, when a run starts (a batch's own process never does)."""
-    from coop_sim.control.controllers import make_controller
-    from coop_sim.cosim.loop import run_scenario
-    from coop_sim.cosim.runs import watchers_of
+    from coop_sim.cosim.runs import run_mode
     from coop_sim.scenario import loader
     from coop_sim.sim.sumo import SumoBackend
 
@@ -164,10 +165,7 @@ def execute(spec: RunSpec) -> RunResult:
     near = out.batch / "sumo" if out.batch is not None else out.directory
     with _sumo_output_files(out.sumo, near) as files, ExitStack() as stack:
         source, used_session = _driver(spec, sc, stack)
-        controller = make_controller(spec.mode)
-        result = run_scenario(
-            sc, spec.mode, backend=SumoBackend(outputs=files), controller=controller, source=source, observers=watchers_of(source)
-        )
+        result = run_mode(sc, spec.mode, source=source, make_backend=lambda: SumoBackend(outputs=files))
         session = used_session()
         stack.close()  # the bridge process stopped before the files are written
         if out.batch is not None:

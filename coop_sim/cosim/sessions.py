@@ -5,22 +5,19 @@ from a virtual participant (:mod:`coop_sim.human.virtual_driver`, the scenario's
 taking part in that run (``coop-sim make-gaze``). For a variant, or with overrides, the participant
 takes part in the run itself (:func:`participant_source`): it decides from what it has seen up to
 now, so no other run is needed. Where the input must come from a file (the eye-tracker bridge
-over Zenoh), :func:`session_for` records the participant in the same run made in process first.
+over Zenoh), :func:`coop_sim.cosim.runs.session_for` records the participant in the same run made
+in process first.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 
-from coop_sim.control.controllers import make_controller
-from coop_sim.cosim.loop import run_scenario
 from coop_sim.human.session import Session, read_session
 from coop_sim.human.sources import ParticipantSource, ReplaySource, Source
 from coop_sim.human.virtual_driver import VirtualDriver
 from coop_sim.paths import gaze_dir
 from coop_sim.scenario.model import Scenario
-from coop_sim.sim.backend import Backend
 
 
 def session_path(scenario_name: str) -> Path:
@@ -47,17 +44,3 @@ def driver_source(scenario: Scenario) -> Source:
     """The driver of a cooperative run in process: the committed session, else the participant."""
     session = committed_session(scenario)
     return ReplaySource(session) if session is not None else participant_source(scenario)
-
-
-def record_session(scenario: Scenario, backend: Backend) -> Session:
-    """The participant's session from a cooperative run of ``scenario`` on ``backend``."""
-    source = participant_source(scenario)
-    run_scenario(scenario, "cooperative", backend=backend, controller=make_controller("cooperative"), source=source, observers=(source,))
-    return source.session()
-
-
-def session_for(scenario: Scenario, make_backend: Callable[[], Backend]) -> Session:
-    """A session file's content for the run: the committed one, else the participant's recorded
-    in a cooperative run of the same scenario in process (on a backend from ``make_backend``)."""
-    session = committed_session(scenario)
-    return session if session is not None else record_session(scenario, make_backend())
