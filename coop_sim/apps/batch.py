@@ -5,7 +5,7 @@ Results: one hive-partitioned dataset per table, ``OUT/summary/``, ``OUT/ego/``,
 ``OUT/sumo/`` if asked, the combined summary ``OUT/runs.parquet`` (:mod:`coop_sim.results.run_files`).
 
 A run is done when its summary (written last) says "ok" and it ran the same scenario file (same
-hash); done runs are skipped, failed ones retried. The local engine's workers are processes the
+hash) with the same planner and parameters; done runs are skipped, failed ones retried. The local engine's workers are processes the
 batch owns (:mod:`coop_sim.apps.pool`): a worker that dies has its run recorded as failed and a
 fresh one goes on; Ctrl-C (SIGINT) or SIGTERM stops the batch at once, finished runs kept, a run in
 progress leaving no visible file (redone next time). A run whose failure cannot be written either
@@ -30,15 +30,15 @@ from pathlib import Path
 from coop_sim import __version__
 from coop_sim.apps.jobs import Outcome, is_done
 from coop_sim.apps.pool import Pool, run_local
-from coop_sim.apps.runner import Outputs, RunSpec
+from coop_sim.apps.runner import Outputs, RunSpec, refuse_planner_without_planning
 from coop_sim.contracts.columns import COMBINED_SUMMARY, MODES
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.results.run_files import BatchLayout, RunKey
 from coop_sim.scenario import loader
 
 
-def plan(scenarios: list[str], modes: list[str], seeds: int, jobs: int) -> list[tuple[str, str, str]]:
-    """Check the arguments and load each scenario once: (source, name, sha256) per scenario."""
+def plan(scenarios: list[str], modes: list[str], seeds: int, jobs: int, overrides: Sequence[str] = ()) -> list[tuple[str, str, str]]:
+    """Check the arguments and load each scenario once (with ``overrides``): (source, name, sha256) per scenario."""
     if seeds < 1:
         raise ScenarioError(f"--seeds {seeds}: give at least 1 (seeds 0..N-1; 0 is the nominal scenario)")
     if jobs < 1:
@@ -50,11 +50,12 @@ def plan(scenarios: list[str], modes: list[str], seeds: int, jobs: int) -> list[
     for m in modes:
         if m not in MODES:
             raise ScenarioError(f"--modes: unknown mode {m!r}; use any of {', '.join(MODES)}")
+    refuse_planner_without_planning(modes, overrides)
     # fail early on a bad scenario, before any worker starts; a scenario is known by its name
     # (given by name or by path, it is one partition value)
     out: list[tuple[str, str, str]] = []
     for s in scenarios:
-        sc = loader.load(s)
+        sc = loader.load(s, overrides=list(overrides))
         if any(name == sc.name for _, name, _ in out):
             raise ScenarioError(f"--scenarios: {s!r} is scenario {sc.name!r} again; give each scenario once")
         out.append((s, sc.name, sc.file_sha256))
@@ -90,13 +91,20 @@ class Progress:
 
 
 def batch_specs(
-    scenarios: list[str], modes: list[str], seeds: int, jobs: int, out: Path, sumo_outputs: tuple[str, ...] = ()
+    scenarios: list[str],
+    modes: list[str],
+    seeds: int,
+    jobs: int,
+    out: Path,
+    sumo_outputs: tuple[str, ...] = (),
+    overrides: tuple[str, ...] = (),
 ) -> list[RunSpec]:
-    """scenarios x modes x seeds as runs into the batch at ``out`` (checked as :func:`plan` checks them)."""
+    """scenarios x modes x seeds as runs into the batch at ``out``, each with ``overrides`` (``--planner``,
+    ``--set``; checked as :func:`plan` checks them)."""
     root = out.resolve()  # the workers (Ray: on other nodes) write here
     return [
-        RunSpec(source, m, seed, outputs=Outputs(batch=root, name=name, sumo=sumo_outputs, scenario_sha256=sha))
-        for source, name, sha in plan(scenarios, modes, seeds, jobs)
+        RunSpec(source, m, seed, overrides, outputs=Outputs(batch=root, name=name, sumo=sumo_outputs, scenario_sha256=sha))
+        for source, name, sha in plan(scenarios, modes, seeds, jobs, overrides)
         for m in modes
         for seed in range(seeds)
     ]
@@ -113,8 +121,9 @@ def run_batch(
     engine: str = "local",
     address: str | None = None,
     pool: Pool | None = None,
+    overrides: tuple[str, ...] = (),
 ) -> int:
-    specs = batch_specs(scenarios, modes, seeds, jobs, out, sumo_outputs)
+    specs = batch_specs(scenarios, modes, seeds, jobs, out, sumo_outputs, overrides)
     return run_specs(specs, out, jobs, force, engine=engine, address=address, pool=pool)
 
 

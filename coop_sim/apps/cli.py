@@ -1,7 +1,7 @@
 """``coop-sim``: the command line.
 
-coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--set key=value ...]
-coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR
+coop-sim run SCENARIO --mode reactive --out DIR [--seed N] [--planner NAME] [--set key=value ...]
+coop-sim batch --scenarios a,b --modes reactive --seeds N --out DIR [--planner NAME] [--set key=value ...]
 coop-sim sweep FILE --out DIR [--engine local|ray] [--address ADDR]
 coop-sim report DATASET | make-gaze
 coop-sim serve [SCENARIO] --session S --zenoh-port P [--repeat]   (live co-simulation service)
@@ -9,7 +9,7 @@ coop-sim hmi --port H [--replay RUN_DIR|BATCH_OUT]                 (the driver H
 coop-sim export-sumocfg SCENARIO --out DIR                         (the scenario for sumo-gui)
 coop-sim bridge replay|lsl ...                                     (an eye-tracker bridge: coop_sim.bridges)
 coop-sim study check|simulate|console|report ...                   (user studies: coop_sim.study)
-coop-sim list scenarios|displays|sweeps|studies                    (what there is to run)
+coop-sim list scenarios|displays|sweeps|studies|planners           (what there is to run)
 coop-sim credentials make|export|import ...                        (the Zenoh credentials, one file per role)
 coop-sim --version
 
@@ -45,7 +45,10 @@ from coop_sim.contracts.errors import CoopSimError
 
 PAPER_SCENARIOS = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
 MODE_HELP = "reactive: SUMO drives the ego; automated: our prediction and planner; cooperative: the same with the driver's input"
-SET_HELP = "override a scenario value, e.g. ego.speed_mps=25 (repeatable)"
+SET_HELP = "override a scenario value, e.g. ego.speed_mps=25 or planner.least_risk.decel_mps2=8 (repeatable)"
+PLANNER_HELP = (
+    "the ego's planner in automated and cooperative runs (coop-sim list planners); default: the scenario's [planner], else longitudinal"
+)
 SEED_HELP = "0: nominal scenario; k >= 1: variant k (default: the file's seed)"
 SUMO_OUTPUT_HELP = "also write SUMO's own outputs (any of fcd, ssm, lanechange; the SSM device on the ego) into the run's sumo/ folder"
 
@@ -137,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output directory")
     r.add_argument("--seed", type=seed_number, default=None, help=SEED_HELP)
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
+    r.add_argument("--planner", default=None, metavar="NAME", help=PLANNER_HELP)
     r.add_argument(
         "--transport",
         choices=("inprocess", "zenoh"),
@@ -155,6 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS), help="comma-separated scenario names or files")
     b.add_argument("--modes", default="reactive", help=f"comma-separated modes, any of {','.join(MODES)}")
     b.add_argument("--seeds", type=seed_count, default=1, help="seeds 0..N-1 (0 is the nominal scenario)")
+    b.add_argument("--planner", default=None, metavar="NAME", help=PLANNER_HELP)
+    b.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP + "; every run of the batch")
     b.add_argument("--out", required=True, help="the batch dataset's directory (a batch into it again does only what is missing)")
     b.add_argument("--jobs", type=count, default=2, help="worker processes (one libsumo each)")
     b.add_argument("--force", action="store_true", help="redo runs that are already done")
@@ -201,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--repeat", action="store_true", help="start the scenario over when it ends (a demo)")
     sv.add_argument("--seed", type=seed_number, default=None, help=SEED_HELP)
     sv.add_argument("--set", action="append", metavar="KEY=VALUE", help=SET_HELP)
+    sv.add_argument("--planner", default=None, metavar="NAME", help=PLANNER_HELP)
     sv.add_argument("--out", default=None, help="write each run's result files to OUT/run=N/")
     sv.add_argument(
         "--wait",

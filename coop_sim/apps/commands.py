@@ -20,10 +20,12 @@ def cmd_bridge(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from coop_sim.apps.runner import Outputs, RunSpec, execute
+    from coop_sim.apps.runner import Outputs, RunSpec, execute, planner_overrides, refuse_planner_without_planning
 
     outputs = Outputs(directory=Path(args.out), sumo=_sumo_outputs(args.sumo_output))
-    spec = RunSpec(args.scenario, args.mode, args.seed, tuple(args.set or ()), outputs, args.transport, args.zenoh_port or None)
+    overrides = planner_overrides(args.planner, args.set)
+    refuse_planner_without_planning([args.mode], overrides)
+    spec = RunSpec(args.scenario, args.mode, args.seed, overrides, outputs, args.transport, args.zenoh_port or None)
     summary = execute(spec).summary
     print(
         f"{args.scenario} [{args.mode}]: {summary['sim_time_s']:.1f} s simulated, peak decel "
@@ -67,6 +69,9 @@ def cmd_batch(args: argparse.Namespace) -> int:
     scenarios = [s for s in args.scenarios.split(",") if s]
     modes = [m for m in args.modes.split(",") if m]
     outputs = _sumo_outputs(args.sumo_output)
+    from coop_sim.apps.runner import planner_overrides
+
+    overrides = planner_overrides(args.planner, args.set)
     with _early_pool(args, len(scenarios) * len(modes) * args.seeds) as pool:
         from coop_sim.apps.batch import run_batch
 
@@ -81,6 +86,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
             engine=args.engine,
             address=args.address,
             pool=pool,
+            overrides=overrides,
         )
 
 
@@ -171,12 +177,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import signal
 
     check_serve_args(args)
+    from coop_sim.apps.runner import planner_overrides, refuse_planner_without_planning
     from coop_sim.apps.serve import serve
 
+    overrides = planner_overrides(args.planner, args.set)
+    refuse_planner_without_planning([args.mode], overrides)
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops as cleanly as Ctrl-C
     return serve(
         args.scenario, args.mode, session=args.session, zenoh_port=args.zenoh_port, speed=args.speed, scene_hz=args.scene_hz,
-        repeat=args.repeat, seed=args.seed, overrides=args.set or [], out=Path(args.out) if args.out else None, wait_s=args.wait,
+        repeat=args.repeat, seed=args.seed, overrides=list(overrides), out=Path(args.out) if args.out else None, wait_s=args.wait,
         display=display_spec(args.display), zenoh_config=args.zenoh_config, clock_tolerance_s=args.clock_tolerance, lsl=args.lsl,
     )  # fmt: skip
 

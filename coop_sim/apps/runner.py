@@ -41,6 +41,20 @@ def param_applies(column: str, mode: str) -> bool:
     return all(mode == only or not column.startswith(param_column(table) + "_") for table, only in MODE_ONLY.items())
 
 
+def planner_overrides(planner: str | None, sets: Sequence[str] | None) -> tuple[str, ...]:
+    """``--planner NAME`` and ``--set KEY=VALUE`` as one tuple of scenario overrides (the planner
+    first: a ``--set planner.name=...`` after it wins, as a later ``--set`` always does)."""
+    return (*((f"planner.name={json.dumps(planner)}",) if planner else ()), *(sets or ()))
+
+
+def refuse_planner_without_planning(modes: Sequence[str], overrides: Sequence[str]) -> None:
+    """A planner chosen for runs that have none is refused: a reactive run's ego is SUMO's."""
+    if modes and all(m == Mode.REACTIVE for m in modes) and any(o.strip().startswith("planner.") for o in overrides):
+        raise ScenarioError(
+            "--planner/--set planner.*: a reactive run has no planner (SUMO's driver models drive the ego); use mode automated or cooperative"
+        )
+
+
 @dataclass(frozen=True, slots=True)
 class Outputs:
     """Where a run's results go: only the returned result (no ``directory``, no ``batch``), one
