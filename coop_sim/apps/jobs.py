@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 from coop_sim.apps.runner import RunSpec, execute
+from coop_sim.contracts.columns import Mode
 from coop_sim.results import parquet_io
 from coop_sim.results.run_files import RunKey, variant_parameters
 from coop_sim.scenario import loader
@@ -33,19 +34,27 @@ def _params(spec: RunSpec) -> dict[str, Any]:
     return {**params, **dict(spec.outputs.columns)}
 
 
+def _planner_columns(spec: RunSpec) -> dict[str, Any]:
+    """The planner columns the run's summary must have: its scenario's planner (none in reactive mode)."""
+    if spec.mode == Mode.REACTIVE:
+        return {"planner": None, "planner_params": None}
+    planner = loader.load(spec.scenario, seed=spec.seed, overrides=list(spec.overrides)).planner
+    return {"planner": planner.name, "planner_params": planner.params_json()}
+
+
 def is_done(spec: RunSpec) -> bool:
-    """Done as :meth:`BatchLayout.done` says, and with the columns the spec expects (a sweep file
-    whose point now has other values is run again)."""
+    """Done as :meth:`BatchLayout.done` says, with the planner and parameters the spec names and the
+    columns it expects (a run of another planner, or a sweep file whose point now has other values,
+    is run again)."""
     layout = spec.layout()
     if not layout.done(spec.key, spec.outputs.scenario_sha256 or None):
         return False
-    if not spec.outputs.columns:
-        return True
     try:
-        have = parquet_io.read_columns(layout.path("summary", spec.key), [c for c, _ in spec.outputs.columns])
-    except Exception:
+        expected = {**_planner_columns(spec), **dict(spec.outputs.columns)}
+        have = parquet_io.read_columns(layout.path("summary", spec.key), list(expected))
+    except Exception:  # a scenario that no longer loads, or a summary without the columns: not done
         return False
-    return all(have.get(c, [None])[0] == v for c, v in spec.outputs.columns)
+    return all(have.get(c, [None])[0] == v for c, v in expected.items())
 
 
 def prepare_worker() -> None:
