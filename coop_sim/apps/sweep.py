@@ -9,11 +9,14 @@ paths: ``driver.delay_s``, ``sensor.position_noise_m``, ``ego.speed_mps``, ...):
     seeds = 3                        # seeds 0..2 (0 is the nominal scenario), or a list [0, 4, 7]
     baseline_modes = ["automated"]   # each scenario and seed once more, without the axes (the reference)
     design = "grid"                  # every combination of the axes' values; "lhs": a Latin hypercube (scipy.stats.qmc)
+    [planner]                        # the planner of every run (default: the scenario's; coop-sim list planners)
+    name = "longitudinal"            # and any of its parameters, e.g. least_risk.decel_mps2 = 8.0
     [set]                            # overrides of every run (e.g. duration_s = 12.0)
     [axes]
     "driver.delay_s" = [0.0, 1.0, 2.0]          # grid: the values
     # "sensor.position_noise_m" = { low = 0.0, high = 1.0 }   # lhs: the range (samples = N, sample_seed = 0)
     # "ego.speed_mps+ego.desired_speed_mps" = [26.0, 30.0]    # paths joined by "+": one axis, the same value in each
+    # "planner.name" = ["longitudinal", "joint"]              # the planners compared, point by point
 
 Each point of the design is a variant of each scenario: its runs go into the batch layout as
 scenario ``<scenario>~<sweep>~p<point>`` (the baseline: ``<scenario>~<sweep>~base``; the sweep's
@@ -39,14 +42,14 @@ from scipy.stats import qmc
 
 from coop_sim import toml_text
 from coop_sim.apps.pool import Pool
-from coop_sim.apps.runner import Outputs, RunSpec, param_applies
+from coop_sim.apps.runner import Outputs, RunSpec, param_applies, refuse_planner_without_planning
 from coop_sim.contracts.columns import MAX_SEED, MODES, PARAM_PREFIX
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.results.run_files import param_column
 from coop_sim.scenario import loader
 
 DESIGNS = ("grid", "lhs")
-_KEYS = {"name", "scenarios", "modes", "seeds", "baseline_modes", "design", "samples", "sample_seed", "set", "axes"}
+_KEYS = {"name", "scenarios", "modes", "seeds", "baseline_modes", "design", "samples", "sample_seed", "planner", "set", "axes"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,7 +112,13 @@ def load_sweep(path: Path) -> Sweep:
         raise ScenarioError(f"{path}: seeds = N (seeds 0..N-1, N >= 1) or a list of seeds >= 0, not {seeds_raw!r}")
     if max(seeds) > MAX_SEED:
         raise ScenarioError(f"{path}: seeds go up to {max(seeds)}, beyond SUMO's seeds (a 32-bit integer); keep them within 0..{MAX_SEED}")
-    fixed = tuple(f"{k}={_toml_value(v, f'{path}: set.{k}')}" for k, v in _flatten(raw.get("set", {}), path))
+    planner = raw.get("planner", {})
+    if not isinstance(planner, dict):
+        raise ScenarioError(f'{path}: [planner] is a table: name = "..." and the planner\'s parameters (coop-sim list planners)')
+    fixed = tuple(
+        f"{k}={_toml_value(v, f'{path}: {k}')}" for k, v in (*_flatten(planner, path, "planner."), *_flatten(raw.get("set", {}), path))
+    )
+    refuse_planner_without_planning((*modes, *baseline), fixed)
     axes_raw = raw.get("axes", {})
     if not isinstance(axes_raw, dict) or not axes_raw:
         raise ScenarioError(f'{path}: [axes] names at least one dotted scenario path, e.g. "driver.delay_s" = [0.0, 2.0]')

@@ -69,7 +69,7 @@ class Drive:
     """Answered after this drive: the study's after-drive ones, and after a block's last drive its after-block ones."""
     pause_after_s: float
     overrides: tuple[str, ...] = ()
-    """The study's scenario overrides (``[drives] set``; not the practice drive's)."""
+    """The study's scenario overrides: its ``[planner]`` (every drive's) and ``[drives] set`` (not the practice drive's)."""
 
 
 def _scenario_order(study: Study, participant: int, block: int) -> list[str]:
@@ -88,6 +88,7 @@ def schedule(study: Study, participant: int) -> list[Drive]:
             Drive(
                 number=0, block=0, condition=Condition(mode=p.mode, label="practice"), scenario=p.scenario, seed=p.seed,
                 repetition=1, practice=True, questionnaires=p.questionnaires, pause_after_s=study.pause_after_drive_s,
+                overrides=study.planner,
             )
         )  # fmt: skip
     seeds = (participant,) if study.variants == "per_participant" else study.variants
@@ -105,7 +106,8 @@ def schedule(study: Study, participant: int) -> list[Drive]:
                 Drive(
                     number=number, block=block, condition=study.conditions[index], scenario=scenario, seed=seed, repetition=rep,
                     practice=False, questionnaires=study.after_drive + (study.after_block if last else ()),
-                    pause_after_s=study.pause_after_block_s if last else study.pause_after_drive_s, overrides=study.overrides,
+                    pause_after_s=study.pause_after_block_s if last else study.pause_after_drive_s,
+                    overrides=(*study.planner, *study.overrides),
                 )
             )  # fmt: skip
     return drives

@@ -11,8 +11,11 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 from coop_sim import toml_text
 from coop_sim.contracts.errors import ScenarioError
+from coop_sim.planning.registry import flatten_table
 from coop_sim.scenario import loader as scenario_loader
 from coop_sim.scenario.toml_table import Table
 from coop_sim.study import questionnaires
@@ -95,6 +98,25 @@ def _overrides(d: Table, scenarios: tuple[str, ...]) -> tuple[str, ...]:
         except ScenarioError as exc:
             raise d.fail("set", f"{s} does not load with these overrides ({exc})", "give dotted scenario paths as --set does") from None
     return tuple(raw)
+
+
+def _planner(t: Table, scenarios: tuple[str, ...]) -> tuple[str, ...]:
+    """``[planner]``: the planner of every drive (``name`` and its parameters), as overrides; checked
+    by loading each scenario with them (an unknown planner or parameter names the valid ones)."""
+    raw = t.raw("planner", {})
+    if not isinstance(raw, dict):
+        raise t.fail(
+            "planner", f"expected a table, got {raw!r}", 'write [planner] with name = "..." and its parameters (coop-sim list planners)'
+        )
+    overrides = tuple(f"planner.{k}={tomli_w.dumps({'v': v}).removeprefix('v = ').strip()}" for k, v in flatten_table(raw).items())
+    for s in scenarios:
+        try:
+            scenario_loader.load(s, overrides=list(overrides))
+        except ScenarioError as exc:
+            raise t.fail(
+                "planner", f"{s} does not load with it ({exc})", "name a planner and parameters of coop-sim list planners"
+            ) from None
+    return overrides
 
 
 def _drives(t: Table) -> tuple[tuple[str, ...], tuple[int, ...] | str, str, int, tuple[str, ...]]:
@@ -200,6 +222,7 @@ def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
         variants=variants,
         scenario_order=scenario_order,
         overrides=overrides,
+        planner=_planner(t, (*scenarios, *([practice.scenario] if practice else []))),
         repetitions=reps,
         practice=practice,
         order=t.string("order", "williams", choices=ORDER_SCHEMES),

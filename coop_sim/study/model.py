@@ -70,6 +70,9 @@ class Study:
     scenario_order: str
     overrides: tuple[str, ...]
     """Scenario overrides for every drive, as ``--set`` gives them (``duration_s=20``)."""
+    planner: tuple[str, ...] = ()
+    """The study's ``[planner]`` as overrides (``planner.name="..."``, ``planner.<param>=...``) of
+    every drive, the practice drive's too: the participant practises with the system under test."""
     repetitions: int
     practice: Practice | None
     order: str
