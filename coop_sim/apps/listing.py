@@ -1,13 +1,16 @@
-"""``coop-sim list scenarios|displays|sweeps|studies``: what there is to run, one line each.
+"""``coop-sim list scenarios|displays|sweeps|studies|planners``: what there is to run, one line each.
 
 Scenarios, display set-ups and studies ship inside the package and are given by name (``coop-sim
 run NAME``, ``--display NAME``, ``coop-sim study ... NAME``); studies are listed from the working
 directory's ``studies/`` when it has one (a checkout's, or a lab's own), else the package's. Sweep
-files are given as files, so they are listed from the working directory's ``sweeps/``.
+files are given as files, so they are listed from the working directory's ``sweeps/``. Planners are the registered ones (:mod:`coop_sim.planning.registry`,
+chosen with ``--planner NAME`` or ``[planner] name``), each followed by the parameters a run can set
+(``--set planner.<param>=value``) with their defaults.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -15,7 +18,7 @@ from coop_sim import toml_text
 from coop_sim.contracts.errors import ScenarioError
 from coop_sim.paths import displays_file, scenarios_dir, studies_dir
 
-KINDS = ("scenarios", "displays", "sweeps", "studies")
+KINDS = ("scenarios", "displays", "sweeps", "studies", "planners")
 
 
 def _toml(path: Path) -> dict:
@@ -54,6 +57,15 @@ def entries(kind: str, cwd: Path) -> tuple[str, list[tuple[str, str]]]:
         tables = _toml(displays_file())
         rows = [(name, str(t.get("description", ""))) for name, t in tables.items() if isinstance(t, dict)]
         return f"display set-ups (--display NAME), in {displays_file()}", rows
+    if kind == "planners":
+        from coop_sim.planning.registry import DEFAULT_PLANNER, entry, planner_names
+
+        rows = []
+        for name in planner_names():
+            found = entry(name)
+            rows.append((name, found.summary + (" (the default)" if name == DEFAULT_PLANNER else "")))
+            rows += [(f"  {param}", f"= {json.dumps(default)}") for param, default in found.parameters().items()]
+        return "planners (--planner NAME, [planner] name = ...; their parameters: --set planner.PARAM=VALUE)", rows
     if kind in ("sweeps", "studies"):
         folder = cwd / kind
         if kind == "studies" and not folder.is_dir():
