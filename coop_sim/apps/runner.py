@@ -168,14 +168,15 @@ def _axis_values(result: RunResult, columns: dict[str, Any]) -> dict[str, Any]:
 def execute(spec: RunSpec) -> RunResult:
     """Load, run and write one run as ``spec`` says: the files appear complete, the summary last.
     The simulator and the loop are imported here, when a run starts (a batch's own process never does)."""
-    from coop_sim.cosim.runs import run_mode
     from coop_sim.scenario import loader
-    from coop_sim.sim.sumo import SumoBackend
 
     if spec.transport not in TRANSPORTS:
         raise ValueError(f"transport {spec.transport!r}: use one of {', '.join(TRANSPORTS)}")
     out = spec.outputs
-    sc = loader.load(spec.scenario, seed=spec.seed, overrides=list(spec.overrides))
+    sc = loader.load(spec.scenario, seed=spec.seed, overrides=list(spec.overrides))  # a bad file fails before SUMO loads
+    from coop_sim.cosim.runs import run_mode
+    from coop_sim.sim.sumo import SumoBackend
+
     near = out.batch / "sumo" if out.batch is not None else out.directory
     with _sumo_output_files(out.sumo, near) as files, ExitStack() as stack:
         source, used_session = _driver(spec, sc, stack)
