@@ -101,8 +101,13 @@ class AutomatedController:
                 )
             self.lateral = None
             self._moving = False
+        if foresight is not None and math.isclose(foresight.t_s, t):
+            self._tick(snapshot, foresight)
+        else:
+            self._record = dataclasses.replace(self._record, plan_status="following", solve_time_ms=0.0, plan_time_ms=0.0, qps_solved=0)
         if self.lateral is not None and self.lateral.kind == "change" and not self._moving and t >= self.lateral.move_start_t_s - 1e-9:
-            # the ego's lane change starts when its planned lateral move does (not when it is first visible)
+            # the ego's lane change starts when its planned lateral move does (not when it is first
+            # visible), as this step's plan has it
             lat, side = self.lateral, label(self.lateral.direction)
             self._lane_change(
                 EventKind.LANE_CHANGE_START,
@@ -113,10 +118,6 @@ class AutomatedController:
                 to_lane=lat.to_lane,
             )
             self._moving = True
-        if foresight is not None and math.isclose(foresight.t_s, t):
-            self._tick(snapshot, foresight)
-        else:
-            self._record = dataclasses.replace(self._record, plan_status="following", solve_time_ms=0.0, plan_time_ms=0.0, qps_solved=0)
         s, v, a = integrate(ego.s_m, self.v_mps, self.a_mps2, self.jerk_mps3, self.dt_s)
         # the brake light follows the step's mean deceleration (what the speed does over the step)
         mean_accel = (v - self.v_mps) / self.dt_s

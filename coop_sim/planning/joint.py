@@ -92,6 +92,7 @@ class JointPlanner(Planner):
             return super()._candidate(cand, ego, prediction, occ, ps)
         lateral, lat_cost = free
         abs_t = ego.t_s + occ.times
+        towards = int(np.sign(self.corridor.lane_centre_d(cand.lateral.to_lane) - ego.d_m))
         used: tuple[np.ndarray, np.ndarray] | None = None  # the bounds the profile was solved within
         for iteration in range(cfg.iterations + 1):
             shaped = dataclasses.replace(cand, lateral=lateral)
@@ -102,7 +103,7 @@ class JointPlanner(Planner):
             v_plans = [self._profile(r)[1][1:] for _, r in res.results]
             lo, hi = np.full(len(abs_t), -np.inf), np.full(len(abs_t), np.inf)
             for (_, comp, crossing), s_b, v_b in zip(branches, s_plans, v_plans, strict=True):
-                lo_b, hi_b = occ.lateral_bounds(comp, crossing, s_b, v_b, cfg.safety_slack_tolerance_m)
+                lo_b, hi_b = occ.lateral_bounds(comp, crossing, s_b, v_b, cfg.safety_slack_tolerance_m, towards)
                 lo, hi = np.maximum(lo, lo_b), np.minimum(hi, hi_b)
             off = violation(lateral.d_along(abs_t, self.corridor), lo, hi)
             # agreed: the profile keeps the bounds of the plan along it, and is the best within them
@@ -147,8 +148,8 @@ class JointPlanner(Planner):
         rate_lo = np.where(towards > 0, 0.0, -cap) if towards != 0 else -cap
         rate_hi = np.where(towards < 0, 0.0, cap) if towards != 0 else cap
         if lat.kind == "change":
-            # the indicator's lead: no lateral move before it is over
-            held = abs_t[1:] <= lat.decided_t_s + self.config.indicator_lead_s + 1e-9
+            # the indicator's lead: no lateral move before it is over (nor in the interval it ends in)
+            held = abs_t[:-1] < lat.decided_t_s + self.config.indicator_lead_s - 1e-9
             lo[held] = hi[held] = d0
             rate_lo[held] = rate_hi[held] = 0.0
         qp = build_lateral(

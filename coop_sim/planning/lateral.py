@@ -41,8 +41,9 @@ def smoothstep_accel(tau: float) -> float:
 
 
 #: How far (m) the ego's centre must be from where a lateral move starts for the move to have begun
-#: (an optimised profile's start; about 1.5 % of a lane, well above the solver's tolerance).
-MOVE_START_EPS_M = 0.05
+#: (an optimised profile's start: a millimetre, far above the solver's tolerance; the move starts
+#: at the knot before, where it sets off from rest).
+MOVE_START_EPS_M = 0.001
 #: How far (m) it may still be from its target for the move to have ended (about 5 % of a lane).
 MOVE_END_EPS_M = 0.15
 

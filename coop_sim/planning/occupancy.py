@@ -333,6 +333,7 @@ class Occupancy:
         s_ego_m: np.ndarray,
         v_ego_mps: np.ndarray,
         tolerance_m: float = 0.0,
+        towards: int = 0,
     ) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) bounds on the ego's lateral position at knots 1..N for a longitudinal plan
         (its positions and speeds at the knots): the joint planner's lateral half of the bounds
@@ -342,9 +343,10 @@ class Occupancy:
         longitudinally: within the safety gap behind it (the leader row's standstill gap and safety
         headway, :meth:`bounds`) or within the follower gap ahead of it (``FOLLOWER_HEADWAY_S``),
         each less ``tolerance_m`` (a plan on its longitudinal bound is clear). The ego then stays on
-        its side of the vehicle: its body ``LATERAL_CLEARANCE_M`` clear of the vehicle's, and its
-        centre no nearer the vehicle's lane than the centre of the lane next to it (a lane change
-        waits at the lane's centre, it does not edge towards a car beside it). Which side is where the two are now; a vehicle
+        its side of the vehicle: its body ``LATERAL_CLEARANCE_M`` clear of the vehicle's, and, for a
+        vehicle on the side the ego moves ``towards`` (+1 left, -1 right), its centre no nearer the
+        vehicle's lane than the centre of the lane next to it (a lane change waits at the lane's
+        centre, it does not edge towards a car beside it). Which side is where the two are now; a vehicle
         the ego overlaps sideways now is the longitudinal bounds' (a leader, or a follower), not
         this one's."""
         n_knots = len(self.times)
@@ -362,8 +364,8 @@ class Occupancy:
         right = (d0 - self._d0 >= reach[:, 0])[:, None] & close
         w = self.corridor.lane_width_m
         lane_d = np.round(d_veh / w) * w  # the centre of the lane each vehicle is in at each knot
-        upper = np.minimum(d_veh - reach, lane_d - w)
-        lower = np.maximum(d_veh + reach, lane_d + w)
+        upper = np.minimum(d_veh - reach, lane_d - w) if towards > 0 else d_veh - reach
+        lower = np.maximum(d_veh + reach, lane_d + w) if towards < 0 else d_veh + reach
         hi = np.where(left, upper, np.inf).min(axis=0)
         lo = np.where(right, lower, -np.inf).max(axis=0)
         return lo, hi

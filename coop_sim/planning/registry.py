@@ -32,7 +32,7 @@ from coop_sim.planning.solver import Solver
 from coop_sim.world.road import Corridor
 
 #: The planner a run uses when it names none.
-DEFAULT_PLANNER = "longitudinal"
+DEFAULT_PLANNER = "joint"
 #: What builds a planner: (corridor, parameters, desired speed in m/s, solver) -> the planner.
 PlannerFactory = Callable[[Corridor, Any, float, Solver], TrajectoryPlanner]
 #: Parameter values a run can set (a nested dataclass is a group of dotted names, not a value).
@@ -170,7 +170,7 @@ class PlannerChoice:
     """A run's planner: its registered name and its parameters (an instance of its dataclass)."""
 
     name: str = DEFAULT_PLANNER
-    config: Any = field(default_factory=PlannerConfig)
+    config: Any = field(default_factory=JointConfig)
 
     def params(self) -> dict[str, Any]:
         """Every parameter by dotted name (fixed ones included): what the run recorded."""

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from coop_sim.planning.registry import choose
 from coop_sim.control.automated import AutomatedController
 from coop_sim.planning.clarabel_solver import ClarabelSolver
 from coop_sim.planning.qp import QPInstance
@@ -81,7 +82,9 @@ def test_on_a_free_road_it_keeps_the_lane_centre_and_speeds_up_towards_the_desir
     assert np.all(np.diff(xs) > 0.9 * SC.ego.speed_mps * DT)
     assert not any(c.signals.indicator_left or c.signals.indicator_right or c.signals.brake_light for c in commands)
     assert {r.plan_status for r in records} == {"ok"} and {r.behaviour for r in records} == {"keep"}
-    assert all(r.qps_solved == 1 for r in records), "keep, left and right are one problem on a free road"
+    # keep, left and right are one longitudinal problem on a free road; the joint planner adds the
+    # two lane changes' lateral ones
+    assert all(r.qps_solved <= 3 for r in records)
     assert records[-1].plan_d_end_m == pytest.approx(LANE_W)
 
 
@@ -97,19 +100,23 @@ def test_between_ticks_it_follows_the_plan() -> None:
     assert second.speed_mps > first.speed_mps, "it keeps executing the plan's acceleration"
 
 
-def test_a_slow_car_ahead_makes_it_brake_and_change_lanes_with_the_indicator_on_3_s_before_the_move() -> None:
+@pytest.mark.parametrize("planner", [choose("longitudinal"), choose("joint")], ids=["longitudinal", "joint"])
+def test_a_slow_car_ahead_makes_it_brake_and_change_lanes_with_the_indicator_on_3_s_before_the_move(planner) -> None:
     def slow(t: float):
         return (vehicle("slow", 340.0 + 15.0 * t, 1, 15.0),)
 
     def slow_track(t: float):
         return {"slow": track("slow", 340.0 + 15.0 * t, 1, 15.0)}
 
-    commands, records, events = drive(AutomatedController(), steps=80, others=slow, tracks=slow_track)
+    commands, records, events = drive(AutomatedController(planner=planner), steps=100, others=slow, tracks=slow_track)
     kinds = [e.kind for e in events]
     assert kinds == ["indicator_on", "lane_change_start", "lane_change_end"], "12 m/s slower, 35 m ahead: it changes lanes"
     on, start, end = (e.t_s for e in events)
     assert start - on == pytest.approx(3.0), "the indicator leads the lateral move by 3 s"
-    assert end - start == pytest.approx(4.0), "a 4 s lateral move"
+    if planner.name == "longitudinal":
+        assert end - start == pytest.approx(4.0), "a 4 s lateral move"
+    else:
+        assert 3.5 <= end - start <= 6.0, "the optimised move: what the weights give (about 4.7 s on a free road)"
     side = events[1].detail.split()[0]
     assert side in ("left", "right") and events[2].detail == f"lane 1 -> {2 if side == 'left' else 0}"
     t = np.array([(k + 1) * DT for k in range(len(commands))])

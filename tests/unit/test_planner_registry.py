@@ -15,6 +15,7 @@ from coop_sim.apps.runner import planner_overrides
 from coop_sim.apps.sweep import load_sweep, sweep_specs
 from coop_sim.contracts.errors import PlannerError, ScenarioError
 from coop_sim.planning.inputs import PlannerConfig
+from coop_sim.planning.joint import JointConfig, JointPlanner
 from coop_sim.planning.planner import Planner
 from coop_sim.planning.registry import DEFAULT_PLANNER, PlannerEntry, choose, entry, planner_from_table, planner_names
 from coop_sim.scenario import loader
@@ -24,11 +25,13 @@ from coop_sim.study.design import schedule
 REPO = Path(__file__).resolve().parents[2]
 
 
-def test_todays_planner_is_registered_by_name_as_the_default() -> None:
-    assert DEFAULT_PLANNER == "longitudinal" and "longitudinal" in planner_names()
+def test_todays_planner_stays_by_name_and_the_joint_one_is_the_default() -> None:
+    assert "longitudinal" in planner_names()
     found = entry("longitudinal")
     assert found.make is Planner and found.config is PlannerConfig and found.summary
-    assert choose().config == PlannerConfig()
+    assert choose("longitudinal").config == PlannerConfig()
+    assert DEFAULT_PLANNER == "joint" and entry("joint").make is JointPlanner
+    assert choose().config == JointConfig() and choose().name == "joint"
 
 
 def test_parameters_are_the_fields_nested_ones_by_dotted_name() -> None:
@@ -179,5 +182,7 @@ def test_a_batch_with_a_bad_planner_fails_before_any_run(tmp_path: Path) -> None
 def test_list_planners_names_each_with_a_line_and_its_parameters(capsys) -> None:
     assert main(["list", "planners"]) == 0
     out = capsys.readouterr().out
-    assert any(line.split()[:1] == ["longitudinal"] and "(the default)" in line for line in out.splitlines())
+    assert any(line.split()[:1] == ["joint"] and "(the default)" in line for line in out.splitlines())
+    assert any(line.split()[:1] == ["longitudinal"] for line in out.splitlines())
+    assert "lateral_weights.target" in out
     assert "least_risk.decel_mps2" in out and "= 9.0" in out
