@@ -95,6 +95,21 @@ def seed_number(text: str) -> int:
     return n
 
 
+def drive_info(text: str) -> dict[str, Any]:
+    """``serve --drive-info``: a JSON object of texts, numbers and flags (at most 4 KiB)."""
+    import json
+
+    try:
+        value = json.loads(text) if len(text) <= 4096 else None
+    except ValueError:
+        value = None
+    if not isinstance(value, dict) or not all(isinstance(v, str | int | float | bool) or v is None for v in value.values()):
+        raise argparse.ArgumentTypeError(
+            f'{text[:60]!r}: give a JSON object of at most 4 KiB, e.g. \'{{"participant": "P07", "drive": 3}}\''
+        )
+    return value
+
+
 def seed_count(text: str) -> int:
     """How many seeds (0..N-1), each within SUMO's range."""
     n = count(text)
@@ -218,6 +233,14 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument(
         "--lsl", action="store_true", help="also publish the events and the ego's state as LSL streams (pip install 'coop-sim[lsl]')"
     )
+    sv.add_argument(
+        "--layers", choices=("on", "off"), default="on",
+        help="off: the HMI shows no plan, prediction arrows or selection (a study's layers factor; scenes say layers: off)",
+    )  # fmt: skip
+    sv.add_argument(
+        "--drive-info", type=drive_info, default=None, metavar="JSON",
+        help="a JSON object of what identifies the drive (participant, drive, attempt, condition, ...): added to the LSL drive markers",
+    )  # fmt: skip
     sv.set_defaults(func=cmd_serve)
     h = sub.add_parser(
         "hmi",

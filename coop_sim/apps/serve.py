@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from coop_sim.cosim.runs import run_mode
-from coop_sim.hmi.scene import ScenePublisher
+from coop_sim.hmi.scene import LAYERS, ScenePublisher
 from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, ClockMap
 from coop_sim.human.display import Display
 from coop_sim.human.session import SESSION_FILE, Session, write_session
@@ -111,28 +111,36 @@ def serve(
     zenoh_config: str | None = None,
     clock_tolerance_s: float = DEFAULT_TOLERANCE_S,
     lsl: bool = False,
+    layers: str = "on",
+    drive_info: dict[str, Any] | None = None,
 ) -> int:
+    """``layers``: whether the HMI shows the GUI's layers (a study's factor; ``off`` sends scenes
+    without them, flagged ``layers: "off"``). ``drive_info``: what identifies the drive in a study
+    (participant, drive, attempt, condition, factor levels, the study file's hash), added to the
+    ``drive_start`` and ``drive_end`` markers on LSL."""
     from coop_sim.transport.zenoh_bus import ServiceBus as ZenohServiceBus
 
     if not 1.0 <= scene_hz <= 50.0:
         raise ValueError(f"--scene-hz must be within 1-50 (got {scene_hz:g})")
+    if layers not in LAYERS:
+        raise ValueError(f"--layers {layers!r}: give one of {', '.join(LAYERS)}")
     # everything that can refuse an argument comes before the session opens
     sc = loader.load(scenario_name, seed=seed, overrides=overrides or [])
     clocks = ClockMap(clock_tolerance_s)
     pacer = WallClockPacer(speed)
     extra: tuple[Any, ...] = ()
-    if lsl:  # the events and the ego's state as LSL streams (after the pacer: stamped when a step is shown)
+    if lsl:  # the events and the ego's state as LSL streams (after the pacer and the publisher: stamped when a step is shown)
         from coop_sim.study.lsl_outlet import LslOutlets
 
-        extra = (LslOutlets(session, sc.step_length_s),)
+        extra = (LslOutlets(session, sc.step_length_s, drive_info or {}, stamps="measured"),)
     bus = ZenohServiceBus(session, zenoh_port or None, zenoh_config)  # 0: a free port (printed)
     try:  # from here on the session is closed whatever happens
         source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == "cooperative" else None
         online = source.online if source is not None else (lambda: None)
-        publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
+        publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz, layers=layers)
         print(
             f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tls/127.0.0.1:{bus.port}, "
-            f"scenes at {scene_hz:g} Hz" + (", repeating" if repeat else ""),
+            f"scenes at {scene_hz:g} Hz, layers {layers}" + (", repeating" if repeat else ""),
             flush=True,
         )
         return _runs(bus, sc, mode, source, clocks, publisher, pacer, display=display, repeat=repeat, out=out, wait_s=wait_s, extra=extra)
@@ -151,7 +159,8 @@ def _runs(
             wait_for_peers(bus, bridge=source is not None, timeout_s=wait_s)
             bus.take_presence_changes()  # who was there at the start is not an event of the run
         while True:
-            result = run_mode(sc, mode, source=source, observers=(publisher, pacer, *extra), display=display)
+            # the pacer first: a step's scene goes out when the step is due, and the LSL stamps after it are when it went out
+            result = run_mode(sc, mode, source=source, observers=(pacer, publisher, *extra), display=display)
             s = result.summary
             where = ""
             if out is not None:

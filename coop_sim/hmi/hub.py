@@ -104,6 +104,9 @@ class Hub:
         self.bus: ViewerBus | None = None
         self.latest_scene: str | None = None
         self.latest_bridge_online: bool | None = None
+        self.latest_layers: str | None = None
+        """The last scene's ``layers`` (None before the first scene): in the status, so a page that
+        joins mid-drive, or between drives, knows at once whether to draw the layers."""
 
     def attach(self, bus: ViewerBus) -> None:
         """The Zenoh peer that announces a viewer (it is opened with this hub's callbacks)."""
@@ -167,9 +170,14 @@ class Hub:
             return
         self.stats.scenes += 1
         self.latest_bridge_online = msg.get("bridge_online")
+        layers = msg.get("layers") or "on"
+        changed = layers != self.latest_layers
+        self.latest_layers = layers
         msg["received_unix_ms"] = time.time() * 1e3
         self.latest_scene = json.dumps(msg)
         for c in self.clients:
+            if changed:  # a drive with other layers began: the status says so before its first scene
+                c.offer(json.dumps(self.status()))
             c.offer_scene(self.latest_scene)
 
     def _feedback(self, payload: bytes) -> None:
@@ -196,6 +204,8 @@ class Hub:
             "cosim_online": any(on for k, on in s.presence.items() if k.startswith("service/")),
             # the co-simulation service knows (the bridge is its peer, not necessarily ours)
             "bridge_online": self.latest_bridge_online,
+            # the GUI's layers of the drive being shown (a study factor; None before any scene)
+            "layers": self.latest_layers,
             "presence": s.presence,
             "scenes": s.scenes,
             "feedback": s.feedback,

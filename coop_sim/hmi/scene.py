@@ -9,7 +9,7 @@ corridor, ``d_m`` left of the centre of main lane 0), SI units in every name. Th
 A message (JSON)::
 
     {"schema": "coop.scene/1", "seq": 12, "t_s": 1.2, "published_unix_ms": 1765664000123.4,
-     "scenario": "s2_sports_car", "mode": "cooperative", "bridge_online": true,
+     "scenario": "s2_sports_car", "mode": "cooperative", "bridge_online": true, "layers": "on",
      "prediction_threshold": 0.5,
      "road": {"lane_width_m": 3.5, "ego_lane": 1, "lanes": [{"lane": 0, "centre_d_m": 0.0,
               "start_s_m": .., "end_s_m": ..}, ...], "ramp_sd_m": [[s, d], ...]},
@@ -22,7 +22,9 @@ A message (JSON)::
 
 ``vehicles`` holds what the system perceives (confirmed tracks, at their estimated position);
 ``predicted`` is set where a lane-change probability reaches the threshold; ``selected`` marks a
-vehicle whose lane change the driver injected (still active).
+vehicle whose lane change the driver injected (still active). ``layers`` is ``"off"`` in a study's
+drive without the GUI's layers (the page then draws no plan, prediction arrow or selection, and the
+message carries none); absent means ``"on"``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ from coop_sim.contracts.wire import FEEDBACK_SCHEMA, SCENE_SCHEMA
 from coop_sim.world.road import Corridor
 from coop_sim.world.types import ControlRecord, WorldSnapshot
 
+#: Whether the GUI shows its layers (plan, predicted lane changes, the driver's selection): a study factor.
+LAYERS = ("on", "off")
 VIEW_BEHIND_M = 80.0
 VIEW_AHEAD_M = 300.0
 
@@ -121,13 +125,22 @@ def scene_message(
     bridge_online: bool | None,
     threshold: float,
     published_unix_ms: float | None = None,
+    layers: str = "on",
 ) -> dict[str, Any]:
     """A scene from the ego's row (``ego.parquet`` columns plus ``length_m``/``width_m``) and the
-    vehicles' rows (``vehicles.parquet`` columns); only perceived vehicles in view are kept."""
+    vehicles' rows (``vehicles.parquet`` columns); only perceived vehicles in view are kept.
+
+    ``layers = "off"`` (a study's drive without the GUI's layers): the message says so in its
+    ``layers`` field, and carries no layer to draw either (no plan, no predicted lane change, no
+    selected vehicle), so a page that ignored the flag would still show none."""
+    if layers not in LAYERS:
+        raise ValueError(f"layers {layers!r}: give one of {', '.join(LAYERS)}")
     ego_s, ego_d = _num(ego["s_m"]), _num(ego["d_m"])
     lo, hi = ego_s - VIEW_BEHIND_M, ego_s + VIEW_AHEAD_M
     perceived = (vehicle_entry(v, threshold) for v in vehicles if v.get("track_confirmed"))
     shown = [e for e in perceived if lo <= e["s_m"] <= hi]
+    if layers == "off":
+        shown = [{**e, "predicted": None, "selected": False} for e in shown]
     return {
         "schema": SCENE_SCHEMA,
         "seq": seq,
@@ -136,6 +149,7 @@ def scene_message(
         "scenario": scenario,
         "mode": mode,
         "bridge_online": bridge_online,
+        "layers": layers,
         "prediction_threshold": threshold,
         "road": road(corridor, ego_s, ego_d),
         "ego": {
@@ -152,7 +166,7 @@ def scene_message(
             "brake_light": bool(ego["brake_light"]),
             "behaviour": ego.get("behaviour"),
         },
-        "plan": plan_entry(ego),
+        "plan": plan_entry(ego) if layers == "on" else None,
         "vehicles": shown,
     }
 
@@ -220,6 +234,8 @@ def _check_scene(m: Any) -> None:
     _text(m, "scenario", "scene", optional=True)
     _text(m, "mode", "scene", optional=True)
     _flag(m, "bridge_online", "scene", optional=True)
+    if m.get("layers") not in (None, *LAYERS):
+        raise _Bad("scene.layers not on, off or absent")
     ego = m.get("ego")
     if not isinstance(ego, dict):
         raise _Bad("ego missing")
@@ -309,7 +325,12 @@ class ScenePublisher:
     whether the eye-tracker bridge is there (None: no driver input in this mode).
     """
 
-    def __init__(self, publish: Callable[[bytes], None], bridge_online: Callable[[], bool | None], period_s: float = 0.1) -> None:
+    def __init__(
+        self, publish: Callable[[bytes], None], bridge_online: Callable[[], bool | None], period_s: float = 0.1, layers: str = "on"
+    ) -> None:
+        if layers not in LAYERS:
+            raise ValueError(f"--layers {layers!r}: give one of {', '.join(LAYERS)}")
+        self.layers = layers
         self.publish = publish
         self.bridge_online = bridge_online
         self.period_s = period_s
@@ -352,6 +373,6 @@ class ScenePublisher:
         self.seq += 1
         msg = scene_message(
             seq=self.seq, t_s=snapshot.t_s, scenario=self._scenario, mode=self._mode, corridor=self._corridor,
-            ego=ego_row, vehicles=rows, bridge_online=self.bridge_online(), threshold=self._threshold,
+            ego=ego_row, vehicles=rows, bridge_online=self.bridge_online(), threshold=self._threshold, layers=self.layers,
         )  # fmt: skip
         self.publish(json.dumps(msg).encode())

@@ -11,11 +11,14 @@ its attempt folder ``OUT/live/<code>/drive=N/attempt=K/``. A drive's process die
 from __future__ import annotations
 
 import ctypes
+import json
 import signal
 import subprocess
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from coop_sim.contracts.columns import RUN_TABLES
 from coop_sim.human.session import SESSION_FILE
@@ -45,7 +48,11 @@ def attempt_dir(root: Path, code: str, drive: int, attempt: int) -> Path:
     return root / "live" / code / f"drive={drive}" / f"attempt={attempt}"
 
 
-def command(config: RunnerConfig, drive: Drive, out: Path) -> list[str]:
+def command(config: RunnerConfig, drive: Drive, out: Path, info: Mapping[str, Any] | None = None) -> list[str]:
+    """The drive's command line. Live, the drive's condition reaches the service: ``--layers`` (the
+    GUI's layers factor) and ``--drive-info`` (``info``: what identifies the drive, on its LSL
+    markers). Headless (``coop-sim run``) nobody watches a GUI, so the layers have no effect there:
+    a headless console is a pilot of the protocol, not of the layers factor."""
     cli = [sys.executable, "-m", "coop_sim.apps.cli"]
     what = [drive.scenario, "--mode", drive.condition.mode, "--seed", str(drive.seed), "--out", str(out)]
     what += [a for o in drive.overrides for a in ("--set", o)]
@@ -53,7 +60,10 @@ def command(config: RunnerConfig, drive: Drive, out: Path) -> list[str]:
         return [*cli, "run", *what]
     display = ["--display", config.display] if config.display else []
     lsl = ["--lsl"] if config.lsl else []
-    return [*cli, "serve", *what, "--session", config.session, "--zenoh-port", str(config.zenoh_port), "--wait", "600", *display, *lsl]
+    study = ["--layers", drive.condition.layers, "--drive-info", json.dumps(dict(info or {}), sort_keys=True)]
+    return [
+        *cli, "serve", *what, "--session", config.session, "--zenoh-port", str(config.zenoh_port), "--wait", "600", *display, *lsl, *study,
+    ]  # fmt: skip
 
 
 def _run_folder(config: RunnerConfig, out: Path) -> Path:
@@ -75,12 +85,14 @@ def session_file(config: RunnerConfig, out: Path) -> Path:
 class DriveProcess:
     """One drive's process: poll, pause (SIGSTOP), resume (SIGCONT), stop."""
 
-    def __init__(self, config: RunnerConfig, drive: Drive, out: Path) -> None:
+    def __init__(self, config: RunnerConfig, drive: Drive, out: Path, info: Mapping[str, Any] | None = None) -> None:
         out.mkdir(parents=True, exist_ok=True)
         self.config, self.drive, self.out = config, drive, out
         self.log = out / "drive.log"
         with self.log.open("wb") as log:
-            self.proc = subprocess.Popen(command(config, drive, out), stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
+            self.proc = subprocess.Popen(
+                command(config, drive, out, info), stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent
+            )
         self.paused = False
 
     def poll(self) -> int | None:

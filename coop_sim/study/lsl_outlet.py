@@ -10,10 +10,18 @@ Two outlets (through :mod:`coop_sim.transport.lsl`, pylsl: the ``[lsl]`` extra):
   ``t_s``, ``x_m``, ``y_m``, ``yaw_rad``, ``s_m``, ``d_m``, ``lane``, ``speed_mps``, ``accel_mps2``
   (channel labels and units in the stream's description).
 
-Time stamps are on the LSL clock: simulation time 0 is ``local_clock()`` at the drive's start, and a
-sample of simulation time ``t_s`` is stamped ``t0 + t_s``. At wall-clock pace that is when the step
-is shown; a step later than 0.25 s re-anchors ``t0`` (as the service's pacer re-bases its clock), so
-stamps never run behind what the driver saw. A marker and the ego sample of its step share a stamp.
+Time stamps are on the LSL clock. ``stamps = "measured"`` (the live service, ``coop-sim serve
+--lsl``): a step's ego sample, and the markers of the events of that step, are stamped with
+``local_clock()`` when the step's frame has been published (this observer runs after the pacer and
+the scene publisher), so a stamp is when the participant could see what it describes, not when it
+was due. ``drive_start`` is stamped when the drive starts, ``drive_end`` when it ends.
+``stamps = "simulation"`` (an unpaced run, e.g. a test): simulation time 0 is ``local_clock()`` at
+the start and a sample of simulation time ``t_s`` is stamped ``t0 + t_s``. Either way a marker and
+the ego sample of its step share a stamp.
+
+In a study, ``drive_info`` (participant, drive, attempt, condition, factor levels, the study file's
+sha256: ``coop-sim serve --drive-info``) is added to the ``drive_start`` and ``drive_end`` markers,
+so a session's recording tells its drives apart (``docs/STUDY.md``, reading an XDF).
 """
 
 from __future__ import annotations
@@ -30,45 +38,65 @@ EGO_CHANNELS = (
     ("speed_mps", "m/s"), ("accel_mps2", "m/s^2"),
 )  # fmt: skip
 MARKERS_NAME, EGO_NAME = "CoopSimEvents", "CoopSimEgo"
-LATE_S = 0.25
+
+
+STAMPS = ("measured", "simulation")
 
 
 class LslOutlets:
     """A loop observer publishing the run's events and the ego's state on LSL (one per process: a
     service's drives share the outlets, so LabRecorder keeps one stream of each across drives)."""
 
-    def __init__(self, session: str, step_length_s: float = 0.1) -> None:
+    def __init__(
+        self, session: str, step_length_s: float = 0.1, drive_info: Mapping[str, Any] | None = None, stamps: str = "simulation"
+    ) -> None:
+        if stamps not in STAMPS:
+            raise ValueError(f"stamps {stamps!r}: give one of {', '.join(STAMPS)}")
         self.markers = lsl.outlet(MARKERS_NAME, "Markers", [("marker", "")], None, "string", f"coop-sim-{session}-events")
         self.ego = lsl.outlet(EGO_NAME, "EgoState", EGO_CHANNELS, 1.0 / step_length_s, "double64", f"coop-sim-{session}-ego")
+        self.drive_info = dict(drive_info or {})
+        self.measured = stamps == "measured"
         self.t0 = 0.0
         self.step_t_s = 0.0
         self.step = 0
+        self._pending: list[tuple[dict[str, Any], float]] = []
+        """Events of the step being computed: pushed with its frame's stamp once it is published."""
 
     def _stamp(self, t_s: float) -> float:
-        if lsl.local_clock() - (self.t0 + t_s) > LATE_S:
-            self.t0 = lsl.local_clock() - t_s
+        if self.measured:
+            return lsl.local_clock()
         return self.t0 + t_s
 
-    def _marker(self, fields: Mapping[str, Any], t_s: float) -> None:
-        self.markers.push([json.dumps({**fields, "t_s": t_s, "step": self.step}, sort_keys=True)], self._stamp(t_s))
+    def _marker(self, fields: Mapping[str, Any], t_s: float, stamp: float) -> None:
+        self.markers.push([json.dumps({**fields, "t_s": t_s, "step": self.step}, sort_keys=True)], stamp)
+
+    def _flush(self, stamp: float) -> None:
+        for fields, t_s in self._pending:
+            self._marker(fields, t_s, stamp if self.measured else self.t0 + t_s)
+        self._pending.clear()
 
     def on_start(self, scenario: Any, mode: str, corridor: Any) -> None:
-        self.t0, self.step_t_s, self.step = lsl.local_clock(), 0.0, 0
-        self._marker({"kind": "drive_start", "scenario": scenario.name, "seed": scenario.seed, "mode": mode}, 0.0)
+        self.t0, self.step_t_s, self.step, self._pending = lsl.local_clock(), 0.0, 0, []
+        start = {**self.drive_info, "kind": "drive_start", "scenario": scenario.name, "seed": scenario.seed, "mode": mode}
+        self._marker(start, 0.0, self.t0)
 
     def on_step(self, snapshot: Any, record: Any, beliefs: Any) -> None:
         self.step, self.step_t_s = snapshot.step, snapshot.t_s
+        stamp = self._stamp(snapshot.t_s)
         e = snapshot.ego
         if e is not None:
             values = [snapshot.t_s, e.x_m, e.y_m, e.yaw_rad, e.s_m, e.d_m, float(e.lane), e.speed_mps, e.accel_mps2]
-            self.ego.push(values, self._stamp(snapshot.t_s))
+            self.ego.push(values, stamp)
+        self._flush(stamp)
 
     def on_event(self, event: Any) -> None:
         fields = {k: v for k, v in asdict(event).items() if v is not None and v != "" and k != "t_s"}
-        self._marker({**fields, "kind": str(event.kind)}, event.t_s)
+        self._pending.append(({**fields, "kind": str(event.kind)}, event.t_s))
 
     def on_end(self, end_reason: str) -> None:
-        self._marker({"kind": "drive_end", "reason": end_reason}, self.step_t_s)
+        stamp = self._stamp(self.step_t_s)
+        self._flush(stamp)
+        self._marker({**self.drive_info, "kind": "drive_end", "reason": end_reason}, self.step_t_s, stamp)
 
     def close(self) -> None:
         del self.markers, self.ego

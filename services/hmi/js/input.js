@@ -39,6 +39,7 @@ export function createInputs(state, status, sink) {
         sink.feedback(msg);
       } else if (msg.schema === SCHEMAS.hmi_status) {
         state.service = msg;
+        if (msg.layers === "on" || msg.layers === "off") state.layers = msg.layers; // the drive's layers, before its first scene
         state.cosimOnline = msg.cosim_online;
         status.badge("cosim", "co-simulation", msg.cosim_online);
         if (!msg.cosim_online && !state.scenesDrawn) status.note("waiting for the co-simulation service (coop-sim serve)...");

@@ -2,7 +2,8 @@
 //   (1) road and lane marks, the ego's lane tinted (road.js); (2) the ego from behind with brake
 //   lights and indicators (ego.js, vehicles.js); (3) the planned trajectory as an arrow on the road
 //   (plan.js); (4) the perceived vehicles, a red arrow on the side of each predicted lane change,
-//   driver-selected vehicles red (vehicles.js).
+//   driver-selected vehicles red (vehicles.js). A scene with layers: "off" (a study's drive without
+//   the layers) draws (1) and (2) only: no plan, no prediction arrows, no selection.
 // Live: scenes, press feedback and presence over the HMI service's WebSocket (/ws). Replay: the
 // run's scenes from /api/replay on a timeline (timeline.js). The page draws what the messages say;
 // it computes no belief of its own. Page state for tests and tools: window.hmi.
@@ -46,6 +47,7 @@ function main() {
     state.seq = msg.seq;
     state.scenario = msg.scenario;
     state.drivingMode = msg.mode;
+    state.layers = msg.layers === "off" ? "off" : "on"; // the scene says whether this drive shows the layers
     road.draw(msg);
     ego.draw(msg, state);
     vehicles.draw(msg, state);

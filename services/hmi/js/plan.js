@@ -13,7 +13,7 @@ export function createPlan(scene3) {
   scene3.add(mesh);
 
   function draw(msg, state) {
-    const p = msg.plan;
+    const p = state.layers === "off" ? null : msg.plan; // off: a study's drive without the layers
     state.plan = p;
     if (!p || p.sd_m.length < 2) { mesh.visible = false; return; }
     const egoS = msg.ego.s_m;

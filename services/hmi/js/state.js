@@ -26,6 +26,7 @@ export function createState() {
     soundsPlayed: 0, soundsBlocked: 0, audioState: "none",
     bridgeOnline: null, cosimOnline: null, wsConnected: false, service: null,
     ego: null, vehicles: {}, plan: null, indicatorLit: { left: false, right: false },
+    layers: "on", // "off": a study drive without the GUI's layers (no plan, prediction arrows or selection drawn)
     replay: null, playing: false, error: null, ready: false, renderScale: 1, timing: { scene_ms: 0, render_ms: 0 },
     softwareGl: null, // set when the renderer is made: whether WebGL is a software renderer
   };

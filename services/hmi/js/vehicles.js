@@ -86,6 +86,7 @@ export function createVehicles(scene3, shared, options = {}) {
   // All vehicles, the ego last, as instances of the fleet's meshes.
   function draw(msg, state) {
     const egoS = msg.ego.s_m;
+    const layers = state.layers !== "off"; // off: no prediction arrows and no selection (a study's layers factor)
     const list = msg.vehicles.slice(0, MAX_VEHICLES - 1);
     const egoEntry = { ...msg.ego, id: "ego", vtype: "ego", selected: false, predicted: null };
     state.vehicles = {};
@@ -97,7 +98,7 @@ export function createVehicles(scene3, shared, options = {}) {
       const p = parts(e.vtype, e.length_m, e.width_m, isEgo);
       setPart(fleet.bodies, i, x, z, yaw, p.body);
       setPart(fleet.cabins, i, x, z, yaw, p.cabin);
-      fleet.bodies.setColorAt(i, tmpColor.setHex(isEgo ? COLORS.ego : e.selected ? COLORS.selected : (COLORS[e.vtype] ?? COLORS.other)));
+      fleet.bodies.setColorAt(i, tmpColor.setHex(isEgo ? COLORS.ego : e.selected && layers ? COLORS.selected : (COLORS[e.vtype] ?? COLORS.other)));
       const lamps = lampParts(e, p, isEgo);
       const lampsOn = [[lamps.brake, e.brake_light, COLORS.brakeOn, COLORS.brakeOff]];
       if (isEgo) {
@@ -110,7 +111,7 @@ export function createVehicles(scene3, shared, options = {}) {
         }
       }
       const v = { x, z, yaw, p, e, lamps, arrow: null };
-      if (e.predicted === "left" || e.predicted === "right") {
+      if (layers && (e.predicted === "left" || e.predicted === "right")) {
         const sx = e.predicted === "left" ? -1 : 1;
         v.arrow = { p: [sx * (e.width_m / 2 + 0.25), Math.max(1.0, p.h * 0.6), 0], s: [sx, 1, 1] };
         setPart(fleet.arrows, na++, x, z, yaw, v.arrow);
@@ -118,7 +119,7 @@ export function createVehicles(scene3, shared, options = {}) {
       drawn.set(e.id, v);
       if (!isEgo) {
         knownTypes.set(e.id, e.vtype);
-        state.vehicles[e.id] = { vtype: e.vtype, selected: e.selected, predicted: e.predicted, p_change_left: e.p_change_left, p_change_right: e.p_change_right };
+        state.vehicles[e.id] = { vtype: e.vtype, selected: layers && e.selected, predicted: layers ? e.predicted : null, p_change_left: e.p_change_left, p_change_right: e.p_change_right };
       }
     }
     fleet.bodies.count = fleet.cabins.count = list.length + (withEgo ? 1 : 0);
