@@ -90,7 +90,13 @@ class Console:
             raise CoopSimError(f"drive {pending[0]}'s questionnaires are not answered yet (the participant's page)")
         d = s.begin(number)
         self.aborted, self.feedback = False, []
-        self.drive = live.DriveProcess(self.runner, d, live.attempt_dir(self.layout.root, s.code, number, s.states[number].attempts))
+        attempt = s.states[number].attempts
+        info = {
+            "participant": s.code, "drive": number, "attempt": attempt, "block": d.block, "condition": d.condition.label,
+            "factor_mode": d.condition.mode, "factor_layers": d.condition.layers, "practice": d.practice, "study": self.study.name,
+            "study_sha256": self.study.file_sha256,
+        }  # fmt: skip
+        self.drive = live.DriveProcess(self.runner, d, live.attempt_dir(self.layout.root, s.code, number, attempt), info)
 
     def abort(self) -> None:
         if self.drive is None:
@@ -137,7 +143,7 @@ class Console:
             **base, "participant": {"code": s.code, "number": s.number, "group": s.order_group}, "drives": rows,
             "running": None if self.drive is None else self.drive.drive.number, "paused": bool(self.drive and self.drive.paused),
             "next": None if nxt is None else nxt.number, "progress": {"done": done, "total": len(rows)},
-            "notes": s.notes, "feedback": self.feedback,
+            "notes": s.notes, "feedback": self.feedback, "break": s.current_break(),
         }  # fmt: skip
 
     @staticmethod
@@ -161,6 +167,10 @@ class Console:
                         "instructions": q.instructions, "points": q.points, "anchors": list(q.anchors), "items": items}  # fmt: skip
         if self.drive is not None:
             return {"kind": "driving", "text": ""}
+        b = s.current_break()
+        if b is not None:
+            return {"kind": "break", "participant": s.code, "drive": b["after_drive"], "remaining_s": round(b["remaining_s"], 1),
+                    "planned_s": b["planned_s"], "text": "A break. Please rest; the next drive starts when it is over."}  # fmt: skip
         nxt = s.next_drive()
         if nxt is None:
             return {"kind": "end", "text": self.study.instruction("end")}
@@ -329,6 +339,7 @@ def make_app(console: Console) -> web.Application:
     app.router.add_post("/api/abort", act(lambda b: console.abort()))
     app.router.add_post("/api/close", act(lambda b: console.close()))
     app.router.add_post("/api/note", act(lambda b: console.need_session().note(_text(b, "text", 2000))))
+    app.router.add_post("/api/end_break", act(lambda b: console.need_session().end_break()))
     app.router.add_post("/api/answers", act(answers))
 
     async def watch(app: web.Application) -> Any:

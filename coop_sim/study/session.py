@@ -63,6 +63,10 @@ class Session:
     drives: list[Drive]
     states: dict[int, DriveState]
     notes: list[dict[str, Any]]
+    breaks: list[dict[str, Any]] = field(default_factory=list)
+    """The breaks the study's ``[pauses]`` give (after a drive that is done, before the next):
+    ``after_drive``, ``start_unix_s``, ``planned_s``, ``end_unix_s`` (None while it lasts) and
+    ``ended`` (``elapsed``, or ``early`` when the experimenter ended it)."""
 
     @property
     def path(self) -> Path:
@@ -88,11 +92,17 @@ class Session:
     # ------------------------------------------------------------------ changes (each persisted)
 
     def begin(self, number: int) -> Drive:
-        """Mark drive ``number`` running (a repeat clears what it left)."""
+        """Mark drive ``number`` running (a repeat clears what it left); refused during a break."""
         drive = self.drive(number)
         state = self.states[number]
         if any(s.status == "running" for s in self.states.values()):
             raise ScenarioError(f"participant {self.code}: a drive is running; abort it first")
+        b = self.current_break()
+        if b is not None:
+            raise ScenarioError(
+                f"participant {self.code} is on a break after drive {b['after_drive']} ({b['remaining_s']:.0f} of "
+                f"{b['planned_s']:.0f} s left); wait, or end the break early from the console"
+            )
         if state.attempts:
             dataset.clear_drive(self.layout, self.code, number)
         state.status, state.attempts, state.error, state.answered = "running", state.attempts + 1, "", []
@@ -101,9 +111,47 @@ class Session:
         return drive
 
     def end(self, number: int, status: str, error: str = "") -> None:
+        """Record how drive ``number`` ended; a drive done begins the break its study gives after it
+        (once its questionnaires are answered; none after the last drive)."""
         state = self.states[number]
         state.status, state.error, state.ended_unix_s = status, error, time.time()
+        if status == "done" and not self.pending_questionnaires(number):
+            self._begin_break(number, state.ended_unix_s)
         self.save()
+
+    def _begin_break(self, number: int, now: float) -> None:
+        pause = self.drive(number).pause_after_s
+        if pause > 0 and self.next_drive() is not None:
+            self.breaks.append({"after_drive": number, "start_unix_s": now, "planned_s": pause, "end_unix_s": None, "ended": None})
+
+    def current_break(self, now: float | None = None) -> dict[str, Any] | None:
+        """The break that is on at ``now`` (default: the wall clock), with ``remaining_s``; None if none.
+        A break whose time is up is recorded as ended then (``elapsed``)."""
+        now = time.time() if now is None else now
+        if not self.breaks or self.breaks[-1]["end_unix_s"] is not None:
+            return None
+        b = self.breaks[-1]
+        due = b["start_unix_s"] + b["planned_s"]
+        if now >= due:
+            b["end_unix_s"], b["ended"] = due, "elapsed"
+            self.save()
+            return None
+        return {**b, "remaining_s": due - now}
+
+    def end_break(self, now: float | None = None) -> dict[str, Any]:
+        """The experimenter ends the break early (recorded, with a note)."""
+        now = time.time() if now is None else now
+        b = self.current_break(now)
+        if b is None:
+            raise ScenarioError("no break is on")
+        last = self.breaks[-1]
+        last["end_unix_s"], last["ended"] = now, "early"
+        self.notes.append(
+            {"unix_s": now, "drive": None, "text": f"break after drive {b['after_drive']} ended early by the experimenter "
+             f"after {now - b['start_unix_s']:.0f} of {b['planned_s']:.0f} s"}
+        )  # fmt: skip
+        self.save()
+        return last
 
     def note(self, text: str) -> dict[str, Any]:
         running = [n for n, s in self.states.items() if s.status == "running"]
@@ -138,12 +186,15 @@ class Session:
         dataset.write_responses(self.layout, self.code, number, old + new, self.study.file_sha256)
         if questionnaire not in self.states[number].answered:
             self.states[number].answered.append(questionnaire)
+            if not self.pending_questionnaires(number):  # the rest starts when the answers are in
+                self._begin_break(number, time.time())
         self.save()
 
     def save(self) -> None:
         data = {
             "schema": SCHEMA, "code": self.code, "number": self.number, "study_sha256": self.study.file_sha256,
             "drives": [asdict(s) for s in self.states.values()], "notes": self.notes,
+            "breaks": self.breaks,
         }  # fmt: skip
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(f".{self.path.name}.tmp")
@@ -183,7 +234,10 @@ def open_session(study: Study, layout: dataset.StudyLayout, code: str) -> Sessio
         if data.get("schema") != SCHEMA or data.get("study_sha256") != study.file_sha256:
             raise ScenarioError(f"{path}: a session of another study or format; give another --out")
         states = {int(s["drive"]): DriveState(**s) for s in data["drives"]}
-        session = Session(study, layout, code, int(data["number"]), schedule(study, int(data["number"])), states, list(data["notes"]))
+        session = Session(
+            study, layout, code, int(data["number"]), schedule(study, int(data["number"])), states, list(data["notes"]),
+            list(data.get("breaks", [])),
+        )  # fmt: skip
         for s in session.states.values():
             if s.status == "running":
                 s.status, s.error = "interrupted", "the session stopped during the drive; repeat it"
