@@ -18,6 +18,7 @@ from coop_sim.scenario.toml_table import Table
 from coop_sim.study import questionnaires
 from coop_sim.study.model import (
     DEFAULT_STYLES,
+    EFFECT_TERMS,
     LAYER_LEVELS,
     ORDER_SCHEMES,
     SCENARIO_ORDERS,
@@ -145,16 +146,30 @@ def _instructions(t: Table) -> tuple[tuple[str, str], ...]:
     return out
 
 
-def _response_model(t: Table) -> ResponseModel:
+def _response_model(t: Table, constructs: set[str]) -> ResponseModel:
     r = t.table("response_model", {})
     assert r is not None
     base = ResponseModel()
-    model = ResponseModel(
-        **{
-            name: r.number(name, getattr(base, name), lo=-5.0 if "effect" in name or "bonus" in name else 0.0, hi=5.0)
-            for name in ResponseModel.__dataclass_fields__
-        }
-    )
+    numbers = {
+        name: r.number(name, getattr(base, name), lo=-5.0 if "effect" in name or "bonus" in name else 0.0, hi=5.0)
+        for name in ResponseModel.__dataclass_fields__
+        if name != "effects"
+    }
+    e = r.table("effects", {})
+    assert e is not None
+    effects = []
+    for construct in sorted(e.data):
+        if construct not in constructs:
+            raise e.fail(construct, "no questionnaire of the study measures it", f"name one of {', '.join(sorted(constructs)) or 'none'}")
+        c = e.table(construct)
+        assert c is not None
+        for k in c.data:
+            if k not in EFFECT_TERMS:
+                raise c.fail(k, "unknown term", f"use any of {', '.join(EFFECT_TERMS)}")
+        effects.append((construct, tuple((k, c.number(k, lo=-5.0, hi=5.0)) for k in EFFECT_TERMS if k in c.data)))
+        c.done()
+    e.done()
+    model = ResponseModel(**numbers, effects=tuple(effects))
     r.done()
     return model
 
@@ -190,6 +205,7 @@ def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
     assert cohort is not None
     styles = _levels(cohort, "styles", STYLES, list(DEFAULT_STYLES))
     cohort.done()
+    qs = tuple(questionnaires.load(qdir / f"{n}.toml") for n in used)
     study = Study(
         name=t.string("name"),
         title=t.string("title", ""),
@@ -208,10 +224,10 @@ def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
         pause_after_block_s=pause_block,
         after_drive=after_drive,
         after_block=after_block,
-        questionnaires=tuple(questionnaires.load(qdir / f"{n}.toml") for n in used),
+        questionnaires=qs,
         instructions=_instructions(t),
         styles=styles,
-        responses=_response_model(t),
+        responses=_response_model(t, {q.construct for q in qs}),
     )
     t.done()
     return study

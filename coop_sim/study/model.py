@@ -39,22 +39,43 @@ class Practice:
     questionnaires: tuple[str, ...] = ()
 
 
+#: The terms a construct's effect may name: the factors' levels against the reference (automated,
+#: layers on) and their interaction.
+EFFECT_TERMS = ("cooperative", "layers_off", "cooperative_x_layers_off")
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ResponseModel:
     """How the virtual cohort answers (synthetic data; :mod:`coop_sim.study.responses`).
 
-    A drive's latent rating is ``mode_effect[mode] - decel_weight * (peak_decel - decel_ref)``
-    plus a control bonus when the participant's press was taken, the participant's own offset
-    (normal, ``participant_sd``) and noise (normal, ``noise_sd``), clipped to [-1, 1] and mapped onto
-    each scale (z = +-1 at 80 % of the way to its ends); each item adds its own noise (``item_sd``, in latent units)."""
+    A drive's shared latent (positive: a better experience) is ``cooperative_effect`` in a
+    cooperative drive, plus ``layers_off_effect`` in a drive without the GUI's layers, minus
+    ``decel_weight * (peak_decel - decel_ref)``, plus a control bonus when the participant's press
+    was taken, the participant's own offset (normal, ``participant_sd``) and noise (normal,
+    ``noise_sd``). Each construct (a questionnaire's ``construct``) has its own latent: the shared
+    one plus its ``effects`` (per term of :data:`EFFECT_TERMS`, towards the better pole) and its own
+    participant offset and drive noise (normal, ``construct_sd``), clipped to [-1, 1] and mapped onto
+    each scale in the scale's direction (its ``polarity``; z = +-1 at 80 % of the way to its ends);
+    each item adds its own noise (``item_sd``, in latent units)."""
 
     cooperative_effect: float = 0.3
+    layers_off_effect: float = -0.15
+    """Without the layers the driver sees neither the prediction nor that a press was taken."""
     decel_weight_per_mps2: float = 0.15
     decel_ref_mps2: float = 2.0
     control_bonus: float = 0.3
     participant_sd: float = 0.3
     noise_sd: float = 0.15
     item_sd: float = 0.15
+    construct_sd: float = 0.15
+    effects: tuple[tuple[str, tuple[tuple[str, float], ...]], ...] = ()
+    """Per construct, (term, effect) on its latent beyond the shared one, towards its better pole
+    (for workload, a positive effect is less workload: a lower NASA-TLX)."""
+
+    def effect(self, construct: str, cooperative: bool, layers_off: bool) -> float:
+        terms = dict(dict(self.effects).get(construct, ()))
+        on = {"cooperative": cooperative, "layers_off": layers_off, "cooperative_x_layers_off": cooperative and layers_off}
+        return sum(v for k, v in terms.items() if on[k])
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -5,6 +5,12 @@ stored raw: the position chosen, 1 at the left (or lowest) anchor to ``points`` 
 score is ``values[position - 1]`` (the file says which value each position has), read from the
 other end for a reverse-keyed item (``reverse``, 1-based item numbers). A subscale's score is the
 mean (or sum) of its items' scores; a subscale with an unanswered item has no score (None).
+
+Every questionnaire states its direction as data: ``polarity = "positive"`` when a higher score is
+the better pole (more trust, more acceptance), ``"negative"`` when it is the worse one (more
+workload, more sickness: the NASA-TLX, the SSQ). ``construct`` names what it measures (default: its
+name); the virtual cohort answers each construct from its own latent in the right direction
+(:mod:`coop_sim.study.responses`), and the report says which way is better.
 """
 
 from __future__ import annotations
@@ -18,6 +24,9 @@ from coop_sim.contracts.errors import ScenarioError
 from coop_sim.scenario.toml_table import Table
 
 SCORE_RULES = ("mean", "sum")
+POLARITIES = ("positive", "negative")
+#: The most positions a scale may have: 21 is the NASA-TLX's line of 20 intervals (0-100 in steps of 5).
+MAX_POINTS = 21
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -47,6 +56,20 @@ class Questionnaire:
     subscales: tuple[tuple[str, tuple[int, ...]], ...]
     score: str
     file: str
+    weights: tuple[tuple[str, float], ...] = ()
+    """A subscale's score multiplied by its weight (the SSQ's 9.54, 7.58, 13.92); none: 1."""
+    composites: tuple[tuple[str, tuple[str, ...], float], ...] = ()
+    """(name, subscales, weight): the weighted sum of those subscales' unweighted scores (the SSQ's
+    total, 3.74 x (N + O + D) of the raw sums)."""
+    polarity: str = "positive"
+    """``positive``: a higher score is the better pole; ``negative``: a higher score is worse."""
+    construct: str = ""
+    """What the scale measures (the virtual cohort's latent); the name when the file gives none."""
+
+    @property
+    def sign(self) -> int:
+        """+1 when higher is better, -1 when higher is worse."""
+        return 1 if self.polarity == "positive" else -1
 
     def item_score(self, number: int, position: int) -> float:
         """The score of ``position`` (1..points) on item ``number``."""
@@ -62,14 +85,24 @@ class Questionnaire:
 
     def scores(self, answers: Mapping[int, int]) -> dict[str, float | None]:
         """Each subscale's score from ``{item number: position}``."""
-        out: dict[str, float | None] = {}
+        raw: dict[str, float | None] = {}
         for name, numbers in self.subscales:
             if not all(n in answers for n in numbers):
-                out[name] = None
+                raw[name] = None
                 continue
             values = [self.item_score(n, answers[n]) for n in numbers]
-            out[name] = sum(values) / len(values) if self.score == "mean" else float(sum(values))
+            raw[name] = sum(values) / len(values) if self.score == "mean" else float(sum(values))
+        weights = dict(self.weights)
+        out = {k: None if v is None else v * weights.get(k, 1.0) for k, v in raw.items()}
+        for name, parts, weight in self.composites:
+            got = [raw[p] for p in parts]
+            out[name] = None if any(v is None for v in got) else weight * sum(v for v in got if v is not None)
         return out
+
+    @property
+    def scales(self) -> tuple[str, ...]:
+        """Every score it gives: its subscales, then its composites."""
+        return tuple(n for n, _ in self.subscales) + tuple(n for n, _, _ in self.composites)
 
 
 def _numbers(t: Table, key: str, n_items: int, default: object = ...) -> tuple[int, ...]:
@@ -122,7 +155,7 @@ def load(path: Path) -> Questionnaire:
     name = t.string("name")
     if name != path.stem:
         raise t.fail("name", f"{name!r} differs from the file's name {path.stem!r}", f'write name = "{path.stem}"')
-    points = t.integer("points", lo=2, hi=11)
+    points = t.integer("points", lo=2, hi=MAX_POINTS)
     values = t.raw("values")
     if (
         not isinstance(values, list)
@@ -143,6 +176,29 @@ def load(path: Path) -> Questionnaire:
     sub.done()
     if not subscales:
         raise t.fail("subscales", "no subscale", f"add e.g. total = {list(range(1, n + 1))}")
+    names = {k for k, _ in subscales}
+    w = t.table("weights", {})
+    assert w is not None
+    weights = tuple((k, w.number(k, lo=0.0, hi=1000.0)) for k in sorted(w.data))
+    for k, _ in weights:
+        if k not in names:
+            raise w.fail(k, "no such subscale", f"weigh one of {', '.join(sorted(names))}")
+    w.done()
+    comp = t.table("composites", {})
+    assert comp is not None
+    composites = []
+    for k in sorted(comp.data):
+        c = comp.table(k)
+        assert c is not None
+        parts = _strings(c, "subscales")
+        bad = [p for p in parts if p not in names]
+        if bad or not parts:
+            raise c.fail("subscales", f"no subscale {bad[0]!r}" if bad else "empty", f"name some of {', '.join(sorted(names))}")
+        composites.append((k, parts, c.number("weight", 1.0, lo=0.0, hi=1000.0)))
+        c.done()
+        if k in names:
+            raise comp.fail(k, "a subscale of that name exists", "give the composite another name")
+    comp.done()
     q = Questionnaire(
         name=name,
         title=t.string("title"),
@@ -156,6 +212,10 @@ def load(path: Path) -> Questionnaire:
         subscales=subscales,
         score=t.string("score", "mean", choices=SCORE_RULES),
         file=origin,
+        weights=weights,
+        composites=tuple(composites),
+        polarity=t.string("polarity", choices=POLARITIES),
+        construct=t.string("construct", name),
     )
     t.done()
     return q

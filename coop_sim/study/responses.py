@@ -1,17 +1,27 @@
 """The virtual cohort's questionnaire answers: a stated, seeded response model (synthetic data).
 
-A drive's latent rating ``z`` in [-1, 1] is (:class:`coop_sim.study.model.ResponseModel`)::
+A drive's shared latent ``g`` (positive: a better experience) is
+(:class:`coop_sim.study.model.ResponseModel`)::
 
-    z = effect(mode) - decel_weight * (peak_decel - decel_ref) + control_bonus * pressed
-        + participant offset ~ N(0, participant_sd) + drive noise ~ N(0, noise_sd), clipped to [-1, 1]
+    g = cooperative_effect * cooperative + layers_off_effect * layers_off
+        - decel_weight * (peak_decel - decel_ref) + control_bonus * pressed
+        + participant offset ~ N(0, participant_sd) + drive noise ~ N(0, noise_sd)
 
-``effect`` is 0 for automated drives and ``cooperative_effect`` for cooperative ones; ``pressed``
-is 1 when a cooperative drive had an intervention taken. Every item's score is then
-``mid + 0.8 * half * (z + N(0, item_sd))`` on its scale (``mid`` and ``half`` the centre and half-width of
-the scale's values; higher scores are the positive pole, as every shipped scale scores them),
-answered at the nearest position (a reverse-keyed item from the other end). A block's
-questionnaires use the mean ``z`` of its drives. The model builds in what it is given: a study
-report of synthetic answers shows the model's assumptions, not people's experience.
+``pressed`` is 1 when a cooperative drive had an intervention taken. Each construct ``c`` (the
+``construct`` of a questionnaire: comfort, workload, trust, ...) answers from its own latent::
+
+    z_c = g + effect_c(cooperative, layers_off) + construct offset ~ N(0, construct_sd)
+          + construct drive noise ~ N(0, construct_sd), clipped to [-1, 1]
+
+so the constructs are distinct latents that share the drive's experience, and a study states an
+effect per construct and factor (``[response_model.effects.<construct>]``). Every latent points to
+the better pole; a scale's ``polarity`` says which end that is, so an item's score is
+``mid + sign * 0.8 * half * (z_c + N(0, item_sd))`` (``mid`` and ``half`` the centre and half-width
+of the scale's values, ``sign`` +1 when higher is better, -1 when higher is worse: the NASA-TLX and
+the SSQ score lower in a better drive), answered at the nearest position (a reverse-keyed item from
+the other end). A block's questionnaires use the mean ``g`` of its drives. The model builds in what
+it is given: a study report of synthetic answers shows the model's assumptions, not people's
+experience.
 """
 
 from __future__ import annotations
@@ -22,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from coop_sim.study.model import Study
+from coop_sim.study.model import Condition, Study
 from coop_sim.study.questionnaires import Questionnaire
 
 #: How far towards a scale's ends the latent's extremes (z = +-1) answer: room for the item noise at both ends.
@@ -33,35 +43,52 @@ def participant_offset(study: Study, participant: int) -> float:
     return float(np.random.default_rng([study.seed, participant, 0xA5]).normal(0.0, study.responses.participant_sd))
 
 
-def drive_latent(study: Study, participant: int, drive: int, mode: str, peak_decel_mps2: float | None, interventions: int) -> float:
-    """The latent rating of one drive (see the module's docstring); a drive without a result is neutral braking."""
+def drive_latent(
+    study: Study, participant: int, drive: int, mode: str, peak_decel_mps2: float | None, interventions: int, layers: str = "on"
+) -> float:
+    """The shared latent ``g`` of one drive (see the module's docstring); a drive without a result is neutral braking."""
     m = study.responses
     peak = m.decel_ref_mps2 if peak_decel_mps2 is None else peak_decel_mps2
     z = (m.cooperative_effect if mode == "cooperative" else 0.0) - m.decel_weight_per_mps2 * (peak - m.decel_ref_mps2)
+    z += m.layers_off_effect * (layers == "off")
     z += m.control_bonus * (mode == "cooperative" and interventions > 0)
     z += participant_offset(study, participant)
     z += float(np.random.default_rng([study.seed, participant, drive, 0xD1]).normal(0.0, m.noise_sd))
-    return float(np.clip(z, -1.0, 1.0))
+    return z
+
+
+def construct_latent(study: Study, participant: int, drive: int, construct: str, g: float, condition: Condition | None) -> float:
+    """The latent of ``construct`` in a drive (or block) of shared latent ``g``, in [-1, 1]."""
+    m = study.responses
+    tag = zlib.crc32(construct.encode())
+    effect = 0.0 if condition is None else m.effect(construct, condition.mode == "cooperative", condition.layers == "off")
+    offset = float(np.random.default_rng([study.seed, participant, tag, 0xC0]).normal(0.0, m.construct_sd))
+    noise = float(np.random.default_rng([study.seed, participant, drive, tag, 0xC1]).normal(0.0, m.construct_sd))
+    return float(np.clip(g + effect + offset + noise, -1.0, 1.0))
 
 
 def answers(study: Study, q: Questionnaire, participant: int, drive: int, z: float) -> list[dict[str, Any]]:
-    """One row per item of ``q``: the position the model answers with at latent ``z``, and its score."""
+    """One row per item of ``q``: the position the model answers with at construct latent ``z``
+    (positive: the better pole), and its score."""
     rng = np.random.default_rng([study.seed, participant, drive, zlib.crc32(q.name.encode())])
     lo, hi = min(q.values), max(q.values)
     mid, half = (lo + hi) / 2, (hi - lo) / 2
     out = []
     for item in q.items:
-        target = mid + SPAN * half * (z + float(rng.normal(0.0, study.responses.item_sd)))
+        target = mid + q.sign * SPAN * half * (z + float(rng.normal(0.0, study.responses.item_sd)))
         position = q.position_for(item.number, target)
         out.append({"questionnaire": q.name, "item": item.number, "position": position, "score": q.item_score(item.number, position)})
     return out
 
 
-def drive_answers(study: Study, names: Sequence[str], participant: int, drive: int, z_drive: float, z_block: float) -> list[dict[str, Any]]:
+def drive_answers(
+    study: Study, names: Sequence[str], participant: int, drive: int, g_drive: float, g_block: float, condition: Condition | None = None
+) -> list[dict[str, Any]]:
     """The rows answered after a drive: its after-drive questionnaires at the drive's latent, the
-    block's at the block's mean latent."""
+    block's at the block's mean latent, each through its construct's own latent."""
     out = []
     for name in names:
-        z = z_block if name in study.after_block and name not in study.after_drive else z_drive
-        out += answers(study, study.questionnaire(name), participant, drive, z)
+        q = study.questionnaire(name)
+        g = g_block if name in study.after_block and name not in study.after_drive else g_drive
+        out += answers(study, q, participant, drive, construct_latent(study, participant, drive, q.construct, g, condition))
     return out

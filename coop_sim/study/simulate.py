@@ -132,7 +132,9 @@ def assemble_participant(
     runs = [drive_run(p, d, hashes) for d in drives]
     summaries = [_summary(batch, r.key) for r in runs]
     z = [
-        responses.drive_latent(study, p.number, d.number, d.condition.mode, s.get("peak_decel_mps2"), int(s.get("interventions") or 0))
+        responses.drive_latent(
+            study, p.number, d.number, d.condition.mode, s.get("peak_decel_mps2"), int(s.get("interventions") or 0), d.condition.layers
+        )
         for d, s in zip(drives, summaries, strict=True)
     ]
     block_z = {
@@ -148,7 +150,7 @@ def assemble_participant(
             continue
         cols = {"scenario": d.scenario, "mode": d.condition.mode, "seed": d.seed, "condition": d.condition.label, "block": d.block}
         dataset.write_drive_run(layout, p.code, d.number, batch.files(r.key), cols, batch.session_path(r.key))
-        answers = responses.drive_answers(study, d.questionnaires, p.number, d.number, zi, block_z[d.block])
+        answers = responses.drive_answers(study, d.questionnaires, p.number, d.number, zi, block_z[d.block], d.condition)
         extra = {"block": d.block, "condition": d.condition.label, "synthetic": True}
         dataset.write_responses(layout, p.code, d.number, [{**a, **extra} for a in answers], study.file_sha256)
         t_s = row["session_end_s"] + SECONDS_PER_ITEM * len(answers) + d.pause_after_s

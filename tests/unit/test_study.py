@@ -111,7 +111,9 @@ def test_unknown_scenario_questionnaire_and_variants_are_refused(tmp_path: Path)
 
 def test_shipped_questionnaires_have_their_sources_items_and_scales() -> None:
     q = {p.stem: questionnaires.load(p) for p in QDIR.glob("*.toml")}
-    assert {k: len(v.items) for k, v in q.items()} == {"van_der_laan": 9, "jian_trust": 12, "ueq_s": 8, "felt_in_control": 1, "comfort": 1}
+    assert {k: len(v.items) for k, v in q.items()} == {"van_der_laan": 9, "jian_trust": 12, "ueq_s": 8, "felt_in_control": 1, "comfort": 1,
+                                                        "nasa_tlx": 6, "ssq": 16}  # fmt: skip
+    assert {k for k, v in q.items() if v.polarity == "negative"} == {"nasa_tlx", "ssq"}, "higher workload and sickness are worse"
     assert q["van_der_laan"].reverse == {3, 6, 8} and q["jian_trust"].reverse == {1, 2, 3, 4, 5}
     assert (min(q["ueq_s"].values), max(q["ueq_s"].values)) == (-3, 3) and (q["jian_trust"].points, q["van_der_laan"].points) == (7, 5)
     assert all("(19" in v.source or "(20" in v.source or "written for this study" in v.source for v in q.values())
@@ -125,6 +127,22 @@ def test_van_der_laan_scores_as_the_source_says() -> None:
     best = {1: 1, 2: 1, 3: 5, 4: 1, 5: 1, 6: 5, 7: 1, 8: 5, 9: 1}
     assert q.scores(best) == {"usefulness": 2.0, "satisfying": 2.0}
     assert q.scores({1: 3}) == {"usefulness": None, "satisfying": None}, "an unanswered item: no subscale score"
+
+
+def test_ssq_scores_as_kennedy_1993_weights_them() -> None:
+    ssq = questionnaires.load(QDIR / "ssq.toml")
+    # "slight" (1) on every symptom: raw sums N = O = D = 7
+    s = ssq.scores({i: 2 for i in range(1, 17)})
+    assert s == pytest.approx({"nausea": 7 * 9.54, "oculomotor": 7 * 7.58, "disorientation": 7 * 13.92, "total": 21 * 3.74})
+    # only nausea (item 8: in N and D) moderate (2)
+    s = ssq.scores({i: 3 if i == 8 else 1 for i in range(1, 17)})
+    assert s == pytest.approx({"nausea": 2 * 9.54, "oculomotor": 0.0, "disorientation": 2 * 13.92, "total": 4 * 3.74})
+
+
+def test_nasa_tlx_has_21_ticks_from_0_to_100() -> None:
+    tlx = questionnaires.load(QDIR / "nasa_tlx.toml")
+    assert tlx.points == 21 and tlx.values[0] == 0 and tlx.values[-1] == 100 and tlx.sign == -1
+    assert tlx.scores({i: 21 for i in range(1, 7)})["raw_tlx"] == 100.0
 
 
 def test_jian_reverses_the_distrust_items_and_ueq_s_is_centred() -> None:
@@ -141,7 +159,7 @@ def test_jian_reverses_the_distrust_items_and_ueq_s_is_centred() -> None:
 
 def test_bad_questionnaire_files_name_the_field(tmp_path: Path) -> None:
     f = tmp_path / "q.toml"
-    base = 'name = "q"\ntitle = "t"\nsource = "s"\ninstructions = "i"\npoints = 3\nanchors = ["a", "b"]\n[subscales]\nall = [1]\n[[items]]\ntext = "x"\n'
+    base = 'name = "q"\ntitle = "t"\nsource = "s"\ninstructions = "i"\npolarity = "positive"\npoints = 3\nanchors = ["a", "b"]\n[subscales]\nall = [1]\n[[items]]\ntext = "x"\n'
     f.write_text(base.replace("points = 3", "points = 3\nvalues = [1, 2]"))
     with pytest.raises(ScenarioError, match=r"values: expected 3 numbers"):
         questionnaires.load(f)
