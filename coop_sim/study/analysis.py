@@ -2,10 +2,19 @@
 per participant what they pressed and how they rated, the paper's hypothesis, the power table.
 
 Every comparison is paired per participant: a participant's value in a condition is the mean over
-their finished drives in it (the practice drive left out); the difference is the other condition
-minus the reference (the study's first condition), with a 95 % percentile-bootstrap interval of
-its mean (:func:`coop_sim.evaluation.tables.bootstrap_mean`) and n the number of participants
-with both values.
+their finished drives in it (the practice drive left out). The contrasts follow the design
+(:func:`contrasts`): with one factor, each condition minus the reference (the study's first); with
+the 2 x 2 of mode x layers, the two main effects (each level's mean over the other factor's levels)
+and the interaction (the mode effect without the layers minus the mode effect with them). A
+participant's contrast value needs every condition the contrast names; n counts those who have it.
+Each contrast has the mean with a 95 % percentile-bootstrap interval
+(:func:`coop_sim.evaluation.tables.bootstrap_mean`) and a test (:class:`PairedTest`): the paired
+t-test as a one-sample t-test of the contrast values (``scipy.stats.ttest_1samp``; in the 2 x 2 the
+repeated-measures ANOVA's F(1, n - 1) of that effect is t squared), the effect size dz with its
+interval, the Wilcoxon signed-rank test as the nonparametric alternative, and the p-value
+Holm-adjusted across the family (the table's contrasts). A measure no participant has in every
+condition a contrast names (intervention lead time: automated drives have no interventions) is not
+compared, and the report says so.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from coop_sim.contracts.events import EventKind
 from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean
@@ -41,6 +51,42 @@ Key = tuple[str, int]  # (participant, drive)
 
 
 @dataclass(frozen=True, slots=True)
+class Contrast:
+    """A within-subject contrast: a participant's value is sum(weight * their mean in the condition)."""
+
+    name: str
+    """What it is: ``cooperative - automated``, ``main effect of mode (cooperative - automated)``, ``interaction mode x layers``."""
+    effect: str
+    """The ANOVA's effect it tests (``mode``, ``layers``, ``mode x layers``), or ``""`` outside a factorial design."""
+    weights: tuple[tuple[str, float], ...]
+    reference: str
+    other: str
+
+
+@dataclass(frozen=True, slots=True)
+class PairedTest:
+    t: float
+    df: int
+    p: float
+    dz: float
+    dz_low: float
+    dz_high: float
+    """dz's 95 % interval, normal approximation: dz +- 1.96 sqrt(1/n + dz^2 / (2n))."""
+    wilcoxon_p: float
+    p_holm: float = math.nan
+    """Holm-adjusted across the family (the contrasts of one table)."""
+
+    @property
+    def f(self) -> float:
+        """The repeated-measures ANOVA's F(1, df) of a one-degree-of-freedom effect: t squared."""
+        return self.t**2
+
+    @property
+    def partial_eta2(self) -> float:
+        return self.f / (self.f + self.df) if self.df > 0 else math.nan
+
+
+@dataclass(frozen=True, slots=True)
 class Comparison:
     measure: str
     label: str
@@ -48,14 +94,18 @@ class Comparison:
     reference: str
     other: str
     means: tuple[float, float]
-    """The mean over participants of each condition's per-participant values (those with both;
-    where none has both, every participant with a value in that condition)."""
+    """The mean over the participants who have the contrast of the conditions weighted + (other)
+    and - (reference); NaN for an interaction."""
     difference: PairedDifference
+    contrast: str = ""
+    effect: str = ""
+    test: PairedTest | None = None
 
 
 @dataclass(frozen=True, slots=True)
 class PowerRow:
     label: str
+    """The measure and the contrast (``peak braking: cooperative - automated``)."""
     unit: str
     n: int
     mean_d: float
@@ -161,34 +211,116 @@ def per_participant(data: Data, value: Any) -> dict[str, dict[str, float]]:
     return {p: {c: sum(vs) / len(vs) for c, vs in cs.items()} for p, cs in acc.items()}
 
 
+def factorial(study: Study) -> bool:
+    """Whether the design is the 2 x 2 of mode x layers (both factors with two levels)."""
+    return len({c.mode for c in study.conditions}) == 2 and len({c.layers for c in study.conditions}) == 2
+
+
+def contrasts(study: Study) -> list[Contrast]:
+    """The contrasts the design calls for (see the module's docstring)."""
+    labels = [c.label for c in study.conditions]
+    if not factorial(study):
+        return [Contrast(f"{o} - {labels[0]}", "", ((o, 1.0), (labels[0], -1.0)), labels[0], o) for o in labels[1:]]
+    cell = {(c.mode, c.layers): c.label for c in study.conditions}
+    a, c, on, off = "automated", "cooperative", "on", "off"
+    return [
+        Contrast("main effect of mode: cooperative - automated (mean over layers)", "mode",
+                 ((cell[c, on], 0.5), (cell[c, off], 0.5), (cell[a, on], -0.5), (cell[a, off], -0.5)), "automated", "cooperative"),
+        Contrast("main effect of layers: off - on (mean over modes)", "layers",
+                 ((cell[a, off], 0.5), (cell[c, off], 0.5), (cell[a, on], -0.5), (cell[c, on], -0.5)), "layers on", "layers off"),
+        Contrast("interaction mode x layers: (cooperative - automated) with layers off minus with layers on", "mode x layers",
+                 ((cell[c, off], 1.0), (cell[a, off], -1.0), (cell[c, on], -1.0), (cell[a, on], 1.0)), "", ""),
+        *(Contrast(f"simple effect of mode with layers {lay}: {cell[c, lay]} - {cell[a, lay]}", "",
+                   ((cell[c, lay], 1.0), (cell[a, lay], -1.0)), cell[a, lay], cell[c, lay]) for lay in (on, off)),
+    ]  # fmt: skip
+
+
+def paired_test(d: Iterable[float]) -> PairedTest | None:
+    """The tests of one contrast's per-participant values ``d`` (None for fewer than two or no spread)."""
+    x = np.asarray([v for v in d if math.isfinite(v)], dtype=float)
+    if x.size < 2 or float(x.std(ddof=1)) == 0.0:
+        return None
+    res = stats.ttest_1samp(x, 0.0)
+    n, dz = int(x.size), float(x.mean() / x.std(ddof=1))
+    se = math.sqrt(1.0 / n + dz**2 / (2.0 * n))
+    try:
+        w = float(stats.wilcoxon(x).pvalue)
+    except ValueError:  # every value zero
+        w = math.nan
+    return PairedTest(float(res.statistic), n - 1, float(res.pvalue), dz, dz - 1.959964 * se, dz + 1.959964 * se, w)
+
+
+def holm(ps: list[float]) -> list[float]:
+    """Holm's step-down adjustment of ``ps`` (NaN left out of the family and kept NaN)."""
+    idx = sorted((i for i, p in enumerate(ps) if math.isfinite(p)), key=lambda i: ps[i])
+    m, out, running = len(idx), [math.nan] * len(ps), 0.0
+    for rank, i in enumerate(idx):
+        running = max(running, min(1.0, (m - rank) * ps[i]))
+        out[i] = running
+    return out
+
+
+def with_holm(cs: list[Comparison]) -> list[Comparison]:
+    """The comparisons with their p-values Holm-adjusted across them (one family)."""
+    from dataclasses import replace
+
+    adjusted = holm([c.test.p if c.test is not None else math.nan for c in cs])
+    return [c if c.test is None else replace(c, test=replace(c.test, p_holm=p)) for c, p in zip(cs, adjusted, strict=True)]
+
+
 def compare(data: Data, value: Any, measure: str, label: str, unit: str) -> list[Comparison]:
-    """The reference condition against each other one, paired per participant."""
-    labels = [c.label for c in data.study.conditions]
+    """Each contrast of the design, paired per participant; a contrast nobody has every condition
+    of is left out (:func:`not_compared` says which)."""
     table = per_participant(data, value)
     out = []
-    for other in labels[1:]:
-        pairs = [(cs[labels[0]], cs[other]) for cs in table.values() if labels[0] in cs and other in cs]
-        a = [x for x, _ in pairs]
-        b = [y for _, y in pairs]
-        if not pairs:  # a measure of one condition only (lead times: no presses in automated drives): its own mean
-            a = [cs[labels[0]] for cs in table.values() if labels[0] in cs]
-            b = [cs[other] for cs in table.values() if other in cs]
-        means = (sum(a) / len(a) if a else math.nan, sum(b) / len(b) if b else math.nan)
-        out.append(Comparison(measure, label, unit, labels[0], other, means, bootstrap_mean([y - x for x, y in pairs])))
+    for k in contrasts(data.study):
+        have = [cs for cs in table.values() if all(c in cs for c, _ in k.weights)]
+        if not have:
+            continue
+        d = [sum(w * cs[c] for c, w in k.weights) for cs in have]
+        plus = [c for c, w in k.weights if w > 0]
+        minus = [c for c, w in k.weights if w < 0]
+        means = (
+            (math.nan, math.nan)
+            if k.effect == "mode x layers"
+            else (
+                float(np.mean([np.mean([cs[c] for c in minus]) for cs in have])),
+                float(np.mean([np.mean([cs[c] for c in plus]) for cs in have])),
+            )
+        )
+        out.append(Comparison(measure, label, unit, k.reference, k.other, means, bootstrap_mean(d), k.name, k.effect, paired_test(d)))
+    return out
+
+
+def not_compared(data: Data) -> list[str]:
+    """The objective measures (labels) some contrast could not compare, with why."""
+    out = []
+    for m, label, _ in OBJECTIVE:
+        table = per_participant(data, lambda k, m=m: drive_value(data, k, m))
+        missing = [k.name for k in contrasts(data.study) if not any(all(c in cs for c, _ in k.weights) for cs in table.values())]
+        if missing:
+            conds = sorted({c for cs in table.values() for c in cs})
+            out.append(f"{label}: not compared for {'; '.join(missing)} (values only in {', '.join(conds) or 'no condition'})")
     return out
 
 
 def objective(data: Data) -> list[Comparison]:
-    return [c for m, label, unit in OBJECTIVE for c in compare(data, lambda k, m=m: drive_value(data, k, m), m, label, unit)]
+    return with_holm([c for m, label, unit in OBJECTIVE for c in compare(data, lambda k, m=m: drive_value(data, k, m), m, label, unit)])
 
 
 def subjective(data: Data) -> list[Comparison]:
     out = []
     for q in data.study.questionnaires:
-        for sub, _ in q.subscales:
+        better = "higher is better" if q.sign > 0 else "higher is worse"
+        for sub in q.scales:
             value = lambda k, q=q.name, s=sub: subscale_value(data, k, q, s)  # noqa: E731
-            out += compare(data, value, f"{q.name}.{sub}", f"{q.title}: {sub}", "")
-    return out
+            out += compare(data, value, f"{q.name}.{sub}", f"{q.title}: {sub} ({better})", "")
+    return with_holm(out)
+
+
+def anova(comparisons: list[Comparison]) -> list[Comparison]:
+    """The rows of the 2 x 2 repeated-measures ANOVA: each measure's main effects and interaction."""
+    return [c for c in comparisons if c.effect and c.test is not None]
 
 
 def power(comparisons: list[Comparison]) -> list[PowerRow]:
@@ -198,14 +330,15 @@ def power(comparisons: list[Comparison]) -> list[PowerRow]:
     differences."""
     out = []
     for c in comparisons:
+        label = f"{c.label}: {c.contrast}" if c.contrast else c.label
         d = np.asarray(c.difference.differences, dtype=float)
         if d.size < 2:
-            out.append(PowerRow(c.label, c.unit, int(d.size), float(d.mean()) if d.size else math.nan, math.nan, math.nan, None))
+            out.append(PowerRow(label, c.unit, int(d.size), float(d.mean()) if d.size else math.nan, math.nan, math.nan, None))
             continue
         sd = float(d.std(ddof=1))
         dz = float(d.mean()) / sd if sd > 0 else math.nan
         n = None if not math.isfinite(dz) or dz == 0 else max(2, math.ceil(((Z_ALPHA + Z_POWER) / abs(dz)) ** 2 + Z_ALPHA**2 / 2))
-        out.append(PowerRow(c.label, c.unit, int(d.size), float(d.mean()), sd, dz, n))
+        out.append(PowerRow(label, c.unit, int(d.size), float(d.mean()), sd, dz, n))
     return out
 
 
@@ -241,11 +374,23 @@ def presses(data: Data, key: Key) -> list[Press]:
     return out
 
 
+def comfort_scale(study: Study) -> tuple[str, str] | None:
+    """(questionnaire, score) of the comfort the paper's hypothesis is about: the first after-drive
+    questionnaire whose ``construct`` is ``comfort``, whatever it is named (its first scale)."""
+    for name in (*study.after_drive, *(q.name for q in study.questionnaires)):
+        q = study.questionnaire(name)
+        if q.construct == "comfort":
+            return q.name, q.scales[0]
+    return None
+
+
 def comfort_of(data: Data, key: Key) -> float | None:
-    """The drive's comfort rating (the ``comfort`` questionnaire's score), if the study asks it."""
-    if not any(q.name == "comfort" for q in data.study.questionnaires):
+    """The drive's comfort rating (see :func:`comfort_scale`), towards the better pole; None if the study asks none."""
+    scale = comfort_scale(data.study)
+    if scale is None:
         return None
-    return subscale_value(data, key, "comfort", "comfort")
+    v = subscale_value(data, key, *scale)
+    return None if v is None else data.study.questionnaire(scale[0]).sign * v
 
 
 def participant_rows(data: Data) -> list[ParticipantRow]:

@@ -30,11 +30,29 @@ def _f(x: float | None, digits: int = 2) -> str:
     return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
 
 
+def _p(p: float) -> str:
+    """A p-value as APA writes it: ``.007``, ``< .001``."""
+    if not math.isfinite(p):
+        return "-"
+    return "< .001" if p < 0.001 else f"{p:.3f}".lstrip("0")
+
+
+def _test(c: Comparison) -> dict[str, str]:
+    t = c.test
+    if t is None:
+        return {"t": "-", "p": "-", "p_holm": "-", "dz": "-", "wilcoxon": "-", "f": "-", "eta": "-"}
+    return {
+        "t": f"t({t.df}) = {t.t:.2f}", "p": _p(t.p), "p_holm": _p(t.p_holm), "dz": f"{t.dz:.2f} [{t.dz_low:.2f}, {t.dz_high:.2f}]",
+        "wilcoxon": _p(t.wilcoxon_p), "f": f"F(1, {t.df}) = {t.f:.2f}", "eta": f"{t.partial_eta2:.2f}",
+    }  # fmt: skip
+
+
 def _comparisons(cs: list[Comparison]) -> list[dict[str, Any]]:
     return [
         {
-            "label": c.label, "reference": c.reference, "other": c.other, "mean_reference": _f(c.means[0]),
-            "mean_other": _f(c.means[1]), "difference": c.difference.text(c.unit), "n": c.difference.n,
+            "label": c.label, "contrast": c.contrast or f"{c.other} - {c.reference}", "effect": c.effect, "reference": c.reference,
+            "other": c.other, "mean_reference": _f(c.means[0]), "mean_other": _f(c.means[1]), "difference": c.difference.text(c.unit),
+            "n": c.difference.n, **_test(c),
         }
         for c in cs
     ]  # fmt: skip
@@ -115,6 +133,7 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
     """What the template shows, formatted."""
     study = data.study
     objective = analysis.objective(data)
+    subjective = analysis.subjective(data)
     hypothesis = [
         {"group": r.group, "pairs": r.pairs, "decel": r.decel.text("m/s²"), "comfort": r.comfort.text(), "higher": r.higher}
         for r in analysis.hypothesis(data)
@@ -132,7 +151,11 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
     ]
     return {
         "study": study, "synthetic": data.synthetic, "synthetic_note": SYNTHETIC_NOTE, "questionnaires": study.questionnaires,
-        "objective": _comparisons(objective), "subjective": _comparisons(analysis.subjective(data)),
+        "objective": _comparisons(objective), "subjective": _comparisons(subjective),
+        "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": analysis.factorial(study),
+        "not_compared": analysis.not_compared(data),
+        "comfort_scale": ".".join(analysis.comfort_scale(study) or ()),
+        "families": {"objective": sum(c.test is not None for c in objective), "subjective": sum(c.test is not None for c in subjective)},
         "figures": [paired_svg(data, m, label, unit) for m, label, unit in analysis.OBJECTIVE[:4]],
         "hypothesis": hypothesis, "barely_changed_mps": analysis.BARELY_CHANGED_MPS, "participants": _participants(data, layout),
         "power": power, "provenance": _provenance(data, layout),
