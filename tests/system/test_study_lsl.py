@@ -67,14 +67,17 @@ def test_markers_and_ego_state_on_the_lsl_clock_match_the_simulation() -> None:
 
 
 def test_the_live_service_publishes_its_drive_on_lsl_at_wall_clock_pace(tmp_path) -> None:
-    """``coop-sim serve --lsl``: the streams appear with the service, and a drive's stamps are the
-    simulation clock on the LSL clock, each arriving within a fraction of a second of its stamp."""
+    """``coop-sim serve --lsl --drive-info``: the streams appear with the service, the drive markers
+    say which drive it is, and stamps are measured when each step is shown: in order, spanning the
+    drive's simulation time at wall-clock pace, each arriving within a fraction of a second."""
     from coop_sim.apps import headless
     from tests.helpers import Process
 
     session, zport = f"lsl{headless.free_port()}", headless.free_port()
+    info = {"participant": "P07", "drive": 3, "attempt": 2, "condition": "automated-layers_off", "factor_layers": "off"}
     cmd = ("coop-sim", "serve", "s2_sports_car", "--mode", "automated", "--session", session, "--zenoh-port", str(zport),
-           "--set", "duration_s=4", "--wait", "3", "--lsl", "--out", str(tmp_path / "out"))  # fmt: skip
+           "--set", "duration_s=4", "--wait", "3", "--lsl", "--out", str(tmp_path / "out"),
+           "--drive-info", json.dumps(info))  # fmt: skip
     with Process(*cmd, log=tmp_path / "serve.log") as serve:
         found = pylsl.resolve_bypred(f"name='{MARKERS_NAME}' and contains(source_id, '{session}')", 1, 30.0)
         assert found, serve.output()
@@ -89,8 +92,10 @@ def test_the_live_service_publishes_its_drive_on_lsl_at_wall_clock_pace(tmp_path
                 got.append((json.loads(sample[0]), ts, pylsl.local_clock()))
         serve.wait_for_output("run 0:", timeout_s=30)
     assert got[0][0]["kind"] == "drive_start" and got[-1][0]["reason"] == "duration"
-    # stamp = t0 + t_s, t0 moved on only by a step shown late (a loaded machine): never backwards
-    offsets = [ts - m["t_s"] for m, ts, _ in got]
-    assert all(b - a > -1e-6 for a, b in itertools.pairwise(offsets)), offsets
+    assert {k: got[0][0][k] for k in info} == info and {k: got[-1][0][k] for k in info} == info
+    # measured stamps: in the order shown, and never before the step was due (t_s after the start)
+    stamps = [ts for _, ts, _ in got]
+    assert all(b >= a for a, b in itertools.pairwise(stamps)), stamps
+    assert all(ts - got[0][1] >= m["t_s"] - 0.02 for m, ts, _ in got), [(m["t_s"], ts - got[0][1]) for m, ts, _ in got]
     assert got[-1][1] - got[0][1] >= 4.0 - 0.11, "four seconds of simulation span at least four seconds of the LSL clock"
     assert all(-0.05 < arrival - ts < 0.5 for _, ts, arrival in got), [(m["kind"], arrival - ts) for m, ts, arrival in got]
