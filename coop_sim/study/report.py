@@ -16,7 +16,7 @@ from typing import Any
 
 from coop_sim.results import parquet_io
 from coop_sim.results.html import render as render_page
-from coop_sim.study import analysis, dataset, loader, videos
+from coop_sim.study import analysis, dataset, loader, statistics, videos
 from coop_sim.study.analysis import Comparison, Data
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -152,7 +152,7 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
     return {
         "study": study, "synthetic": data.synthetic, "synthetic_note": SYNTHETIC_NOTE, "questionnaires": study.questionnaires,
         "objective": _comparisons(objective), "subjective": _comparisons(subjective),
-        "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": analysis.factorial(study),
+        "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": statistics.factorial(study),
         "not_compared": analysis.not_compared(data),
         "comfort_scale": ".".join(analysis.comfort_scale(study) or ()),
         "families": {"objective": sum(c.test is not None for c in objective), "subjective": sum(c.test is not None for c in subjective)},

@@ -24,7 +24,8 @@ LAYERS = (
     "results", "cosim", "hmi", "bridges", "evaluation", "study", "apps",
 )  # fmt: skip
 #: Third-party library -> the module allowed to import it (numpy is the common array vocabulary);
-#: scipy has three: the planner's QP matrices, the evaluation's statistics, the sweeps' Latin hypercubes.
+#: scipy has four: the planner's QP matrices, the evaluation's statistics, the sweeps' Latin hypercubes,
+#: the study report's within-subject tests.
 ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "libsumo": "coop_sim.sim.sumo",
     "zenoh": "coop_sim.transport.zenoh_bus",  # its sessions and buses (the integrators' example is docs/examples/)
@@ -32,7 +33,7 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "clarabel": "coop_sim.planning.clarabel_solver",
     "pyarrow": "coop_sim.results.parquet_io",
     "filterpy": (),  # the tests' reference of the tracker only
-    "scipy": ("coop_sim.planning.qp", "coop_sim.evaluation.tables", "coop_sim.apps.sweep"),
+    "scipy": ("coop_sim.planning.qp", "coop_sim.evaluation.tables", "coop_sim.apps.sweep", "coop_sim.study.statistics"),
     "matplotlib": "coop_sim.evaluation.figures",
     "jinja2": "coop_sim.results.html",  # the batch report's and the study report's pages
     "aiohttp": ("coop_sim.hmi.web", "coop_sim.study.console"),  # the HMI and the study console

@@ -1,0 +1,108 @@
+"""The within-subject statistics of a study report: the contrasts a design calls for and the tests
+of one contrast's per-participant values (scipy.stats), with Holm's adjustment across a family.
+
+With one factor, each condition minus the reference (the study's first); with the 2 x 2 of mode x
+layers, the two main effects (each level's mean over the other factor's levels), the interaction
+(the mode effect without the layers minus the mode effect with them) and the simple effects of
+mode. Each effect of the 2 x 2 has one degree of freedom, so the repeated-measures ANOVA's
+F(1, n - 1) of it is the square of its contrast's paired t (:attr:`PairedTest.f`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from coop_sim.study.model import Study
+
+#: The two-sided 95 % standard normal quantile (dz's interval).
+Z_95 = 1.959964
+
+
+@dataclass(frozen=True, slots=True)
+class Contrast:
+    """A within-subject contrast: a participant's value is sum(weight * their mean in the condition)."""
+
+    name: str
+    """What it is: ``cooperative - automated``, ``main effect of mode (cooperative - automated)``, ``interaction mode x layers``."""
+    effect: str
+    """The ANOVA's effect it tests (``mode``, ``layers``, ``mode x layers``), or ``""`` outside a factorial design."""
+    weights: tuple[tuple[str, float], ...]
+    reference: str
+    other: str
+
+
+@dataclass(frozen=True, slots=True)
+class PairedTest:
+    t: float
+    df: int
+    p: float
+    dz: float
+    dz_low: float
+    dz_high: float
+    """dz's 95 % interval, normal approximation: dz +- 1.96 sqrt(1/n + dz^2 / (2n))."""
+    wilcoxon_p: float
+    p_holm: float = math.nan
+    """Holm-adjusted across the family (the contrasts of one table)."""
+
+    @property
+    def f(self) -> float:
+        """The repeated-measures ANOVA's F(1, df) of a one-degree-of-freedom effect: t squared."""
+        return self.t**2
+
+    @property
+    def partial_eta2(self) -> float:
+        return self.f / (self.f + self.df) if self.df > 0 else math.nan
+
+
+def factorial(study: Study) -> bool:
+    """Whether the design is the 2 x 2 of mode x layers (both factors with two levels)."""
+    return len({c.mode for c in study.conditions}) == 2 and len({c.layers for c in study.conditions}) == 2
+
+
+def contrasts(study: Study) -> list[Contrast]:
+    """The contrasts the design calls for (see the module's docstring)."""
+    labels = [c.label for c in study.conditions]
+    if not factorial(study):
+        return [Contrast(f"{o} - {labels[0]}", "", ((o, 1.0), (labels[0], -1.0)), labels[0], o) for o in labels[1:]]
+    cell = {(c.mode, c.layers): c.label for c in study.conditions}
+    a, c, on, off = "automated", "cooperative", "on", "off"
+    return [
+        Contrast("main effect of mode: cooperative - automated (mean over layers)", "mode",
+                 ((cell[c, on], 0.5), (cell[c, off], 0.5), (cell[a, on], -0.5), (cell[a, off], -0.5)), "automated", "cooperative"),
+        Contrast("main effect of layers: off - on (mean over modes)", "layers",
+                 ((cell[a, off], 0.5), (cell[c, off], 0.5), (cell[a, on], -0.5), (cell[c, on], -0.5)), "layers on", "layers off"),
+        Contrast("interaction mode x layers: (cooperative - automated) with layers off minus with layers on", "mode x layers",
+                 ((cell[c, off], 1.0), (cell[a, off], -1.0), (cell[c, on], -1.0), (cell[a, on], 1.0)), "", ""),
+        *(Contrast(f"simple effect of mode with layers {lay}: {cell[c, lay]} - {cell[a, lay]}", "",
+                   ((cell[c, lay], 1.0), (cell[a, lay], -1.0)), cell[a, lay], cell[c, lay]) for lay in (on, off)),
+    ]  # fmt: skip
+
+
+def paired_test(d: Iterable[float]) -> PairedTest | None:
+    """The tests of one contrast's per-participant values ``d`` (None for fewer than two or no spread)."""
+    x = np.asarray([v for v in d if math.isfinite(v)], dtype=float)
+    if x.size < 2 or float(x.std(ddof=1)) == 0.0:
+        return None
+    res = stats.ttest_1samp(x, 0.0)
+    n, dz = int(x.size), float(x.mean() / x.std(ddof=1))
+    se = math.sqrt(1.0 / n + dz**2 / (2.0 * n))
+    try:
+        w = float(stats.wilcoxon(x).pvalue)
+    except ValueError:  # every value zero
+        w = math.nan
+    return PairedTest(float(res.statistic), n - 1, float(res.pvalue), dz, dz - Z_95 * se, dz + Z_95 * se, w)
+
+
+def holm(ps: list[float]) -> list[float]:
+    """Holm's step-down adjustment of ``ps`` (NaN left out of the family and kept NaN)."""
+    idx = sorted((i for i, p in enumerate(ps) if math.isfinite(p)), key=lambda i: ps[i])
+    m, out, running = len(idx), [math.nan] * len(ps), 0.0
+    for rank, i in enumerate(idx):
+        running = max(running, min(1.0, (m - rank) * ps[i]))
+        out[i] = running
+    return out
