@@ -36,6 +36,11 @@ class Console:
     """The console's state: the study, at most one participant's session, at most one drive running."""
 
     def __init__(self, study: Study, out: Path, runner: live.RunnerConfig) -> None:
+        if runner.kind == "headless" and any(c.layers == "off" for c in study.conditions):
+            raise CoopSimError(
+                f"study {study.name!r} has drives without the GUI's layers, which the headless runner cannot realise (it shows no GUI); "
+                "use --runner live, or pilot the layers factor with coop-sim study simulate"
+            )
         self.study, self.layout, self.runner = study, dataset.StudyLayout(out.resolve()), runner
         dataset.keep_protocol(self.layout, study.file, study.file_sha256, [q.file for q in study.questionnaires])
         self.session: Session | None = None

@@ -90,3 +90,17 @@ def test_the_live_runner_passes_the_drives_layers_and_identity(tmp_path: Path) -
         assert cmd[cmd.index("--layers") + 1] == d.condition.layers
         assert json.loads(cmd[cmd.index("--drive-info") + 1]) == {"participant": "P01", "drive": d.number}
     assert {d.condition.layers for d in drives} == {"on", "off"}
+
+
+def test_a_headless_console_refuses_a_layers_factor_it_cannot_show(tmp_path: Path) -> None:
+    from coop_sim.contracts.errors import CoopSimError
+    from coop_sim.study.console import Console
+
+    f = tmp_path / "s.toml"
+    f.write_text(
+        f'name = "s"\nquestionnaire_dir = "{REPO / "studies" / "questionnaires"}"\n[factors]\nmode = ["automated"]\n'
+        'layers = ["on", "off"]\n[drives]\nscenarios = ["s2_sports_car"]\n'
+    )
+    with pytest.raises(CoopSimError, match="the headless runner cannot realise"):
+        Console(loader.load(f), tmp_path / "out", live.RunnerConfig(kind="headless"))
+    Console(loader.load(f), tmp_path / "out2", live.RunnerConfig(kind="live"))
