@@ -49,6 +49,14 @@ def zenoh_config_file(role: str) -> Path:
     return services_dir() / f"{role}.json5"
 
 
+def zenoh_configs() -> dict[str, Path]:
+    """The shipped Zenoh configs by name: ``bridge``, ``lan/bridge``, ... (``services/**/*.json5``),
+    the names ``--zenoh-config`` takes besides a file's path."""
+    root = services_dir()
+    found = sorted(p for p in root.rglob("*.json5") if "node_modules" not in p.parts and p.parent.name != "hmi")
+    return {p.relative_to(root).with_suffix("").as_posix(): p for p in found}
+
+
 def hmi_page_dir() -> Path:
     return services_dir() / "hmi"
 

@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         return fail(PROG, str(exc))
     stop = stop_flag()
     try:
-        with bridge_bus(args) as bus:
+        with bridge_bus(args, PROG) as bus:
             replay(session, bus, live=args.live, idle_timeout_s=args.idle_timeout, start_timeout_s=args.start_timeout, stop=stop)
     except CoopSimError as exc:
         return fail(PROG, str(exc))

@@ -30,7 +30,7 @@ import zenoh
 from coop_sim.contracts import wire
 from coop_sim.contracts.errors import PeerError
 from coop_sim.contracts.wire import FEEDBACK_SCHEMA, bridge_token, key
-from coop_sim.paths import zenoh_config_file
+from coop_sim.paths import zenoh_config_file, zenoh_configs
 from coop_sim.transport import credentials
 from coop_sim.transport.lockstep import INBOX_LIMITS, Lockstep, LockstepReceiver, SyncCounter, clock_payload, clock_time_us
 from coop_sim.transport.payload import BadCounts, BadMessage
@@ -55,10 +55,17 @@ def config(role: str, port: int, file: Path | str | None = None) -> zenoh.Config
     role's password, its TLS files and, for the listening service, the dictionary of the users it
     accepts set as fields (``insert_json5``) where the file holds their placeholders."""
     path = Path(file) if file is not None else zenoh_config_file(role)
+    shipped = zenoh_configs()
+    if file is not None and not path.exists():  # a shipped config by name (lan/bridge), or its path as the docs write it
+        name = str(file).removeprefix("services/").removesuffix(".json5")
+        path = shipped.get(name, path)
     try:
         text = path.read_text()
     except OSError as exc:
-        raise PeerError(f"--zenoh-config {path}: cannot read it ({exc.strerror or exc}); give a Zenoh config file (JSON5)") from None
+        raise PeerError(
+            f"--zenoh-config {path}: cannot read it ({exc.strerror or exc}); give a Zenoh config file (JSON5) or a shipped one's "
+            f"name: {', '.join(shipped)}"
+        ) from None
     try:
         cfg = zenoh.Config.from_json5(text)
     except Exception as exc:  # zenoh raises its own error type for a bad config
@@ -98,10 +105,10 @@ class PortInUse(PeerError):
     """The Zenoh port to listen on is taken."""
 
 
-def open_session(role: str, port: int, file: Path | str | None = None) -> zenoh.Session:
-    """A Zenoh session of ``role``; a port in use or refused config becomes a :class:`PeerError`
-    that says what to do."""
-    cfg = config(role, port, file)
+def open_session(role: str, port: int, file: Path | str | None = None, cfg: zenoh.Config | None = None) -> zenoh.Session:
+    """A Zenoh session of ``role`` (``cfg``: its config, already made); a port in use or refused
+    config becomes a :class:`PeerError` that says what to do."""
+    cfg = cfg if cfg is not None else config(role, port, file)
     try:
         return zenoh.open(cfg)
     except zenoh.ZError as exc:
@@ -399,13 +406,64 @@ class HmiBus:
         self.session.close()
 
 
+def endpoints(cfg: zenoh.Config) -> list[str]:
+    """The endpoints a config connects to (``tls/HOST:PORT``)."""
+    return [str(e) for e in _field(cfg, "connect/endpoints") or []]
+
+
+def _listens(endpoint: str, timeout_s: float = 1.0) -> bool | None:
+    """Whether a TCP listener answers at ``proto/HOST:PORT`` (None: not an address we can try)."""
+    try:
+        host, port = endpoint.split("/", 1)[1].split("#")[0].rsplit(":", 1)
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return True
+    except ValueError:
+        return None
+    except OSError:
+        return False
+
+
+def link_problem(session: zenoh.Session, connect: list[str], session_name: str) -> str:
+    """Why a session that connects to ``connect`` has not linked to the service of
+    ``session_name``, in one line with the likeliest causes: nothing listens there (port), a peer
+    that refused our link (credentials of another set, or not a coop-sim service), or a service of
+    another session."""
+    where = ", ".join(connect) or "no endpoint"
+    if list(session.info.peers_zid()):
+        others: list[str] = []
+        try:  # the services online on that peer, by their liveliness tokens (queries allowed by the ACL)
+            for reply in session.liveliness().get(f"coop/v1/*/{wire.SERVICE_TOKEN}", timeout=1.0):
+                if reply.ok is not None:
+                    others.append(str(reply.ok.key_expr).split("/")[2])
+        except zenoh.ZError:  # a diagnosis must not fail
+            pass
+        seen = f"the service there runs session {', '.join(repr(o) for o in sorted(set(others)))}" if others else "no service answered"
+        return (
+            f"linked to a Zenoh peer at {where} but not to a coop-sim service of session {session_name!r} ({seen}): "
+            f"give the service's --session"
+        )
+    listening = [_listens(e) for e in connect]
+    if any(listening):
+        return (
+            f"no Zenoh link to {where} (session {session_name!r}): a process listens there but refused the link; likeliest: "
+            "credentials from another set (on the service's PC: coop-sim credentials export --role bridge, then import the file "
+            "here), or that port is not the coop-sim service's"
+        )
+    return (
+        f"no Zenoh link to {where} (session {session_name!r}): nothing listens there; likeliest: a wrong port or host (the service "
+        "prints its Zenoh endpoint at start), the service not started yet, or a firewall"
+    )
+
+
 class BridgeBus:
     """The eye-tracker bridge side: publishes gaze, buttons and sync (each stamped with ``source``,
     the bridge's name); follows the clock (checked: bad clock messages are counted in ``bad``)."""
 
     def __init__(self, session_name: str, port: int, bridge_name: str = "replay", config_file: Path | str | None = None) -> None:
         self.session_name, self.bridge_name = session_name, bridge_name
-        self.session = open_session("bridge", port, config_file)
+        cfg = config("bridge", port, config_file)
+        self.connect = endpoints(cfg)
+        self.session = open_session("bridge", port, config_file, cfg)
         try:
             # express: sent at once, not batched (a press must not wait for a batch to fill);
             # everything blocks rather than drops under congestion (lockstep counts every message)
@@ -429,6 +487,14 @@ class BridgeBus:
 
     def close(self) -> None:
         self.session.close()
+
+    def linked(self) -> bool:
+        """Whether the service of this session is there (it subscribes to the gaze)."""
+        return bool(self.gaze_pub.matching_status.matching)  # type: ignore[attr-defined]
+
+    def link_problem(self) -> str:
+        """Why it is not linked (:func:`link_problem`)."""
+        return link_problem(self.session, self.connect, self.session_name)
 
     def publish(self, topic: str, message: dict[str, Any]) -> None:
         self.publish_raw(topic, json.dumps({**message, "source": self.bridge_name}).encode())
