@@ -9,16 +9,23 @@ published as a ``coop.gaze/1`` sample, each marker the mapping counts as a press
 ``coop.button/1`` press, with source ``lsl`` (``--name``) and the liveliness token ``bridge/lsl``.
 Channels named by label are looked up in the stream's description when it is found.
 
-Clocks: a sample's LSL time stamp plus its stream's ``time_correction()`` is its time on this
-machine's LSL clock (with a ``device_time`` channel: the tracker's own clock, its offset to the LSL
-clock measured from the arrivals, least delay of the last 500); the offset of this machine's LSL
-clock to the simulation clock is measured from the service's clock messages (both:
+Clocks (``[time]`` of the mapping): ``stamps = "stream"``, a sample's LSL time stamp mapped to
+this machine's LSL clock by liblsl's clock sync (:class:`coop_sim.transport.lsl.Inlet`);
+``receipt``, the time the bridge pulled it; ``estimated``, the stamps are the tracker's own clock
+and, as with a ``device_time`` channel (in ``device_time_unit``), its offset to the LSL clock is
+measured from the arrivals (least delay of the last 500). The offset of this machine's LSL clock to
+the simulation clock is measured from the service's clock messages (both:
 :class:`coop_sim.human.clocks.OneWayOffset`). ``device_time_us`` + ``clock_offset_us`` is the
-message's simulation time; the offset is also published on ``offset/lsl`` once a second. Without a
-time correction (the stream's host does not answer) a stream's samples are refused with a logged
-reason; so is a sample whose time stamp or ``device_time`` channel is not a time (NaN, an
-infinity, beyond the wire's microsecond range): counted, the first of each kind logged, and the
-bridge goes on. The summary line at the end gives the counts. Ctrl-C / SIGTERM stop it. pylsl (the ``[lsl]`` extra) is behind :mod:`coop_sim.transport.lsl`.
+message's simulation time; the offset is also published on ``offset/lsl`` once a second.
+
+Refused, counted and logged (the first of each kind, then every 1000th), and the bridge goes on:
+a stream's samples while its host does not answer time corrections; a sample whose time stamp or
+``device_time`` is not a time (NaN, an infinity, beyond the wire's microsecond range); a sample
+whose simulation time is more than 0.5 s from the simulation clock (the service would refuse it:
+a tracker's own clock stamped as LSL time, the line says which ``[time]`` to set). The summary
+line at the end gives the counts. A bridge that has not linked to the service within 3 s says why
+in one line (:class:`coop_sim.bridges.args.LinkWatch`). Ctrl-C / SIGTERM stop it. pylsl (the
+``[lsl]`` extra) is behind :mod:`coop_sim.transport.lsl`.
 """
 
 from __future__ import annotations
@@ -32,9 +39,18 @@ from typing import Any
 
 from coop_sim.bridges.args import bridge_bus, check_names, credentials_problem, fail, parser, seconds, stop_flag
 from coop_sim.contracts.errors import CoopSimError
-from coop_sim.human.clocks import OneWayOffset
+from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, OneWayOffset
 from coop_sim.human.display import Display, load_display
-from coop_sim.human.lsl_mapping import LslMapping, StreamRef, button_from_marker, gaze_from_sample, load_mapping, resolve
+from coop_sim.human.lsl_mapping import (
+    Homography,
+    LslMapping,
+    StreamRef,
+    button_from_marker,
+    gaze_from_sample,
+    homography_of,
+    load_mapping,
+    resolve,
+)
 from coop_sim.paths import gaze_dir
 from coop_sim.transport import lsl
 
@@ -50,9 +66,8 @@ def say(line: str) -> None:
     print(f"{PROG}: {line}", file=sys.stderr, flush=True)
 
 
-def find(ref: StreamRef, timeout_s: float) -> lsl.Inlet:
-    prop, value = ref.query()
-    return lsl.find(prop, value, timeout_s, say)
+def find(ref: StreamRef, timeout_s: float, stamps: str = "stream", dejitter: bool = False) -> lsl.Inlet:
+    return lsl.find(ref.predicate(), ref.describe(), timeout_s, say, stamps, dejitter)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,25 +89,25 @@ def main(argv: list[str] | None = None) -> int:
         lsl.pylsl()
     except lsl.MissingPylsl:
         return fail(PROG, MISSING_PYLSL)
-    try:
-        gaze = find(mapping.stream, args.resolve_timeout) if mapping.stream is not None else None
-        markers = find(mapping.buttons.stream, args.resolve_timeout) if mapping.buttons is not None else None
-        mapping = resolve(mapping, gaze.labels() if gaze else [], markers.labels() if markers else [])
-    except CoopSimError as exc:
-        return fail(PROG, str(exc))
     stop = stop_flag()
     try:
-        with bridge_bus(args) as bus:
-            streams = " and ".join(i.describe() for i in (gaze, markers) if i)
+        with bridge_bus(args, PROG) as bus:  # first: a wrong port or session is named while the streams are looked for
+            m = mapping
+            gaze = find(m.stream, args.resolve_timeout, m.stamps, m.dejitter) if m.stream is not None else None
+            markers = find(m.buttons.stream, args.resolve_timeout) if m.buttons is not None else None
+            surface = find(m.surface_stream, args.resolve_timeout) if m.surface_stream is not None else None
+            mapping = resolve(m, gaze.labels() if gaze else [], markers.labels() if markers else [], surface.labels() if surface else [])
+            streams = " and ".join(i.describe() for i in (gaze, markers, surface) if i)
             say(f"stream {streams} -> Zenoh session {args.session!r}")
-            bridge = Bridge(bus, mapping, display, gaze, markers)
+            bridge = Bridge(bus, mapping, display, gaze, markers, surface)
             while not stop():
                 bridge.step(time.monotonic())
     except CoopSimError as exc:
         return fail(PROG, str(exc))
-    say(f"stopped: {bridge.counts['gaze']} samples and {bridge.counts['button']} presses published, "
-        f"{bridge.refused()} refused ({bridge.counts['bad_time']} not stamped with a finite time), "
-        f"{bridge.counts['waiting']} before the simulation clock")  # fmt: skip
+    c = bridge.counts
+    say(f"stopped: {c['gaze']} samples and {c['button']} presses published, "
+        f"{bridge.refused()} refused ({c['bad_time']} not stamped with a finite time, {c['off_clock']} off the simulation clock), "
+        f"{c['waiting']} before the simulation clock")  # fmt: skip
     return 0
 
 
@@ -113,18 +128,26 @@ def micros(seconds: Any) -> int | None:
 class Bridge:
     """The streams -> the bus, one step at a time (on the caller's thread)."""
 
-    def __init__(self, bus: Any, mapping: LslMapping, display: Display, gaze: lsl.Inlet | None, markers: lsl.Inlet | None) -> None:
+    def __init__(
+        self, bus: Any, mapping: LslMapping, display: Display, gaze: lsl.Inlet | None, markers: lsl.Inlet | None,
+        surface: lsl.Inlet | None = None,
+    ) -> None:  # fmt: skip
         self.local_clock: Callable[[], float] = lsl.local_clock
         self.bus, self.mapping, self.display, self.gaze, self.markers = bus, mapping, display, gaze, markers
+        self.surface = surface
+        self.homography: Homography | None = None
+        """The surface stream's latest homography (None: no surface seen in the latest frame)."""
         # simulation clock - this machine's LSL clock, from the service's clock messages of the last second
         self.sim = OneWayOffset(window_s=1.0, stale_s=1.0)
         self.device = OneWayOffset(window_s=None, keep=500, jump_us=None)  # the tracker's clock - the LSL clock, per sample
-        self.counts = {"gaze": 0, "button": 0, "waiting": 0, "unmapped": 0, "bad_time": 0}
+        self.counts = {"gaze": 0, "button": 0, "waiting": 0, "unmapped": 0, "bad_time": 0, "off_clock": 0}
+        self.tolerance_us = round(DEFAULT_TOLERANCE_S * 1e6)
         self.warn: Callable[[str], None] = say
         self._next_offset = 0.0
 
     def refused(self) -> int:
-        return self.counts["unmapped"] + self.counts["bad_time"] + sum(i.refused for i in (self.gaze, self.markers) if i)
+        c = self.counts
+        return c["unmapped"] + c["bad_time"] + c["off_clock"] + sum(i.refused for i in (self.gaze, self.markers) if i)
 
     def _time_us(self, inlet: lsl.Inlet, what: str, seconds: Any) -> int | None:
         """``seconds`` in microseconds, or None: refused, counted, logged the first time and every 1000th."""
@@ -136,9 +159,30 @@ class Bridge:
                 self.warn(f"refused a sample of stream {inlet.name!r} ({n} so far): its {what} is {seconds!r}, not a time in seconds")
         return us
 
+    def _on_clock(self, sim_us: int, device_us: int, offset_us: int) -> bool:
+        """Whether a message at ``device_us + offset_us`` is near the simulation clock (the service
+        refuses it beyond its tolerance); if not: refused here, counted, logged with the fix."""
+        late_us = round(self.local_clock() * 1e6) + sim_us - (device_us + offset_us)
+        if abs(late_us) <= self.tolerance_us:
+            return True
+        self.counts["off_clock"] += 1
+        n = self.counts["off_clock"]
+        if n == 1 or n % 1000 == 0:
+            fix = (
+                'its time stamps are on another clock: set [time] stamps = "estimated" (a tracker\'s own clock) or "receipt" in the mapping'
+                if self.mapping.device_time is None and self.mapping.stamps == "stream"
+                else "check [time] and the device_time channel's unit in the mapping"
+            )
+            self.warn(f"refused a sample ({n} so far): it maps to {-late_us * 1e-6:+.3f} s from the simulation clock "
+                      f"(tolerance {self.tolerance_us * 1e-6:g} s); {fix}")  # fmt: skip
+        return False
+
     def step(self, now: float) -> None:
         while (t_us := self.bus.next_clock(0.0)) is not None:
             self.sim.observe(t_us, round(self.local_clock() * 1e6), now)
+        if self.surface is not None:
+            for sample, _ in self.surface.pull(now):
+                self.homography = homography_of(self.mapping, sample)
         if self.gaze is not None:
             for sample, t_local in self.gaze.pull(now):
                 if (t_local_us := self._time_us(self.gaze, "time stamp", t_local)) is not None:
@@ -152,16 +196,24 @@ class Bridge:
                     self.counts["waiting"] += 1
                     continue
                 msg = button_from_marker(self.mapping.buttons, sample, t_local, self.counts["button"], sim_us)
-                if msg is not None:
+                if msg is not None and self._on_clock(sim_us, msg["device_time_us"], sim_us):
                     self.bus.publish("button", msg)
                     self.counts["button"] += 1
         if self.gaze is None and self.markers is not None:
             time.sleep(0.01)  # a marker stream alone: nothing else paces the loop
 
-    def _gaze(self, inlet: lsl.Inlet, sample: list[Any], t_local_us: int, now: float) -> None:
-        device_us = t_local_us
-        if self.mapping.device_time is not None:
-            tracker_us = self._time_us(inlet, "device_time channel", sample[self.mapping.device_time])  # type: ignore[index]
+    def _gaze(self, inlet: lsl.Inlet, sample: list[Any], t_us: int, now: float) -> None:
+        """``t_us``: the sample's time stamp (the LSL clock here; the tracker's with ``estimated``)."""
+        m = self.mapping
+        own_clock = m.device_time is not None or m.stamps == "estimated"
+        device_us = t_us
+        if m.device_time is not None:
+            raw = sample[m.device_time] if isinstance(m.device_time, int) and m.device_time < len(sample) else None
+            try:
+                raw = float(raw) * m.device_time_s  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                pass
+            tracker_us = self._time_us(inlet, "device_time channel", raw)
             if tracker_us is None:
                 return
             device_us = tracker_us
@@ -169,12 +221,17 @@ class Bridge:
         if sim_us is None:
             self.counts["waiting"] += 1
             return
-        if self.mapping.device_time is not None:
-            self.device.observe(device_us, t_local_us, now)
+        if own_clock:
+            # the tracker's clock against the LSL clock: at the sample's LSL stamp, or (estimated,
+            # receipt) at its arrival, the least delayed of the recent ones the nearest
+            local_us = t_us if m.stamps == "stream" else round(self.local_clock() * 1e6)
+            self.device.observe(device_us, local_us, now)
             offset_us = sim_us - (self.device.offset_us() or 0)
         else:
             offset_us = sim_us
-        msg = gaze_from_sample(self.mapping, sample, device_us * 1e-6, self.counts["gaze"], self.display, offset_us)
+        if not self._on_clock(sim_us, device_us, offset_us):
+            return
+        msg = gaze_from_sample(m, sample, device_us * 1e-6, self.counts["gaze"], self.display, offset_us, self.homography)
         if msg is None:
             self.counts["unmapped"] += 1
             return

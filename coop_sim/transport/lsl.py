@@ -44,15 +44,32 @@ def local_clock() -> float:
     return float(pylsl().local_clock())
 
 
-class Inlet:
-    """One stream's inlet with its time correction (asked every 2 s; None while its host does not
-    answer, and its samples refused meanwhile: a stamp off by an unknown offset is worse than none)."""
+#: How an inlet's time stamps are taken (``[time] stamps`` of a mapping).
+STAMPS = ("stream", "estimated", "receipt")
 
-    def __init__(self, info: Any, warn: Callable[[str], None]) -> None:
+
+class Inlet:
+    """One stream's inlet. ``stamps="stream"``: the sender stamps on its LSL clock, and liblsl
+    itself maps the stamps to this machine's clock (pylsl's ``processing_flags``: clock sync;
+    with ``dejitter`` also dejitter and monotonize, for a tracker that stamps every sample at its
+    nominal rate: one non-finite stamp makes every later one NaN or infinite, and a sender whose
+    real rate is off the nominal one gets stamps tens of ms off); its time correction is asked
+    every 2 s only to know that the sender's host answers (samples are refused while it does
+    not: a stamp off by an unknown offset is worse than none). ``estimated``: the stamps are
+    the tracker's own clock, passed on as they are (the caller estimates their offset).
+    ``receipt``: each sample stamped with this machine's LSL clock when it is pulled."""
+
+    def __init__(self, info: Any, warn: Callable[[str], None], stamps: str = "stream", dejitter: bool = False) -> None:
+        if stamps not in STAMPS:
+            raise ValueError(f"stamps {stamps!r}: one of {STAMPS}")
         lib = pylsl()
         # pylsl's own TimeoutError and LostError (pylsl.util; not the builtin TimeoutError)
         self._unanswered = (TimeoutError, lib.util.TimeoutError, lib.util.LostError)
-        self.inlet = lib.StreamInlet(info, max_buflen=5)
+        self.stamps = stamps
+        flags = lib.proc_none
+        if stamps == "stream":
+            flags = lib.proc_clocksync | (lib.proc_dejitter | lib.proc_monotonize if dejitter else 0)
+        self.inlet = lib.StreamInlet(info, max_buflen=5, processing_flags=flags)
         self.info = self.inlet.info(timeout=5.0)  # the full description (a resolved info has none)
         self.name = self.info.name()
         self.warn = warn
@@ -74,7 +91,14 @@ class Inlet:
         return (out + [None] * n)[:n]
 
     def pull(self, now: float) -> list[tuple[list[Any], float]]:
-        """New samples and their times on this machine's LSL clock (s); refused while uncorrected."""
+        """New samples and their times (s): on this machine's LSL clock (``stream``, refused while
+        the sender's host does not answer; ``receipt``), or the tracker's own (``estimated``)."""
+        if self.stamps != "stream":
+            samples, stamps = self.inlet.pull_chunk(timeout=0.01)
+            if self.stamps == "receipt":
+                t = local_clock()
+                return [(s, t) for s in samples]
+            return list(zip(samples, stamps, strict=True))
         if now >= self._next_tc:
             self._next_tc = now + 2.0
             try:
@@ -89,15 +113,19 @@ class Inlet:
         if self.tc is None:
             self.refused += len(samples)
             return []
-        return [(s, ts + self.tc) for s, ts in zip(samples, stamps, strict=True)]
+        return list(zip(samples, stamps, strict=True))  # already on this machine's clock (clock sync)
 
 
-def find(prop: str, value: str, timeout_s: float, warn: Callable[[str], None]) -> Inlet:
-    """The first stream whose ``prop`` (name, type, source_id) is ``value``, within ``timeout_s``."""
-    found = pylsl().resolve_byprop(prop, value, 1, timeout_s)
+def find(predicate: str, what: str, timeout_s: float, warn: Callable[[str], None], stamps: str = "stream", dejitter: bool = False) -> Inlet:
+    """The first stream matching the XPath ``predicate`` (``name='X' and source_id='Y'``; ``what``
+    says it in words) within ``timeout_s``; when none does, the error lists the streams that are
+    on the network, so a name or type that is nearly right is seen at once."""
+    lib = pylsl()
+    found = lib.resolve_bypred(predicate, 1, timeout_s)
     if not found:
-        raise ConfigError(f"no LSL stream with {prop} {value!r} within {timeout_s:g} s")
-    return Inlet(found[0], warn)
+        seen = [f"{i.name()!r} (type {i.type()!r}, source_id {i.source_id()!r}, host {i.hostname()!r})" for i in lib.resolve_streams(1.0)]
+        raise ConfigError(f"no LSL stream with {what} within {timeout_s:g} s; streams seen: {'; '.join(seen) or 'none'}")
+    return Inlet(found[0], warn, stamps, dejitter)
 
 
 class LiveInlet:

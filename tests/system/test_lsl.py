@@ -90,7 +90,7 @@ def named(tmp_path: Path, shipped: str, name: str, edits: dict[str, str]) -> Pat
     for old, new in edits.items():
         assert old in text, (shipped, old)
         text = text.replace(old, new)
-    lines = [ln for ln in text.splitlines() if not ln.startswith("name = ")]
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("name = ", "type = "))]  # every property given must match
     table = "[buttons]" if "[buttons]" in lines else "[stream]"
     lines.insert(lines.index(table) + 1, f'name = "{name}"')
     p = tmp_path / f"{shipped}-{name}.toml"
@@ -224,33 +224,40 @@ def test_a_marker_stream_press_selects_the_sports_car(tmp_path) -> None:
     assert "and 1 presses published" in got["outputs"][1], got["outputs"][1]  # the "release" marker was no press
 
 
-def test_a_stream_stamped_100_s_off_without_correction_is_refused_with_a_reason(tmp_path) -> None:
-    from coop_sim.human.clocks import ClockMap
-    from coop_sim.human.sources import BusSource
+def test_a_stream_stamped_100_s_off_is_refused_by_the_bridge_with_the_fix(tmp_path) -> None:
+    """A tracker that stamps with its own clock as if it were LSL's (the Tobii Apps): the bridge
+    refuses and counts its samples with the line that says which ``[time]`` to set, instead of
+    publishing what the service would refuse (the bridge said "0 refused" while the service refused
+    every sample)."""
     from coop_sim.transport.zenoh_bus import ServiceBus
 
     port, session, name = headless.free_port(), "lsl-off", f"tracker-unsynced-{uuid.uuid4().hex[:8]}"
     out = outlet(name, "Gaze", None, 5, "float32")
     bus = ServiceBus(session, port)
     proc = bridge(tmp_path, named(tmp_path, "coop_sim", name, {}), session, port)
-    log: list[str] = []
+    got: list[Any] = []
     try:
         assert bus.wait_for_bridge(30), proc.output()
-        source = BusSource(bus, lockstep=False, clocks=ClockMap(0.5, log=log.append))
         t0 = time.monotonic()
 
         def step() -> bool:
+            bus.publish_clock(time.monotonic() - t0)
             out.push_sample([1, 0.5, 0.5, 1.0, 0.9], pylsl.local_clock() + 100.0)  # stamped with a clock 100 s ahead
-            got = source.poll(time.monotonic() - t0)
-            assert not got, "a sample 100 s off must not be used"
+            got.extend(bus.drain())
             time.sleep(0.02)
-            return source.clocks.refused["beyond tolerance"] >= 20
+            return "refused a sample (1 so far)" in proc.output()
 
-        wait_until(step, 30, "refusals of the 100 s stream")
+        wait_until(step, 30, f"the bridge's refusal: {proc.output()}")
+        for _ in range(20):
+            step()
     finally:
         proc.stop()
         bus.close()
-    assert "from 'lsl'" in log[0] and ("+99.9" in log[0] or "+100.0" in log[0]) and "tolerance 0.5 s" in log[0], log
+    assert not [m for t, m in got if t == "gaze"], "a sample 100 s off must not be published"
+    output = proc.output()
+    assert "+100.0" in output or "+99.9" in output, output
+    assert 'set [time] stamps = "estimated"' in output and "off the simulation clock)" in output, output
+    assert ", 0 refused" not in output, output
 
 
 def test_samples_stamped_nan_or_infinite_are_refused_and_counted_and_the_bridge_goes_on(tmp_path) -> None:
@@ -306,4 +313,4 @@ def test_samples_stamped_nan_or_infinite_are_refused_and_counted_and_the_bridge_
     out = proc.output()
     assert code == 0 and "Traceback" not in out, out
     assert "refused a sample of stream" in out and "its time stamp is nan, not a time in seconds" in out, out
-    assert "(9 not stamped with a finite time)" in out, out
+    assert "(9 not stamped with a finite time," in out, out

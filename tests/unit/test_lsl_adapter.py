@@ -21,7 +21,7 @@ class FakeInfo:
 class SilentHost:
     """A stream whose host never answers the time correction, with one sample waiting."""
 
-    def __init__(self, info: object, max_buflen: int) -> None: ...
+    def __init__(self, info: object, max_buflen: int, processing_flags: int = 0) -> None: ...
 
     def info(self, timeout: float) -> FakeInfo:
         return FakeInfo()
@@ -34,7 +34,9 @@ class SilentHost:
 
 
 def test_an_inlet_whose_host_does_not_answer_refuses_its_samples_and_warns_once(monkeypatch) -> None:
-    monkeypatch.setattr(lsl, "_lib", SimpleNamespace(StreamInlet=SilentHost, util=util))
+    monkeypatch.setattr(
+        lsl, "_lib", SimpleNamespace(StreamInlet=SilentHost, util=util, proc_none=0, proc_clocksync=1, proc_dejitter=2, proc_monotonize=4)
+    )
     warnings: list[str] = []
     inlet = lsl.Inlet(object(), warnings.append)
     assert inlet.pull(now=0.0) == [] and inlet.pull(now=3.0) == []

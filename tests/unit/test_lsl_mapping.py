@@ -143,7 +143,7 @@ def test_markers_that_are_presses(tmp_path) -> None:
     ("text", "message"),
     [
         ("[channels]\nx = 0\ny = 1\n", r"\[stream\] or \[buttons\] missing"),
-        ("[stream]\n[channels]\nx = 0\ny = 1\n", r'\[stream\] needs name = "..." or type = "..."'),
+        ("[stream]\n[channels]\nx = 0\ny = 1\n", r'\[stream\] needs name = "...", type = "..." or source_id = "..."'),
         ('[stream]\ntype = "G"\n[channels]\nx = -1\ny = 1\n', r"\[channels\] x must be a channel label"),
         ('[stream]\ntype = "G"\n[channels]\ny = 1\n', r"\[channels\] x must be a channel label"),
         ('[stream]\ntype = "G"\n[channels]\nx = 0\ny = 1\n[coordinates]\norigin = "centre"\n', r"\[coordinates\] origin must be one of"),
@@ -167,3 +167,70 @@ def test_a_bad_mapping_is_one_line_naming_the_field(tmp_path, text, message) -> 
     with pytest.raises(ConfigError, match=message) as err:
         mapping(tmp_path, text)
     assert "\n" not in str(err.value)
+
+
+def test_a_lost_eye_s_missing_value_leaves_the_other_eye_alone(tmp_path) -> None:
+    """EyeLink leaves an unrecorded eye at 0 and SMI sends 0 for a lost eye: with ``missing = [0]``
+    the average is the seen eye's point, not its mean with (0, 0); both lost: invalid."""
+    text = """[stream]\nname = "EyeLink"\n[eyes]\ncombine = "average"\nmissing = [0]
+left = { x = 0, y = 1 }\nright = { x = 2, y = 3 }\n[coordinates]\nunits = "pixels"\nwidth_px = 1920\nheight_px = 1080\n"""
+    m = mapping(tmp_path, text)
+    assert combined_point(m, [960, 540, 0, 0]) == (0.5, 0.5)
+    assert combined_point(m, [0, 0, 480, 270]) == (0.25, 0.25)
+    assert combined_point(m, [0, 0, 0, 0]) is None
+    assert combined_point(m, [960, 540, 480, 270]) == (0.375, 0.375)
+    without = mapping(tmp_path, text.replace("missing = [0]\n", ""))
+    assert combined_point(without, [960, 540, 0, 0]) == (0.25, 0.25)  # what a mapping without it says
+    per_eye = mapping(
+        tmp_path, text.replace("missing = [0]\n", "").replace("right = { x = 2, y = 3 }", "right = { x = 2, y = 3, missing = [0] }")
+    )
+    assert combined_point(per_eye, [960, 540, 0, 0]) == (0.5, 0.5)
+
+
+def test_a_stream_is_chosen_by_every_property_given() -> None:
+    from coop_sim.human.lsl_mapping import StreamRef
+
+    ref = StreamRef(name="iViewX", type=None, source_id="iViewX_10.0.0.2", host="smi-pc")
+    assert ref.predicate() == "name='iViewX' and source_id='iViewX_10.0.0.2' and hostname='smi-pc'"
+    assert "source_id 'iViewX_10.0.0.2'" in ref.describe()
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('[stream]\nname = "a\'b"\n[channels]\nx = 0\ny = 1\n', r"\[stream\] name must be a non-empty string without '"),
+        ('[stream]\nname = "T"\n[channels]\nx = 0\ny = 1\n[time]\nstamps = "tracker"\n', r"\[time\] stamps must be one of stream"),
+        ('[stream]\nname = "T"\n[channels]\nx = 0\ny = 1\n[time]\ndevice_time_unit = "min"\n', r"\[time\] device_time_unit must be one of"),
+        ('[stream]\nname = "T"\n[channels]\nx = 0\ny = 1\n[eyes]\n', None),
+        ('[stream]\nname = "T"\n[channels]\nx = 0\ny = 1\nmissing = 0\n', r"\[channels\] missing must be a list of numbers"),
+        (
+            '[stream]\nname = "T"\n[channels]\nx = 0\ny = 1\n[surface]\nstream = { name = "S" }\nchannels = [0, 1]\n',
+            r"\[surface\] channels must list 9",
+        ),
+    ],
+)
+def test_new_fields_are_checked(tmp_path, text, message) -> None:
+    if message is None:
+        mapping(tmp_path, text)
+        return
+    with pytest.raises(ConfigError, match=message):
+        mapping(tmp_path, text)
+
+
+def test_a_per_frame_surface_stream_maps_each_sample_by_the_latest_homography(tmp_path) -> None:
+    from coop_sim.human.lsl_mapping import homography_of
+
+    text = '[stream]\nname = "Neon"\n[channels]\nx = "x"\ny = "y"\n[coordinates]\nunits = "pixels"\nwidth_px = 1600\nheight_px = 1200\n'
+    text += '[surface]\nstream = { name = "surface" }\n[display]\npanel = "centre"\n'
+    m = resolve(load_mapping(_write(tmp_path, text)), ["x", "y"], (), [f"h{i}" for i in range(9)])
+    assert m.surface_channels == tuple(range(9))
+    assert combined_point(m, [800, 600]) is None  # no surface seen yet: on no panel
+    shifted = homography_of(m, [1.0, 0, -0.25, 0, 1.0, 0, 0, 0, 1.0])  # the head turned: the panel a quarter to the right
+    assert combined_point(m, [800, 600], shifted) == (0.25, 0.5)
+    assert homography_of(m, [NAN] * 9) is None  # the surface not seen in that frame
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
