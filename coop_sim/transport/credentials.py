@@ -245,11 +245,17 @@ def load(role: str, directory: Path | None = None, *, create: bool = True) -> Ro
     if create and not path.exists():
         make(path.parent)
     try:
+        mode = path.stat().st_mode
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise _missing(role, path) from None
     except OSError as exc:
         raise CredentialsError(f"{path}: cannot read it ({exc.strerror or exc}); it must be readable by this user") from None
+    if mode & 0o077:  # as ssh refuses a private key others can read: its password and key are the role's identity
+        raise CredentialsError(
+            f"{path}: readable or writable by others (mode {mode & 0o777:o}); its password and key must be the owner's only: "
+            f"chmod 600 {path}"
+        )
     return parse(text, str(path), role)
 
 

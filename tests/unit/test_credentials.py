@@ -124,3 +124,22 @@ def test_an_old_single_credentials_file_is_named_as_such(tmp_path, monkeypatch) 
     monkeypatch.setenv(credentials.ENV_DIR, str(old))
     with pytest.raises(credentials.CredentialsError, match="is a file: it names the folder"):
         credentials.load("bridge")
+
+
+def test_a_file_readable_by_others_is_refused_as_ssh_does(folder) -> None:
+    credentials.make()
+    (folder / "bridge.json").chmod(0o644)
+    with pytest.raises(credentials.CredentialsError, match=r"readable or writable by others \(mode 644\).*chmod 600"):
+        credentials.load("bridge")
+    (folder / "bridge.json").chmod(0o600)
+    assert credentials.load("bridge").role == "bridge"
+
+
+def test_a_certificate_truncated_after_its_first_line_is_refused_at_import(folder, tmp_path) -> None:
+    credentials.make()
+    role = json.loads((folder / "bridge.json").read_text())
+    for field in ("ca_pem", "cert_pem", "key_pem"):
+        bad = tmp_path / f"{field}.json"
+        bad.write_text(json.dumps({**role, field: role[field].splitlines()[0] + "\n"}))  # "-----BEGIN ...-----" alone
+        with pytest.raises(credentials.CredentialsError, match=rf"{field} .*damaged"):
+            credentials.import_file(bad, tmp_path / "pc")
