@@ -131,7 +131,7 @@ def serve(
         online = source.online if source is not None else (lambda: None)
         publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz)
         print(
-            f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on tls/127.0.0.1:{bus.port}, "
+            f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on {', '.join(bus.listen)}, "
             f"scenes at {scene_hz:g} Hz" + (", repeating" if repeat else ""),
             flush=True,
         )

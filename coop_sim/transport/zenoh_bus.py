@@ -162,7 +162,9 @@ class ServiceBus(LockstepReceiver):
         self.name = session_name
         if config_file is not None:
             self.port = port or 0
-            self.session = open_session("cosim", self.port, config_file)
+            cfg = config("cosim", self.port, config_file)
+            self.session = open_session("cosim", self.port, config_file, cfg)
+            self.listen = [str(e) for e in _field(cfg, "listen/endpoints") or []]
         elif port is None:
             for attempt in range(5):  # another process may take the free port before we listen
                 self.port = free_port()
@@ -175,6 +177,9 @@ class ServiceBus(LockstepReceiver):
         else:
             self.port = port
             self.session = open_session("cosim", port)
+        if config_file is None:
+            self.listen = [f"tls/127.0.0.1:{self.port}"]
+        """The endpoints it listens on, as its config gives them (``--zenoh-config``) or loopback."""
         self._arrived = _Inbox()
         try:
             self.clock_pub = self.session.declare_publisher(

@@ -92,3 +92,25 @@ def test_shipped_configs_are_named_from_anywhere(tmp_path, monkeypatch) -> None:
         assert endpoints(config("bridge", 7447, name)) == endpoints(config("bridge", 7447, zenoh_configs()["lan/bridge"]))
     with pytest.raises(PeerError, match=r"or a shipped one's name: bridge, cosim, hmi, lan/bridge"):
         config("bridge", 7447, "lan/brigde")
+
+
+def test_the_service_names_the_endpoint_its_config_listens_on(tmp_path) -> None:
+    """``serve --zenoh-config`` printed port 7447 whatever the file said: the bus now holds the
+    config's listen endpoints, which the banner prints."""
+    from coop_sim.paths import zenoh_configs
+    from coop_sim.transport.zenoh_bus import ServiceBus
+
+    port = free_port()
+    text = zenoh_configs()["cosim"].read_text().replace("tls/127.0.0.1:7447", f"tls/127.0.0.1:{port}")
+    assert f"tls/127.0.0.1:{port}" in text
+    (tmp_path / "cosim.json5").write_text(text)
+    bus = ServiceBus("banner", 7447, tmp_path / "cosim.json5")
+    try:
+        assert bus.listen == [f"tls/127.0.0.1:{port}"]
+    finally:
+        bus.close()
+    loopback = ServiceBus("banner", None)
+    try:
+        assert loopback.listen == [f"tls/127.0.0.1:{loopback.port}"]
+    finally:
+        loopback.close()
