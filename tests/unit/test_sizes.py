@@ -20,6 +20,7 @@ MAX_ONE_CONCERN_LINES = 500
 #: Files allowed over MAX_FILE_LINES, each one concern, with its reason.
 ONE_CONCERN = {
     "transport/zenoh_bus.py": "the Zenoh adapter: the only zenoh importer, its sessions' configs and its buses",
+    "human/lsl_mapping.py": "the LSL mapping files: reading every table of one file and applying it to one sample",
     "sim/sumo.py": "the SUMO adapter: the only libsumo importer, each method one libsumo call pattern",
 }
 
