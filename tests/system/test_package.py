@@ -164,6 +164,18 @@ def test_the_installed_lsl_bridge_takes_a_tobii_stream_and_a_marker_press_to_a_s
     assert check_points(got) > 50
 
 
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("layout", sorted(__import__("tests.system.test_lsl_layouts", fromlist=["LAYOUTS"]).LAYOUTS))
+def test_the_installed_lsl_bridge_takes_every_vendor_layout(installed, tmp_path, layout) -> None:
+    """Each vendor layout's test outlet through the wheel's ``coop-sim bridge lsl`` and its shipped
+    mapping: lost eyes invalid, a tracker clock 2 s off corrected (tests/system/test_lsl_layouts.py)."""
+    from tests.system.test_lsl_layouts import check, run_layout
+
+    run = run_layout(tmp_path, layout, exe=str(installed / "bin" / "coop-sim"))
+    check(layout, run)
+    assert ", 0 refused (" in run["output"], run["output"]
+
+
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("transport", ["inprocess", "zenoh"])
 def test_a_cooperative_run_from_another_directory(installed, tmp_path, transport) -> None:
