@@ -30,7 +30,7 @@ import zenoh
 from coop_sim.contracts import wire
 from coop_sim.contracts.errors import PeerError
 from coop_sim.contracts.wire import FEEDBACK_SCHEMA, bridge_token, key
-from coop_sim.paths import zenoh_config_file
+from coop_sim.paths import zenoh_config_file, zenoh_configs
 from coop_sim.transport import credentials
 from coop_sim.transport.lockstep import INBOX_LIMITS, Lockstep, LockstepReceiver, SyncCounter, clock_payload, clock_time_us
 from coop_sim.transport.payload import BadCounts, BadMessage
@@ -55,10 +55,17 @@ def config(role: str, port: int, file: Path | str | None = None) -> zenoh.Config
     role's password, its TLS files and, for the listening service, the dictionary of the users it
     accepts set as fields (``insert_json5``) where the file holds their placeholders."""
     path = Path(file) if file is not None else zenoh_config_file(role)
+    shipped = zenoh_configs()
+    if file is not None and not path.exists():  # a shipped config by name (lan/bridge), or its path as the docs write it
+        name = str(file).removeprefix("services/").removesuffix(".json5")
+        path = shipped.get(name, path)
     try:
         text = path.read_text()
     except OSError as exc:
-        raise PeerError(f"--zenoh-config {path}: cannot read it ({exc.strerror or exc}); give a Zenoh config file (JSON5)") from None
+        raise PeerError(
+            f"--zenoh-config {path}: cannot read it ({exc.strerror or exc}); give a Zenoh config file (JSON5) or a shipped one's "
+            f"name: {', '.join(shipped)}"
+        ) from None
     try:
         cfg = zenoh.Config.from_json5(text)
     except Exception as exc:  # zenoh raises its own error type for a bad config
@@ -98,10 +105,10 @@ class PortInUse(PeerError):
     """The Zenoh port to listen on is taken."""
 
 
-def open_session(role: str, port: int, file: Path | str | None = None) -> zenoh.Session:
-    """A Zenoh session of ``role``; a port in use or refused config becomes a :class:`PeerError`
-    that says what to do."""
-    cfg = config(role, port, file)
+def open_session(role: str, port: int, file: Path | str | None = None, cfg: zenoh.Config | None = None) -> zenoh.Session:
+    """A Zenoh session of ``role`` (``cfg``: its config, already made); a port in use or refused
+    config becomes a :class:`PeerError` that says what to do."""
+    cfg = cfg if cfg is not None else config(role, port, file)
     try:
         return zenoh.open(cfg)
     except zenoh.ZError as exc:
@@ -155,7 +162,9 @@ class ServiceBus(LockstepReceiver):
         self.name = session_name
         if config_file is not None:
             self.port = port or 0
-            self.session = open_session("cosim", self.port, config_file)
+            cfg = config("cosim", self.port, config_file)
+            self.session = open_session("cosim", self.port, config_file, cfg)
+            self.listen = [str(e) for e in _field(cfg, "listen/endpoints") or []]
         elif port is None:
             for attempt in range(5):  # another process may take the free port before we listen
                 self.port = free_port()
@@ -168,6 +177,9 @@ class ServiceBus(LockstepReceiver):
         else:
             self.port = port
             self.session = open_session("cosim", port)
+        if config_file is None:
+            self.listen = [f"tls/127.0.0.1:{self.port}"]
+        """The endpoints it listens on, as its config gives them (``--zenoh-config``) or loopback."""
         self._arrived = _Inbox()
         try:
             self.clock_pub = self.session.declare_publisher(
@@ -399,13 +411,20 @@ class HmiBus:
         self.session.close()
 
 
+def endpoints(cfg: zenoh.Config) -> list[str]:
+    """The endpoints a config connects to (``tls/HOST:PORT``)."""
+    return [str(e) for e in _field(cfg, "connect/endpoints") or []]
+
+
 class BridgeBus:
     """The eye-tracker bridge side: publishes gaze, buttons and sync (each stamped with ``source``,
     the bridge's name); follows the clock (checked: bad clock messages are counted in ``bad``)."""
 
     def __init__(self, session_name: str, port: int, bridge_name: str = "replay", config_file: Path | str | None = None) -> None:
         self.session_name, self.bridge_name = session_name, bridge_name
-        self.session = open_session("bridge", port, config_file)
+        cfg = config("bridge", port, config_file)
+        self.connect = endpoints(cfg)
+        self.session = open_session("bridge", port, config_file, cfg)
         try:
             # express: sent at once, not batched (a press must not wait for a batch to fill);
             # everything blocks rather than drops under congestion (lockstep counts every message)
@@ -429,6 +448,16 @@ class BridgeBus:
 
     def close(self) -> None:
         self.session.close()
+
+    def linked(self) -> bool:
+        """Whether the service of this session is there (it subscribes to the gaze)."""
+        return bool(self.gaze_pub.matching_status.matching)  # type: ignore[attr-defined]
+
+    def link_problem(self) -> str:
+        """Why it is not linked (:func:`coop_sim.transport.link_check.link_problem`)."""
+        from coop_sim.transport.link_check import link_problem
+
+        return link_problem(self.session, self.connect, self.session_name)
 
     def publish(self, topic: str, message: dict[str, Any]) -> None:
         self.publish_raw(topic, json.dumps({**message, "source": self.bridge_name}).encode())
