@@ -5,13 +5,14 @@ positive deceleration. NaN where a value does not exist (no lane change, no lead
 files store it as null (:mod:`coop_sim.results.parquet_io`).
 
 **Kinematic need of a cut-in** (:func:`need_decel_mps2`): the least constant deceleration with
-which the ego, braking from the state at the cut-in's start, keeps the safe gap behind the vehicle
-from the moment it enters the ego's lane on. The safe gap is the planner's safety row
-(``QPLimits``: a 3 m standstill gap and 0.5 s of the ego's speed); the vehicle moves as the planner
-predicts other vehicles (its speed and acceleration at the start, the acceleration decaying:
-``planning.occupancy.predict_positions``) and enters the ego's lane when the planner takes a change
-not yet begun to occupy it (half a lateral move to the line, less ``OCCUPY_BOTH_S``). It is what
-the situation asked of an ego that reacted at once, beside what the ego did.
+which the ego, braking from its state at the cut-in's start, keeps the safe gap
+(:data:`SAFE_STANDSTILL_GAP_M` + :data:`SAFE_TIME_GAP_S` x its speed) behind the vehicle from the
+moment the vehicle's body first overlaps the ego's laterally, as the run recorded it (the ego's
+body where it was at the start: an ego that keeps its lane and brakes). The vehicle holds its
+speed, and one braking at the start goes on braking so to a stop (the SSM definitions' constant
+speeds, and no credit for an acceleration a follower cannot count on). It is what the situation
+asked of an ego that reacted at once, beside what the ego did; its definitions are the metrics'
+own, so it means the same whatever planner drove the run.
 
 Harm done to others: ``max_imposed_decel_mps2`` is the strongest braking of a vehicle following
 the ego on its lane or on the lane it moves to (the ego columns ``imposed_*``), with that vehicle
@@ -29,9 +30,7 @@ from typing import Any
 import numpy as np
 
 from coop_sim.contracts.events import EventKind
-from coop_sim.planning.occupancy import OCCUPY_BOTH_S, predict_positions
-from coop_sim.planning.qp import QPLimits
-from coop_sim.prediction.motifs import LANE_CHANGE_S
+from coop_sim.results.footprints import half_extent_d_m, heading_rad, lateral_gap_m, overlap_laterally
 
 #: First braking is the first step decelerating harder than this (the summary column first_brake_t_s).
 BRAKE_THRESHOLD_MPS2 = 1.0
@@ -41,7 +40,13 @@ NEED_CAP_MPS2 = 20.0
 #: How long after the cut-in's start the safe gap is checked (s), on a grid of this step (s).
 NEED_HORIZON_S = 20.0
 NEED_GRID_S = 0.05
-_LIMITS = QPLimits()
+#: The safe gap at standstill (m, bumper to bumper): the intelligent driver model's minimum gap s0
+#: (Treiber, Hennecke & Helbing 2000, Phys. Rev. E 62, 1805, Table I), the minGap of the runs' cars
+#: (sumo_nets/vtypes.add.xml): the room the drivers around the ego keep to a stopped leader.
+SAFE_STANDSTILL_GAP_M = 2.0
+#: The safe gap's time gap (s, of the ego's speed): half the 0.9 s below which German law fines a
+#: time gap above 80 km/h (Bussgeldkatalog-Verordnung, Nr. 12.6); closer is a hazard, not a style.
+SAFE_TIME_GAP_S = 0.5
 
 
 def need_decel_mps2(
@@ -50,16 +55,21 @@ def need_decel_mps2(
     leader_speed_mps: float,
     leader_accel_mps2: float,
     *,
-    enter_s: float = 0.5 * LANE_CHANGE_S - OCCUPY_BOTH_S,
-    standstill_gap_m: float = _LIMITS.standstill_gap_m,
-    t_safe_s: float = _LIMITS.t_safe_s,
+    enter_s: float = 0.0,
+    standstill_gap_m: float = SAFE_STANDSTILL_GAP_M,
+    t_safe_s: float = SAFE_TIME_GAP_S,
 ) -> float:
     """The least constant deceleration (m/s^2, >= 0; at most :data:`NEED_CAP_MPS2`) with which the
     gap (bumper to bumper, ``gap_m`` now) stays at least ``standstill_gap_m + t_safe_s * v_ego``
     from ``enter_s`` on, the ego braking from ``ego_speed_mps`` (to a stop at most) and the leader
-    moving from its speed and acceleration as the planner predicts it."""
-    t = np.arange(enter_s, NEED_HORIZON_S + 1e-9, NEED_GRID_S)
-    leader = predict_positions(np.array([0.0]), np.array([leader_speed_mps]), np.array([leader_accel_mps2]), t)[0]
+    holding its speed, or braking to a stop at ``leader_accel_mps2`` if that is negative."""
+    t = np.arange(enter_s, max(enter_s, NEED_HORIZON_S) + 1e-9, NEED_GRID_S)
+    vl = max(leader_speed_mps, 0.0)
+    if leader_accel_mps2 < 0.0:
+        tl = np.minimum(t, vl / -leader_accel_mps2)
+        leader = vl * tl + 0.5 * leader_accel_mps2 * tl * tl
+    else:
+        leader = vl * t
     v0 = max(ego_speed_mps, 0.0)
 
     def keeps(decel: float) -> bool:
@@ -81,14 +91,32 @@ def need_decel_mps2(
     return hi
 
 
+def entry_s(ego_d_m: float, ego_width_m: float, ego_length_m: float, actor: list[tuple[float, Any]]) -> float | None:
+    """How long after the first of ``actor``'s states ((t_s, state) by time, the cut-in's start on)
+    its body first overlaps laterally the ego's body at ``ego_d_m`` (the ego along the road; None:
+    it never does in the run). The actor's heading comes from its lateral motion between states."""
+    half_e = 0.5 * ego_width_m
+    for j, (t, state) in enumerate(actor):
+        if j + 1 < len(actor):
+            (t1, nxt) = actor[j + 1]
+            vd = (nxt.d_m - state.d_m) / (t1 - t) if t1 > t else 0.0
+        else:
+            vd = 0.0
+        half_o = half_extent_d_m(state.length_m, state.width_m, heading_rad(state.speed_mps, vd))
+        if overlap_laterally(lateral_gap_m(ego_d_m, half_e, state.d_m, half_o)):
+            return t - actor[0][0]
+    return None
+
+
 def cut_in_columns(
-    events: dict[str, list[Any]], ego: dict[str, list[Any]], vehicle_at: Any, ego_length_m: float
+    events: dict[str, list[Any]], ego: dict[str, list[Any]], vehicle_at: Any, ego_length_m: float, ego_width_m: float = 1.9
 ) -> tuple[list[Any], list[Any]]:
     """The events' ``cut_in_need_decel_mps2`` and ``cut_in_decel_mps2`` columns (None but on
     ``cut_in_start`` rows): the cut-in's kinematic need from the state at its start, and the
     strongest braking the ego applied from then to the next cut-in's start or the run's end.
     ``vehicle_at(step, vehicle_id)``: the recorded state of a vehicle at a step (None: not there).
-    A cut-in into a lane other than the ego's, or from behind the ego, needs nothing (0)."""
+    A cut-in from behind the ego, or one whose body never reaches the ego's laterally (into
+    another lane than the ego's), needs nothing (0)."""
     n = len(events["kind"])
     need: list[Any] = [None] * n
     braking: list[Any] = [None] * n
@@ -100,18 +128,28 @@ def cut_in_columns(
     starts = [index.get(events["step"][k]) for k in rows]
     for j, k in enumerate(rows):
         at = starts[j]
-        actor = vehicle_at(events["step"][k], events["vehicle_id"][k])
+        vid = events["vehicle_id"][k]
+        actor = vehicle_at(events["step"][k], vid)
         if at is None or actor is None:
             continue
         later = [i for i in starts[j + 1 :] if i is not None]
         window = accel[at : later[0] if later else len(accel)]
         braking[k] = float(max(0.0, -window.min())) if window.size else None
-        direction = 1 if events["direction"][k] == "left" else -1
-        if actor.lane + direction != ego["lane"][at] or actor.s_m <= ego["s_m"][at]:
+        if actor.s_m <= ego["s_m"][at]:
+            need[k] = 0.0
+            continue
+        path = []
+        for i in range(at, len(ego["step"])):
+            state = vehicle_at(ego["step"][i], vid)
+            if state is None:
+                break
+            path.append((float(ego["t_s"][i]), state))
+        enter = entry_s(ego["d_m"][at], ego_width_m, ego_length_m, path)
+        if enter is None:
             need[k] = 0.0
             continue
         gap = (actor.s_m - 0.5 * actor.length_m) - (ego["s_m"][at] + 0.5 * ego_length_m)
-        need[k] = need_decel_mps2(gap, ego["speed_mps"][at], actor.speed_mps, actor.accel_mps2)
+        need[k] = need_decel_mps2(gap, ego["speed_mps"][at], actor.speed_mps, actor.accel_mps2, enter_s=enter)
     return need, braking
 
 

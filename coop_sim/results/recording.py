@@ -60,7 +60,9 @@ class RunRecorder:
         """Per recorded step: vehicle_id -> belief columns (shared dicts, built by the foresight stage)."""
         self._events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS if c != "step" and c not in DERIVED_EVENT_COLUMNS}
         self._ego_length_m = 0.0
+        self._ego_width_m = 0.0
         self._prev_ego_d: float | None = None
+        self._at: dict[tuple[int, str], VehicleState] | None = None
 
     def on_start(self, scenario: Any, mode: str, corridor: Any) -> None:
         pass
@@ -82,15 +84,16 @@ class RunRecorder:
     def events(self) -> dict[str, list[Any]]:
         """events.parquet columns in the order they came; ``step`` is the step of the event's time."""
         cols = {"step": [self._step_of_t(t) for t in self._events["t_s"]], **self._events}
-        cols["cut_in_need_decel_mps2"], cols["cut_in_decel_mps2"] = cut_in_columns(cols, self.ego, self._vehicle_at, self._ego_length_m)
+        cols["cut_in_need_decel_mps2"], cols["cut_in_decel_mps2"] = cut_in_columns(
+            cols, self.ego, self._vehicle_at, self._ego_length_m, self._ego_width_m
+        )
         return {c: cols[c] for c in EVENT_COLUMNS}
 
     def _vehicle_at(self, step: int, vehicle_id: str) -> VehicleState | None:
         """The recorded state of a vehicle at a step (None: not recorded then)."""
-        for state, k in zip(self._states, self._step_of, strict=True):
-            if k == step and state.vehicle_id == vehicle_id:
-                return state
-        return None
+        if self._at is None or len(self._at) != len(self._states):
+            self._at = {(k, s.vehicle_id): s for s, k in zip(self._states, self._step_of, strict=True)}
+        return self._at.get((step, vehicle_id))
 
     def on_step(self, snapshot: WorldSnapshot, record: ControlRecord, beliefs: Mapping[str, Mapping[str, Any]]) -> None:
         ego = snapshot.ego
@@ -99,7 +102,7 @@ class RunRecorder:
         if self._dt is None and snapshot.step > 0:
             self._dt = t / snapshot.step
         if ego is not None:
-            self._ego_length_m = ego.length_m
+            self._ego_length_m, self._ego_width_m = ego.length_m, ego.width_m
             plan_s, plan_d = record.plan_s_m, record.plan_d_m
             lead = ego_leader(
                 ego, snapshot.others, self.lane_width_m, lane=self._heading_lane(ego, plan_d), plan_s_m=plan_s, plan_d_m=plan_d
