@@ -43,6 +43,24 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     "ray": "coop_sim.apps.ray_engine",
     "cryptography": "coop_sim.transport.credentials",
 }
+#: Arrows that must never exist (the ``never`` of the project's boundaries drawing): part -> part it
+#: must not reach, directly or through any other module of the package, and why.
+NEVER = (
+    ("human", "prediction", "the driver stage returns intents; prediction applies them"),
+    ("prediction", "human", "prediction knows no driver"),
+    ("planning", "human", "the planner cannot tell who predicted a lane change"),
+    ("evaluation", "cosim", "evaluations read datasets, they never simulate"),
+    ("evaluation", "sim", "evaluations read datasets, they never simulate"),
+    ("hmi", "sim", "the HMI shows scenes; it never steps SUMO"),
+    ("prediction", "cosim", "no stage calls back into the loop"),
+    ("planning", "cosim", "no stage calls back into the loop"),
+    ("human", "cosim", "no stage calls back into the loop"),
+    ("results", "planning", "a metric's meaning does not depend on the planner under test"),
+    ("bridges", "cosim", "a bridge is its own program: it speaks over the bus only"),
+    ("bridges", "sim", "a bridge is its own program: it never steps SUMO"),
+    ("study", "sim", "a study runs drives through the runner, never SUMO itself"),
+    ("hmi", "cosim", "the HMI shows scenes from the bus"),
+)
 #: Pure stages: never import an adapter library, even through a lower layer's adapter module.
 PURE = ("world", "perception", "prediction", "planning", "human", "results.metrics", "results.recording")
 
@@ -188,3 +206,49 @@ def test_no_evaluation_simulates() -> None:
     bad = {m: d for m, d in bad.items() if d}
     print(f"\nevaluation modules: {sum(1 for m in mods if m.startswith('coop_sim.evaluation'))}, simulating: {len(bad)}")
     assert not bad, bad
+
+
+def _in(module: str, part: str) -> bool:
+    return module == f"coop_sim.{part}" or module.startswith(f"coop_sim.{part}.")
+
+
+def forbidden_arrows(graph: dict[str, set[str]]) -> list[str]:
+    """Each NEVER arrow that exists: a module of the first part reaching one of the second, with
+    the chain of imports that gets there."""
+
+    def chain(start: str, part: str) -> list[str] | None:
+        seen, todo = {start}, [[start]]
+        while todo:
+            path = todo.pop(0)
+            for d in sorted(graph.get(path[-1], ())):
+                if _in(d, part):
+                    return [*path, d]
+                if d not in seen:
+                    seen.add(d)
+                    todo.append([*path, d])
+        return None
+
+    found = []
+    for src, dst, why in NEVER:
+        for m in sorted(graph):
+            if _in(m, src) and (c := chain(m, dst)):
+                found.append(f"{src} -> {dst} ({why}): {' -> '.join(c)}")
+    return found
+
+
+def test_no_forbidden_arrow(graph) -> None:
+    """No module of a part reaches a part it must never reach: the metrics (``results/``) never
+    import the planner they measure, evaluations never simulate, no stage calls back into the loop."""
+    found = forbidden_arrows(graph)
+    print(f"\nforbidden arrows: {len(NEVER)} checked, {len(found)} found")
+    assert not found, "\n".join(found)
+
+
+def test_a_forbidden_arrow_is_refused() -> None:
+    """The check sees an import of the planner from the metrics, straight or through another module."""
+    assert forbidden_arrows({"coop_sim.results.metrics": {"coop_sim.planning.qp"}, "coop_sim.planning.qp": set()})
+    chained = {"coop_sim.results.metrics": {"coop_sim.world.x"}, "coop_sim.world.x": {"coop_sim.planning.occupancy"}}
+    assert forbidden_arrows(chained) == [
+        "results -> planning (a metric's meaning does not depend on the planner under test): "
+        "coop_sim.results.metrics -> coop_sim.world.x -> coop_sim.planning.occupancy"
+    ]
