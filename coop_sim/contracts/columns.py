@@ -30,7 +30,7 @@ PARAM_PREFIX = "param_"
 EGO_COLUMNS = (
     "step", "t_s", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
     "indicator_left", "indicator_right", "brake_light",
-    "leader_id", "gap_m", "ttc_s", "thw_s", "drac_mps2", "imposed_vehicle_id", "imposed_decel_mps2",
+    "leader_id", "gap_m", "lateral_gap_m", "ttc_s", "thw_s", "drac_mps2", "imposed_vehicle_id", "imposed_decel_mps2",
     "behaviour", "plan_status", "solve_time_ms", "plan_time_ms", "qps_solved", "plan_cost",
     "plan_v_end_mps", "plan_s_mid_m", "plan_d_mid_m", "plan_s_end_m", "plan_d_end_m", "plan_s_m", "plan_d_m",
 )  # fmt: skip

@@ -1,9 +1,10 @@
 """In-memory recording of a run (pure Python): ego and vehicle time series and events.
 
 Columns (:mod:`coop_sim.contracts.columns`) carry their unit in the name (``speed_mps``); a
-value that does not exist is None (no leader, not closing). The ego's leader is the nearest
-vehicle whose footprint overlaps its lane, body or planned path (:func:`coop_sim.world.ssm.ego_leader`);
-:mod:`coop_sim.results.run_files` writes them. A loop observer (start, step, event, end).
+value that does not exist is None (no leader, not closing). The ego's leader and its measures are
+those of the bodies (:func:`coop_sim.results.conflicts.ego_conflict`: the nearest vehicle ahead
+whose body overlaps the ego's laterally, or will on their paths); :mod:`coop_sim.results.run_files`
+writes them. A loop observer (start, step, event, end).
 """
 
 from __future__ import annotations
@@ -12,13 +13,10 @@ from collections.abc import Mapping
 from typing import Any
 
 from coop_sim.contracts.columns import BELIEF_COLUMNS, DERIVED_EVENT_COLUMNS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.results.conflicts import ego_conflict
 from coop_sim.results.metrics import cut_in_columns
 from coop_sim.world.road import OFF_CENTRE_M
-from coop_sim.world.ssm import ego_leader
 from coop_sim.world.types import CONTROL_RECORD_COLUMNS, ControlRecord, Event, VehicleState, WorldSnapshot
-
-#: A lateral move of the ego by more than this in one step (m) says where it is heading.
-LATERAL_STEP_M = 0.005
 
 
 def imposed_braking(ego: VehicleState, snapshot: WorldSnapshot, lane_width_m: float) -> tuple[str | None, float | None]:
@@ -61,7 +59,9 @@ class RunRecorder:
         self._events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS if c != "step" and c not in DERIVED_EVENT_COLUMNS}
         self._ego_length_m = 0.0
         self._ego_width_m = 0.0
-        self._prev_ego_d: float | None = None
+        self._prev_d: dict[str, float] = {}
+        """vehicle_id -> its lateral position at the last recorded step (its lateral speed)."""
+        self._prev_t: float | None = None
         self._at: dict[tuple[int, str], VehicleState] | None = None
 
     def on_start(self, scenario: Any, mode: str, corridor: Any) -> None:
@@ -101,12 +101,11 @@ class RunRecorder:
         self._step_at[t] = snapshot.step
         if self._dt is None and snapshot.step > 0:
             self._dt = t / snapshot.step
+        lateral = self._lateral_speeds(snapshot)
         if ego is not None:
             self._ego_length_m, self._ego_width_m = ego.length_m, ego.width_m
             plan_s, plan_d = record.plan_s_m, record.plan_d_m
-            lead = ego_leader(
-                ego, snapshot.others, self.lane_width_m, lane=self._heading_lane(ego, plan_d), plan_s_m=plan_s, plan_d_m=plan_d
-            )
+            lead = ego_conflict(ego, snapshot.others, self.lane_width_m, lateral, plan_s_m=plan_s, plan_d_m=plan_d)
             row = {
                 "step": snapshot.step, "t_s": t, "x_m": ego.x_m, "y_m": ego.y_m, "yaw_rad": ego.yaw_rad, "s_m": ego.s_m, "d_m": ego.d_m,
                 "lane": ego.lane, "speed_mps": ego.speed_mps, "accel_mps2": ego.accel_mps2,
@@ -114,6 +113,7 @@ class RunRecorder:
                 "brake_light": ego.signals.brake_light,
                 "leader_id": lead.leader_id if lead else None,
                 "gap_m": lead.gap_m if lead else None,
+                "lateral_gap_m": lead.lateral_gap_m if lead else None,
                 "ttc_s": lead.ttc_s if lead else None,
                 "thw_s": lead.thw_s if lead else None,
                 "drac_mps2": lead.drac_mps2 if lead else None,
@@ -128,15 +128,14 @@ class RunRecorder:
         self._step_of.extend([snapshot.step] * len(snapshot.others))
         self._beliefs.extend([beliefs] * len(snapshot.others))
 
-    def _heading_lane(self, ego: VehicleState, plan_d_m: tuple[float, ...] | None) -> int:
-        """The ego's lane for its leader: with a plan the lane of its centre (the plan's footprint
-        covers where it goes, and when); without one (SUMO drives it), the lane its lateral motion
-        since the last step points to, or the lane of its centre when it does not move sideways."""
-        w = self.lane_width_m
-        prev, self._prev_ego_d = self._prev_ego_d, ego.d_m
-        if plan_d_m or prev is None or abs(ego.d_m - prev) < LATERAL_STEP_M:
-            return ego.lane
-        return round((ego.d_m + (0.5 * w if ego.d_m > prev else -0.5 * w)) / w)
+    def _lateral_speeds(self, snapshot: WorldSnapshot) -> dict[str, float]:
+        """Every vehicle's lateral speed (m/s, +d) over the last recorded step (0 at its first)."""
+        vehicles = [*snapshot.others, *([snapshot.ego] if snapshot.ego is not None else [])]
+        prev, dt = self._prev_d, (snapshot.t_s - self._prev_t) if self._prev_t is not None else 0.0
+        out = {v.vehicle_id: (v.d_m - prev[v.vehicle_id]) / dt if dt > 0 and v.vehicle_id in prev else 0.0 for v in vehicles}
+        self._prev_d = {v.vehicle_id: v.d_m for v in vehicles}
+        self._prev_t = snapshot.t_s
+        return out
 
     @property
     def vehicles(self) -> dict[str, list[Any]]:

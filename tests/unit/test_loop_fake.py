@@ -102,8 +102,10 @@ def test_s1_automated_takes_the_ego_and_plans_every_tick() -> None:
     events = event_list(result)
     assert first_event(events, "cut_in_start", "car")["t_s"] < sc.duration_s
     assert result.summary["collisions"] == 0
-    assert "car" in ego["leader_id"], "the car ends up ahead of the ego in its lane"
-    assert result.summary["min_thw_s"] >= 0.5, "the planner's safety headway"
+    # the faster car moves across ahead of the ego, which moves left out of its way: their bodies
+    # never meet along the road, so the car is never the ego's conflict (it was, by lanes)
+    assert "car" not in ego["leader_id"]
+    assert all(thw is None or thw >= 0.5 for thw in ego["thw_s"]), "the planner's safety headway"
 
 
 def test_a_scripted_injection_is_applied_on_its_tick_and_released_when_the_change_is_done() -> None:

@@ -55,15 +55,18 @@ def test_a_slower_ego_is_not_closing_on_its_leader() -> None:
     assert rec.ego["thw_s"][0] == pytest.approx(GAP / 18.0)
 
 
-def test_a_car_cutting_in_is_the_leader_once_its_body_reaches_over_the_lane_line() -> None:
-    """The car on the right lane, 20 m ahead and slower, moving left: its centre is still in lane 0."""
-    cutting = vehicle("cut", 325.0, 0, 22.0, d=1.0)  # its left side at 1.9 m, past the line at 1.75 m
+def test_a_car_cutting_in_is_the_leader_once_its_path_meets_the_egos_body() -> None:
+    """The car on the right lane, 20 m ahead and slower: standing in its lane it is no conflict, its
+    body 0.65 m from the ego's; moving left at 1.2 m/s it is the leader, its TTC the rear-end one."""
     rec = RunRecorder(LANE_W)
-    rec.on_step(snapshot(0.1, EGO, cutting, LEADER), NO_RECORD, {})
-    gap = 325.0 - 2.25 - (300.0 + 2.4)
-    assert rec.ego["leader_id"] == ["cut"]
-    assert rec.ego["ttc_s"][0] == pytest.approx(gap / (28.0 - 22.0))
-    assert rec.ego["drac_mps2"][0] == pytest.approx(0.5 * 6.0**2 / gap)
+    rec.on_step(snapshot(0.1, EGO, vehicle("cut", 325.0, 0, 22.0, d=1.0), LEADER), NO_RECORD, {})
+    rec.on_step(snapshot(0.2, EGO, vehicle("cut", 325.0, 0, 22.0, d=1.12), LEADER), NO_RECORD, {})
+    h = math.atan2(1.2, 22.0)  # the car's body turned by its motion reaches 0.12 m further across, 0.05 m further back
+    gap = 325.0 - 0.5 * (4.5 * math.cos(h) + 1.8 * math.sin(h)) - (300.0 + 2.4)
+    assert rec.ego["leader_id"] == ["lead", "cut"]
+    assert rec.ego["lateral_gap_m"][1] == pytest.approx(3.5 - 1.12 - 0.95 - 0.5 * (1.8 * math.cos(h) + 4.5 * math.sin(h))), "0.41 m apart"
+    assert rec.ego["ttc_s"][1] == pytest.approx(gap / (28.0 - 22.0))
+    assert rec.ego["drac_mps2"][1] == pytest.approx(0.5 * 6.0**2 / gap)
 
 
 def test_a_vehicle_in_the_lane_the_plan_moves_to_is_the_leader() -> None:
