@@ -30,7 +30,7 @@ PARAM_PREFIX = "param_"
 EGO_COLUMNS = (
     "step", "t_s", "x_m", "y_m", "yaw_rad", "s_m", "d_m", "lane", "speed_mps", "accel_mps2",
     "indicator_left", "indicator_right", "brake_light",
-    "leader_id", "gap_m", "lateral_gap_m", "ttc_s", "thw_s", "drac_mps2", "imposed_vehicle_id", "imposed_decel_mps2",
+    "leader_id", "gap_m", "lateral_gap_m", "ttc_s", "thw_s", "drac_mps2", "pet_s", "pet_vehicle_id", "imposed_vehicle_id", "imposed_decel_mps2",
     "behaviour", "plan_status", "solve_time_ms", "plan_time_ms", "qps_solved", "plan_cost",
     "plan_v_end_mps", "plan_s_mid_m", "plan_d_mid_m", "plan_s_end_m", "plan_d_end_m", "plan_s_m", "plan_d_m",
 )  # fmt: skip
@@ -47,6 +47,7 @@ VEHICLE_COLUMNS = (
 SUMMARY_COLUMNS = (
     "scenario", "variant", "mode", "seed", "status", "end_reason", "error",
     "sim_time_s", "collisions", "peak_decel_mps2", "peak_jerk_mps3", "rms_jerk_mps3", "min_ttc_s", "min_thw_s", "max_drac_mps2",
+    "min_pet_s",
     "lane_changes", "first_lane_change_t_s", "first_brake_t_s", "first_cut_in_t_s", "lane_change_minus_cut_in_s",
     "peak_need_decel_mps2",
     "mean_speed_mps", "speed_loss_mps", "planner_fallbacks", "interventions", "interventions_redundant", "injection_lead_s",
@@ -82,7 +83,7 @@ COLUMN_KINDS: dict[str, str] = {
     "collisions": "int", "lane_changes": "int", "interventions": "int", "interventions_redundant": "int", "planner_fallbacks": "int",
     "selected_cut_in_vehicle": "bool",
     "bad_messages": "int", "bad_message_reasons": "str", "duplicate_messages": "int",
-    "imposed_vehicle_id": "str", "max_imposed_vehicle_id": "str", "emergency_brakings": "int", "emergency_brakings_for_ego": "int",
+    "imposed_vehicle_id": "str", "pet_vehicle_id": "str", "max_imposed_vehicle_id": "str", "emergency_brakings": "int", "emergency_brakings_for_ego": "int",
     "teleports": "int", "emergency_stops": "int",
 }  # fmt: skip
 

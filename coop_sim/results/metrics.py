@@ -14,6 +14,10 @@ speeds, and no credit for an acceleration a follower cannot count on). It is wha
 asked of an ego that reacted at once, beside what the ego did; its definitions are the metrics'
 own, so it means the same whatever planner drove the run.
 
+Conflicts (:mod:`coop_sim.results.conflicts`, between the bodies): ``min_ttc_s``, ``min_thw_s``,
+``max_drac_mps2`` over the ego's steps, ``min_pet_s`` the least post-encroachment time of the run's
+lane changes and merges (the ego's or another vehicle's, into the other's way).
+
 Harm done to others: ``max_imposed_decel_mps2`` is the strongest braking of a vehicle following
 the ego on its lane or on the lane it moves to (the ego columns ``imposed_*``), with that vehicle
 (``max_imposed_vehicle_id``); ``emergency_brakings`` counts other vehicles' episodes of braking
@@ -201,6 +205,7 @@ def summarise(ego: dict[str, list[Any]], events: dict[str, list[Any]], step_leng
         "min_ttc_s": finite_min(ttc),
         "min_thw_s": finite_min(thw),
         "max_drac_mps2": float(drac[np.isfinite(drac)].max()) if np.isfinite(drac).any() else math.nan,
+        "min_pet_s": finite_min(np.asarray(ego.get("pet_s", []), dtype=float)),
         "lane_changes": _count(events, EventKind.LANE_CHANGE_START, "ego"),
         "first_lane_change_t_s": first_lc,
         "first_brake_t_s": float(t[braking[0]]) if braking.size else math.nan,

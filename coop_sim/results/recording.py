@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from coop_sim.contracts.columns import BELIEF_COLUMNS, DERIVED_EVENT_COLUMNS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
-from coop_sim.results.conflicts import ego_conflict
+from coop_sim.results.conflicts import ego_conflict, post_encroachment_times
 from coop_sim.results.metrics import cut_in_columns
 from coop_sim.world.road import OFF_CENTRE_M
 from coop_sim.world.types import CONTROL_RECORD_COLUMNS, ControlRecord, Event, VehicleState, WorldSnapshot
@@ -68,7 +68,21 @@ class RunRecorder:
         pass
 
     def on_end(self, end_reason: str) -> None:
-        pass
+        """The ego's post-encroachment times, from the whole run: on the row of each step at which a
+        vehicle's body starts to overlap the ego's laterally, its PET and that vehicle (the first
+        such vehicle of the step, by id, when several start then)."""
+        ego = {**self.ego, "length_m": self._ego_length_m, "width_m": self._ego_width_m}
+        states = self._states
+        vehicles = {
+            "step": self._step_of, "vehicle_id": [v.vehicle_id for v in states], "s_m": [v.s_m for v in states],
+            "d_m": [v.d_m for v in states], "speed_mps": [v.speed_mps for v in states], "length_m": [v.length_m for v in states],
+            "width_m": [v.width_m for v in states], "on_ramp": [v.on_ramp for v in states],
+        }  # fmt: skip
+        row = {step: k for k, step in enumerate(self.ego["step"])}
+        for enc in post_encroachment_times(ego, vehicles):
+            k = row.get(self._step_of_t(enc.t_s))  # type: ignore[arg-type]
+            if k is not None and self.ego["pet_vehicle_id"][k] is None:
+                self.ego["pet_s"][k], self.ego["pet_vehicle_id"][k] = enc.pet_s, enc.vehicle_id
 
     def on_event(self, event: Event) -> None:
         for c, values in self._events.items():
@@ -117,6 +131,8 @@ class RunRecorder:
                 "ttc_s": lead.ttc_s if lead else None,
                 "thw_s": lead.thw_s if lead else None,
                 "drac_mps2": lead.drac_mps2 if lead else None,
+                "pet_s": None,  # from the whole run, at its end (on_end)
+                "pet_vehicle_id": None,
                 **dict(zip(("imposed_vehicle_id", "imposed_decel_mps2"), imposed_braking(ego, snapshot, self.lane_width_m), strict=True)),
             }  # fmt: skip
             for c in CONTROL_RECORD_COLUMNS:

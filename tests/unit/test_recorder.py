@@ -69,6 +69,26 @@ def test_a_car_cutting_in_is_the_leader_once_its_path_meets_the_egos_body() -> N
     assert rec.ego["drac_mps2"][1] == pytest.approx(0.5 * 6.0**2 / gap)
 
 
+def test_a_cut_in_s_post_encroachment_time_is_recorded_at_its_step_and_in_the_summary() -> None:
+    """The car moves across into the ego's lane 30 m ahead at 1.2 m/s; the ego, 8 m/s faster,
+    reaches the place the car's rear had when the bodies first overlapped laterally."""
+    from coop_sim.results.metrics import summarise
+
+    rec = RunRecorder(LANE_W)
+    for k in range(40):
+        car = vehicle("car", 330.0 + 2.2 * k, 0, 22.0, d=min(0.12 * k, LANE_W))
+        rec.on_step(snapshot(0.1 * (k + 1), vehicle("ego", 300.0 + 3.0 * k, 1, 30.0), car), NO_RECORD, {})
+    rec.on_end("duration")
+    rows = [k for k, p in enumerate(rec.ego["pet_s"]) if p is not None]
+    assert len(rows) == 1 and rec.ego["pet_vehicle_id"][rows[0]] == "car"
+    k = rows[0]
+    h = math.atan2(1.2, 22.0)
+    rear = 330.0 + 2.2 * k - 0.5 * (4.5 * math.cos(h) + 1.8 * math.sin(h))
+    assert rec.ego["pet_s"][k] == pytest.approx((rear - (300.0 + 3.0 * k + 2.4)) / 30.0, abs=1e-6)
+    summary = summarise(rec.ego, rec.events, 0.1)
+    assert summary["min_pet_s"] == rec.ego["pet_s"][k]
+
+
 def test_a_vehicle_in_the_lane_the_plan_moves_to_is_the_leader() -> None:
     left = vehicle("left", 320.0, 2, 20.0)
     rec = RunRecorder(LANE_W)
