@@ -89,7 +89,7 @@ class SumoBackend:
     or call ``close()``.
 
     ``outputs`` ({"fcd" | "ssm" | "lanechange": file}) makes SUMO write its own standard outputs
-    (:mod:`coop_sim.sim.sumo_files`; the SSM device on the ego); SUMO completes them at ``close()``. With ``lanechange``, the ego's lane changes while coop-sim
+    (:mod:`coop_sim.sim.sumo_files`; the SSM device on every vehicle, within the world range); SUMO completes them at ``close()``. With ``lanechange``, the ego's lane changes while coop-sim
     moves it go to a file beside it.
     """
 
@@ -130,7 +130,7 @@ class SumoBackend:
             "--no-step-log", "true",
             "--no-warnings", "true",
             "--duration-log.disable", "true",
-            *output_options(self.outputs),
+            *output_options(self.outputs, ssm_range_m=world_range_m),
         ]  # fmt: skip
         libsumo.start(cmd)
         self._running = True

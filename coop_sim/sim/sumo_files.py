@@ -3,7 +3,7 @@ that make SUMO write its standard outputs.
 
 - vehicle types (``sumo_nets/vtypes.add.xml``): :func:`vtype_dimensions`;
 - SUMO's outputs of a run (``--sumo-output fcd,ssm,lanechange``): :func:`output_options` gives the
-  command-line options, the SSM device on the ego only; :func:`ssm_min_ttc` reads the SSM file
+  command-line options, the SSM device on every vehicle; :func:`ssm_min_ttc` reads the SSM file
   (:mod:`coop_sim.results.sumo_ssm` its per-step trajectories);
   :func:`coop_sim.results.run_files.move_sumo_outputs` puts them in the run's folder. SUMO's
   lane-change output lacks the ego wherever coop-sim moves it (``moveToXY``: SUMO's lane-change
@@ -29,13 +29,13 @@ SUMO_OUTPUTS: dict[str, str] = {"fcd": "fcd.xml", "ssm": "ssm.xml", "lanechange"
 #: coop-sim's file beside SUMO's lane-change output: the ego's lane changes in SUMO's format.
 EGO_LANECHANGE_FILE = "ego_lanechange.xml"
 
-#: The SSM device's measures and thresholds and its search range (m): a conflict is logged while a
-#: measure passes its threshold. SUMO's defaults (TTC < 3 s, DRAC > 3 m/s^2, PET < 2 s) would log
-#: only the close calls; these log every encounter, so that a run's SSM output can be set beside
-#: our measures step by step (coop_sim.results.sumo_ssm, docs/SAFETY_METRICS.md).
+#: The SSM device's measures and thresholds: a conflict is logged while a measure passes its
+#: threshold. SUMO's defaults (TTC < 3 s, DRAC > 3 m/s^2, PET < 2 s) would log only the close calls;
+#: these log every encounter, so that a run's SSM output can be set beside our measures step by
+#: step (coop_sim.results.sumo_ssm, docs/SAFETY_METRICS.md). No encounter type is excluded
+#: (``--device.ssm.exclude-conflict-types`` empty: SUMO's default, said here so it stays so).
 SSM_MEASURES = ("TTC", "DRAC", "PET")
 SSM_THRESHOLDS = (1e9, 0.0, 1e9)
-SSM_RANGE_M = 100.0
 
 
 def _sumolib() -> Any:
@@ -55,8 +55,9 @@ def parse_outputs(text: str) -> tuple[str, ...]:
     return names
 
 
-def output_options(outputs: Mapping[str, Path]) -> list[str]:
-    """SUMO command-line options writing ``{output name: file}``."""
+def output_options(outputs: Mapping[str, Path], *, ssm_range_m: float = 100.0) -> list[str]:
+    """SUMO command-line options writing ``{output name: file}``; ``ssm_range_m``: the SSM
+    device's range (m; the run's world range)."""
     opts: list[str] = []
     for name, path in outputs.items():
         if name == "fcd":
@@ -65,11 +66,17 @@ def output_options(outputs: Mapping[str, Path]) -> list[str]:
             opts += ["--lanechange-output", str(path)]
         elif name == "ssm":
             opts += [
-                "--device.ssm.explicit", EGO_ID,
+                # every vehicle carries the device, not the ego alone: a device logs only the encounters
+                # its own vehicle can classify from its lane and route, so a vehicle that follows the
+                # ego (a cut-in that ends behind it, the ego merging in front of it) is in that vehicle's
+                # device only, with the ego as its foe; the range is the run's world range, in which
+                # coop-sim sees the others (SUMO's default, 50 m, misses a closing leader further ahead)
+                "--device.ssm.probability", "1",
                 "--device.ssm.file", str(path),
                 "--device.ssm.measures", " ".join(SSM_MEASURES),
                 "--device.ssm.thresholds", " ".join(f"{t:g}" for t in SSM_THRESHOLDS),
-                "--device.ssm.range", f"{SSM_RANGE_M:g}",
+                "--device.ssm.range", f"{ssm_range_m:g}",
+                "--device.ssm.exclude-conflict-types", "",
                 "--device.ssm.trajectories", "true",
             ]  # fmt: skip
         else:
