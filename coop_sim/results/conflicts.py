@@ -236,10 +236,14 @@ def post_encroachment_times(ego: Mapping[str, Sequence[Any]], vehicles: Mapping[
             v_front, v_rear = vs[m] + v_hs[m], vs[m] - v_hs[m]
             if v_rear >= e_front:  # the vehicle ahead: the ego's front must reach its rear's place
                 pet = _reach(t[at:], es[at:] + e_hs[at:], v_rear)
-                out.append(Encroachment(vehicle_id=vid, t_s=float(t[at]), ego_first=False, pet_s=None if pet is None else pet - t[at]))
+                out.append(
+                    Encroachment(vehicle_id=vid, t_s=float(t[at]), ego_first=False, pet_s=None if pet is None else float(pet - t[at]))
+                )
             elif e_rear >= v_front:  # the ego ahead: the vehicle's front must reach the ego's rear's place
                 pet = _reach(tv[m:], vs[m:] + v_hs[m:], e_rear)
-                out.append(Encroachment(vehicle_id=vid, t_s=float(t[at]), ego_first=True, pet_s=None if pet is None else pet - t[at]))
+                out.append(
+                    Encroachment(vehicle_id=vid, t_s=float(t[at]), ego_first=True, pet_s=None if pet is None else float(pet - t[at]))
+                )
             else:
                 out.append(Encroachment(vehicle_id=vid, t_s=float(t[at]), ego_first=e_rear > v_rear, pet_s=0.0))
     return sorted(out, key=lambda e: (e.t_s, e.vehicle_id))
