@@ -8,6 +8,11 @@ READER is ``modes`` (``--modes``: which modes to tabulate), ``claims``, ``condit
 ``safety`` (a batch made with ``--sumo-output ssm``), ``styles`` (cooperative by the virtual
 participant's style) or ``selections`` (the runs' selections by distance). The runs come first, from ``coop-sim batch`` and ``coop-sim sweep`` (the Makefile's
 ``eval-*`` targets run both steps); a reader never simulates.
+
+With ``--out`` the doc gets, beside the reader's block, its provenance (block ``<block>_provenance``):
+the commits the runs were made at (the dataset's ``git_revision``) and the exact command that wrote
+the block. ``tests/unit/test_provenance.py`` checks that every generated doc names commits of the
+repository and the command.
 """
 
 from __future__ import annotations
@@ -66,7 +71,16 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if args.out is not None:
         update_markdown_block(args.out, block, text)
+        update_markdown_block(args.out, f"{block}_provenance", provenance(ds, argv))
     return 0
+
+
+def provenance(ds: Dataset, argv: list[str] | None) -> str:
+    """The provenance line: the runs' commits and the command that wrote the doc's block."""
+    revisions = sorted({str(r.get("git_revision")) for r in ds.rows if r.get("git_revision")})
+    command = " ".join(["python -m coop_sim.evaluation.docs", *(sys.argv[1:] if argv is None else argv)])
+    runs = ", ".join(f"`{r}`" for r in revisions) or "unknown (the dataset records no git_revision)"
+    return f"Runs made at commit {runs}; this block written by `{command}`."
 
 
 if __name__ == "__main__":
