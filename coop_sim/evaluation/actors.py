@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from coop_sim.evaluation.dataset import Dataset, first_event_t, mean_cut_in_probabilities
 from coop_sim.evaluation.tables import median_iqr
 
@@ -78,5 +80,25 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def reading(rows: list[dict[str, Any]]) -> str:
+    """The figures the doc's reading quotes, from the same rows as the table: per family and mode
+    the median difference of the two probabilities and the runs differing by the threshold."""
+    lines = []
+    for family in FAMILIES:
+        for mode in MODES:
+            rs = [r for r in rows if r["family"] == family and r["mode"] == mode]
+            diffs = [r["p_left"] - r["p_keep"] for r in rs]
+            finite = [d for d in diffs if math.isfinite(d)]
+            if not rs or not finite:
+                continue
+            differing = sum(1 for d in finite if abs(d) >= CONDITIONING_DIFFERENCE)
+            lines.append(
+                f"- {family} {mode}: median difference {float(np.median(finite)):.2f}, "
+                f"{differing} of {len(rs)} at {CONDITIONING_DIFFERENCE:g} or more"
+            )
+    return "\n".join(lines)
+
+
 def markdown(ds: Dataset) -> str:
-    return table([measures(ds, r) for r in ds.select(modes=list(MODES)) if r["scenario"] in FAMILIES])
+    rows = [measures(ds, r) for r in ds.select(modes=list(MODES)) if r["scenario"] in FAMILIES]
+    return table(rows) + "\n\nThe conditioning, as the reading below quotes it:\n\n" + reading(rows)

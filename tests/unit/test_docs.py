@@ -189,3 +189,13 @@ def test_every_page_module_is_named() -> None:
     spans = set(code_of(text))
     missing = [p.name for p in sorted((ROOT / "services" / "hmi" / "js").glob("*.js")) if not {p.name, f"js/{p.name}"} & spans]
     assert not missing, f"docs/ARCHITECTURE.md does not name the page's modules {missing}"
+
+
+def test_the_actors_reading_quotes_the_tables_figures() -> None:
+    """ACTORS.md's sentences that quote the conditioning are rendered by the table's reader."""
+    from coop_sim.evaluation.actors import reading, table
+
+    rows = [{"family": "s1_truck_overtake", "mode": "automated", "seed": s, "cut_in_t_s": 5.5, "ahead_m": 3.0, "p_keep": 0.4,
+             "p_left": 0.4 + 0.05 * s, "peak": 0.0, "hard": 0, "imposed": 0.0} for s in range(5)]  # fmt: skip
+    assert reading(rows) == "- s1_truck_overtake automated: median difference 0.10, 1 of 5 at 0.2 or more"
+    assert "0.10 [0.05, 0.15]" in table(rows) and "| 1/5 |" in table(rows)
