@@ -39,7 +39,7 @@ def _planner_columns(spec: RunSpec) -> dict[str, Any]:
     if spec.mode == Mode.REACTIVE:
         return {"planner": None, "planner_params": None}
     planner = loader.load(spec.scenario, seed=spec.seed, overrides=list(spec.overrides)).planner
-    return {"planner": planner.name, "planner_params": planner.params_json()}
+    return {"planner": planner.name, "planner_params": planner.params_json}
 
 
 def is_done(spec: RunSpec) -> bool:

@@ -23,7 +23,7 @@ from coop_sim.planning.inputs import EgoState, PlannerConfig
 from coop_sim.planning.interface import TrajectoryPlanner
 from coop_sim.planning.lateral import Candidate, LateralPlan
 from coop_sim.planning.planner import TickPlan
-from coop_sim.planning.registry import DEFAULT_PLANNER, PlannerChoice
+from coop_sim.planning.registry import DEFAULT_PLANNER, PlannerChoice, choose
 from coop_sim.planning.solver import Solver
 from coop_sim.prediction.foresight import ForesightOutput
 from coop_sim.scenario.model import Scenario
@@ -57,7 +57,8 @@ class AutomatedController:
         self.dt_s = scenario.step_length_s
         if self._own_solver:  # a new one per run: what the last run's solvers were set up with cannot matter
             self.solver = ClarabelSolver()
-        choice = self._given_planner or scenario.planner
+        spec = scenario.planner
+        choice = self._given_planner or choose(spec.name or DEFAULT_PLANNER, dict(spec.values))
         self.planner_choice, self.config = choice, choice.config
         self.planner: TrajectoryPlanner = choice.build(corridor, scenario.ego.desired_speed_mps, self.solver)
         self.desired_speed_mps = scenario.ego.desired_speed_mps

@@ -58,7 +58,7 @@ def run_mode(
     ``controller`` None: the mode's, with the scenario's planner; ``source`` None in cooperative
     mode: the scenario's driver in process; ``display``: the driver's set-up the selection casts
     its rays through (None: the paper's)."""
-    controller = controller or make_controller(mode, scenario.planner)
+    controller = controller or make_controller(mode)  # the automated one drives with the scenario's planner
     if mode == Mode.COOPERATIVE and source is None:
         source = driver_source(scenario)
     return run_scenario(

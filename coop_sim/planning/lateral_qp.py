@@ -117,7 +117,8 @@ class LateralTemplate:
             diag[self.slack(0, i)] += 2 * w.violation_quadratic
             diag[self.slack(1, i)] += 2 * w.violation_quadratic
         cj = 2 * w.jerk / dt**2
-        rows, cols, vals = list(range(self.n_vars)), list(range(self.n_vars)), list(diag)
+        rows, cols = list(range(self.n_vars)), list(range(self.n_vars))
+        vals: list[float] = [float(x) for x in diag]
         for i in range(N):
             rows += [self.c(i), self.c(i + 1), self.c(i)]
             cols += [self.c(i), self.c(i + 1), self.c(i + 1)]
@@ -226,7 +227,18 @@ def build_lateral(
     k = template.n_eq
     jd = lim.jerk_mps3 * template.dt_s
     for i in range(N):
-        b[k : k + 10] = (road_hi_m[i], -road_lo_m[i], rate_hi_mps[i], -rate_lo_mps[i], lim.accel_mps2, lim.accel_mps2, jd, jd, hi_v[i], -lo_v[i])
+        b[k : k + 10] = (
+            road_hi_m[i],
+            -road_lo_m[i],
+            rate_hi_mps[i],
+            -rate_lo_mps[i],
+            lim.accel_mps2,
+            lim.accel_mps2,
+            jd,
+            jd,
+            hi_v[i],
+            -lo_v[i],
+        )
         k += 10
     q = np.zeros(template.n_vars)
     for i in range(1, N + 1):

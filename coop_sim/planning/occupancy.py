@@ -369,4 +369,3 @@ class Occupancy:
         hi = np.where(left, upper, np.inf).min(axis=0)
         lo = np.where(right, lower, -np.inf).max(axis=0)
         return lo, hi
-

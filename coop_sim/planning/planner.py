@@ -250,9 +250,7 @@ class Planner:
             front1 = ego.s_m + ds + self.limits.t_safe_s * v1
             bounds = [
                 (
-                    relaxed_bounds(
-                        u, max(front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0]), front1 - float(u[0]))
-                    ),
+                    relaxed_bounds(u, max(front - float(now.bounds(cand.lateral, comp, ego.t_s, crossing)[0][0]), front1 - float(u[0]))),
                     c,
                     lo,
                 )

@@ -203,5 +203,7 @@ def planner_from_table(table: Any) -> PlannerChoice:
 # The planners, one line each (a planner's module and its line here are all it takes to add one).
 LONGITUDINAL_SUMMARY = "today's planner: a longitudinal contingency QP per lane-change candidate, lane changes a fixed quintic"
 register("longitudinal", LONGITUDINAL_SUMMARY, Planner, PlannerConfig)
-JOINT_SUMMARY = "the paper's planner: acceleration and lateral position optimised together, lateral and longitudinal QPs iterated to agreement"
+JOINT_SUMMARY = (
+    "the paper's planner: acceleration and lateral position optimised together, lateral and longitudinal QPs iterated to agreement"
+)
 register("joint", JOINT_SUMMARY, JointPlanner, JointConfig)

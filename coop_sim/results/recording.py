@@ -1,9 +1,10 @@
 """In-memory recording of a run (pure Python): ego and vehicle time series and events.
 
 Columns (:mod:`coop_sim.contracts.columns`) carry their unit in the name (``speed_mps``); a
-value that does not exist is None (no leader, not closing). The ego's leader is the nearest
-vehicle whose footprint overlaps its lane, body or planned path (:func:`coop_sim.world.ssm.ego_leader`);
-:mod:`coop_sim.results.run_files` writes them. A loop observer (start, step, event, end).
+value that does not exist is None (no leader, not closing). The ego's leader and its measures are
+those of the bodies (:func:`coop_sim.results.conflicts.ego_conflict`: the nearest vehicle ahead
+whose body overlaps the ego's laterally, or will on their paths); :mod:`coop_sim.results.run_files`
+writes them. A loop observer (start, step, event, end).
 """
 
 from __future__ import annotations
@@ -12,13 +13,10 @@ from collections.abc import Mapping
 from typing import Any
 
 from coop_sim.contracts.columns import BELIEF_COLUMNS, DERIVED_EVENT_COLUMNS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
+from coop_sim.results.conflicts import ego_conflict, post_encroachment_times
 from coop_sim.results.metrics import cut_in_columns
 from coop_sim.world.road import OFF_CENTRE_M
-from coop_sim.world.ssm import ego_leader
 from coop_sim.world.types import CONTROL_RECORD_COLUMNS, ControlRecord, Event, VehicleState, WorldSnapshot
-
-#: A lateral move of the ego by more than this in one step (m) says where it is heading.
-LATERAL_STEP_M = 0.005
 
 
 def imposed_braking(ego: VehicleState, snapshot: WorldSnapshot, lane_width_m: float) -> tuple[str | None, float | None]:
@@ -60,13 +58,31 @@ class RunRecorder:
         """Per recorded step: vehicle_id -> belief columns (shared dicts, built by the foresight stage)."""
         self._events: dict[str, list[Any]] = {c: [] for c in EVENT_COLUMNS if c != "step" and c not in DERIVED_EVENT_COLUMNS}
         self._ego_length_m = 0.0
-        self._prev_ego_d: float | None = None
+        self._ego_width_m = 0.0
+        self._prev_d: dict[str, float] = {}
+        """vehicle_id -> its lateral position at the last recorded step (its lateral speed)."""
+        self._prev_t: float | None = None
+        self._at: dict[tuple[int, str], VehicleState] | None = None
 
     def on_start(self, scenario: Any, mode: str, corridor: Any) -> None:
         pass
 
     def on_end(self, end_reason: str) -> None:
-        pass
+        """The ego's post-encroachment times, from the whole run: on the row of each step at which a
+        vehicle's body starts to overlap the ego's laterally, its PET and that vehicle (the first
+        such vehicle of the step, by id, when several start then)."""
+        ego: dict[str, Any] = {**self.ego, "length_m": self._ego_length_m, "width_m": self._ego_width_m}
+        states = self._states
+        vehicles: dict[str, Any] = {
+            "step": self._step_of, "vehicle_id": [v.vehicle_id for v in states], "s_m": [v.s_m for v in states],
+            "d_m": [v.d_m for v in states], "speed_mps": [v.speed_mps for v in states], "length_m": [v.length_m for v in states],
+            "width_m": [v.width_m for v in states], "on_ramp": [v.on_ramp for v in states],
+        }  # fmt: skip
+        row = {step: k for k, step in enumerate(self.ego["step"])}
+        for enc in post_encroachment_times(ego, vehicles):
+            k = row.get(self._step_of_t(enc.t_s))  # type: ignore[arg-type]
+            if k is not None and self.ego["pet_vehicle_id"][k] is None:
+                self.ego["pet_s"][k], self.ego["pet_vehicle_id"][k] = enc.pet_s, enc.vehicle_id
 
     def on_event(self, event: Event) -> None:
         for c, values in self._events.items():
@@ -82,15 +98,16 @@ class RunRecorder:
     def events(self) -> dict[str, list[Any]]:
         """events.parquet columns in the order they came; ``step`` is the step of the event's time."""
         cols = {"step": [self._step_of_t(t) for t in self._events["t_s"]], **self._events}
-        cols["cut_in_need_decel_mps2"], cols["cut_in_decel_mps2"] = cut_in_columns(cols, self.ego, self._vehicle_at, self._ego_length_m)
+        cols["cut_in_need_decel_mps2"], cols["cut_in_decel_mps2"] = cut_in_columns(
+            cols, self.ego, self._vehicle_at, self._ego_length_m, self._ego_width_m
+        )
         return {c: cols[c] for c in EVENT_COLUMNS}
 
     def _vehicle_at(self, step: int, vehicle_id: str) -> VehicleState | None:
         """The recorded state of a vehicle at a step (None: not recorded then)."""
-        for state, k in zip(self._states, self._step_of, strict=True):
-            if k == step and state.vehicle_id == vehicle_id:
-                return state
-        return None
+        if self._at is None or len(self._at) != len(self._states):
+            self._at = {(k, s.vehicle_id): s for s, k in zip(self._states, self._step_of, strict=True)}
+        return self._at.get((step, vehicle_id))
 
     def on_step(self, snapshot: WorldSnapshot, record: ControlRecord, beliefs: Mapping[str, Mapping[str, Any]]) -> None:
         ego = snapshot.ego
@@ -98,12 +115,11 @@ class RunRecorder:
         self._step_at[t] = snapshot.step
         if self._dt is None and snapshot.step > 0:
             self._dt = t / snapshot.step
+        lateral = self._lateral_speeds(snapshot)
         if ego is not None:
-            self._ego_length_m = ego.length_m
+            self._ego_length_m, self._ego_width_m = ego.length_m, ego.width_m
             plan_s, plan_d = record.plan_s_m, record.plan_d_m
-            lead = ego_leader(
-                ego, snapshot.others, self.lane_width_m, lane=self._heading_lane(ego, plan_d), plan_s_m=plan_s, plan_d_m=plan_d
-            )
+            lead = ego_conflict(ego, snapshot.others, self.lane_width_m, lateral, plan_s_m=plan_s, plan_d_m=plan_d)
             row = {
                 "step": snapshot.step, "t_s": t, "x_m": ego.x_m, "y_m": ego.y_m, "yaw_rad": ego.yaw_rad, "s_m": ego.s_m, "d_m": ego.d_m,
                 "lane": ego.lane, "speed_mps": ego.speed_mps, "accel_mps2": ego.accel_mps2,
@@ -111,9 +127,12 @@ class RunRecorder:
                 "brake_light": ego.signals.brake_light,
                 "leader_id": lead.leader_id if lead else None,
                 "gap_m": lead.gap_m if lead else None,
+                "lateral_gap_m": lead.lateral_gap_m if lead else None,
                 "ttc_s": lead.ttc_s if lead else None,
                 "thw_s": lead.thw_s if lead else None,
                 "drac_mps2": lead.drac_mps2 if lead else None,
+                "pet_s": None,  # from the whole run, at its end (on_end)
+                "pet_vehicle_id": None,
                 **dict(zip(("imposed_vehicle_id", "imposed_decel_mps2"), imposed_braking(ego, snapshot, self.lane_width_m), strict=True)),
             }  # fmt: skip
             for c in CONTROL_RECORD_COLUMNS:
@@ -125,15 +144,14 @@ class RunRecorder:
         self._step_of.extend([snapshot.step] * len(snapshot.others))
         self._beliefs.extend([beliefs] * len(snapshot.others))
 
-    def _heading_lane(self, ego: VehicleState, plan_d_m: tuple[float, ...] | None) -> int:
-        """The ego's lane for its leader: with a plan the lane of its centre (the plan's footprint
-        covers where it goes, and when); without one (SUMO drives it), the lane its lateral motion
-        since the last step points to, or the lane of its centre when it does not move sideways."""
-        w = self.lane_width_m
-        prev, self._prev_ego_d = self._prev_ego_d, ego.d_m
-        if plan_d_m or prev is None or abs(ego.d_m - prev) < LATERAL_STEP_M:
-            return ego.lane
-        return round((ego.d_m + (0.5 * w if ego.d_m > prev else -0.5 * w)) / w)
+    def _lateral_speeds(self, snapshot: WorldSnapshot) -> dict[str, float]:
+        """Every vehicle's lateral speed (m/s, +d) over the last recorded step (0 at its first)."""
+        vehicles = [*snapshot.others, *([snapshot.ego] if snapshot.ego is not None else [])]
+        prev, dt = self._prev_d, (snapshot.t_s - self._prev_t) if self._prev_t is not None else 0.0
+        out = {v.vehicle_id: (v.d_m - prev[v.vehicle_id]) / dt if dt > 0 and v.vehicle_id in prev else 0.0 for v in vehicles}
+        self._prev_d = {v.vehicle_id: v.d_m for v in vehicles}
+        self._prev_t = snapshot.t_s
+        return out
 
     @property
     def vehicles(self) -> dict[str, list[Any]]:

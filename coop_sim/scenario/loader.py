@@ -22,7 +22,7 @@ from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
 from coop_sim.paths import scenarios_dir
 from coop_sim.perception.tracker import SensorConfig
-from coop_sim.planning.registry import planner_from_table
+from coop_sim.planning.registry import flatten_table, planner_from_table
 from coop_sim.prediction.predictor import PredictionConfig
 from coop_sim.scenario.lane_changes import forced_reason, lane_change_model
 from coop_sim.scenario.limits import check_vehicle_limits
@@ -36,6 +36,7 @@ from coop_sim.scenario.model import (
     EgoSpec,
     InjectionSpec,
     ManoeuvreSpec,
+    PlannerSpec,
     Scenario,
     Trigger,
 )  # fmt: skip
@@ -142,9 +143,12 @@ def _validate(
     injections = _injections(top, actors, origin)
     driver = _config_table(top, "driver", DriverSpec)
     try:  # [planner]: a registered planner's name and its parameters
-        planner = planner_from_table(top.raw("planner", {}))
+        table = top.raw("planner", {})
+        choice = planner_from_table(table)
     except PlannerError as exc:
         raise ScenarioError(f"{origin}: {exc}") from None
+    values = flatten_table({k: v for k, v in table.items() if k != "name"})
+    planner = PlannerSpec(name=choice.name, values=tuple(sorted(values.items())), params_json=choice.params_json())
     top.raw("variants", {})
     top.done()
     return Scenario(

@@ -12,7 +12,6 @@ from typing import Any
 from coop_sim.human.selection import SelectionConfig
 from coop_sim.human.virtual_driver import DriverSpec
 from coop_sim.perception.tracker import SensorConfig
-from coop_sim.planning.registry import PlannerChoice
 from coop_sim.prediction.predictor import PredictionConfig
 from coop_sim.scenario.networks import NetworkInfo
 
@@ -143,6 +142,22 @@ class InjectionSpec:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class PlannerSpec:
+    """A scenario's ``[planner]`` as data: the planner's name and the parameters the file sets (the
+    loader checks both against the registry; :func:`coop_sim.planning.registry.choice_of` builds
+    the planner's parameters from it). Plain data, so what reads scenarios (the results too) does
+    not depend on the planners."""
+
+    name: str = ""
+    """The registered name; empty: the default planner."""
+    values: tuple[tuple[str, Any], ...] = ()
+    """The parameters set, by dotted name (sorted)."""
+    params_json: str = ""
+    """Every parameter of the planner as run, canonical JSON (what a run records); empty: the
+    default planner's defaults, not yet resolved."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Scenario:
     name: str
     description: str
@@ -167,7 +182,7 @@ class Scenario:
     injections: tuple[InjectionSpec, ...]
     driver: DriverSpec
     """The virtual participant of cooperative runs (``[driver]``; defaults where it is missing)."""
-    planner: PlannerChoice = field(default_factory=PlannerChoice)
+    planner: PlannerSpec = field(default_factory=lambda: PlannerSpec())
     """The ego's planner in automated and cooperative runs (``[planner]``: ``name`` and its
     parameters; default: :data:`~coop_sim.planning.registry.DEFAULT_PLANNER` as registered)."""
     variant_values: dict[str, Any]

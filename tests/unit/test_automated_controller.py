@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from coop_sim.planning.registry import choose
 from coop_sim.control.automated import AutomatedController
 from coop_sim.planning.clarabel_solver import ClarabelSolver
 from coop_sim.planning.qp import QPInstance
+from coop_sim.planning.registry import choose
 from coop_sim.planning.solver import SolveResult
 from coop_sim.prediction.foresight import ForesightOutput
 from coop_sim.scenario import loader

@@ -106,7 +106,9 @@ def test_a_vehicle_appearing_beside_the_ego_mid_change_makes_it_abort() -> None:
     ego = ego_state(s=300.0 + 25.0 * t, t=t, d=d, d_rate_mps=current.d_rate_at(t, HIGHWAY), d_accel_mps2=current.d_accel_at(t, HIGHWAY))
     beside = track("beside", ego.s_m - 1.0, 1, 25.5)
     tick = p.plan(ego, current, prediction(t), [track("slow", 340.0 + 15.0 * t, 0, 15.0), beside])
-    assert tick.chosen is not None and tick.chosen.candidate.name == "abort", [(r.candidate.name, r.ok, r.lateral_slack_m) for r in tick.all]
+    assert tick.chosen is not None and tick.chosen.candidate.name == "abort", [
+        (r.candidate.name, r.ok, r.lateral_slack_m) for r in tick.all
+    ]
     t_f, d_f, _, _ = fine(tick.chosen.candidate, t)
     assert d_f[-1] < 0.2, "back to the origin lane's centre"
 

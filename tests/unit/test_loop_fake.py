@@ -12,6 +12,7 @@ import pytest
 from coop_sim.control.automated import AutomatedController
 from coop_sim.control.controllers import ReactiveController
 from coop_sim.cosim.loop import run_scenario
+from coop_sim.planning.registry import choose
 from coop_sim.scenario import loader
 from coop_sim.sim.fake import LANE_CHANGE_DURATION_S, FakeBackend
 from tests.helpers import first_event, series_at
@@ -88,7 +89,8 @@ def test_the_beliefs_are_recorded_in_reactive_mode_too() -> None:
 def test_s1_automated_takes_the_ego_and_plans_every_tick() -> None:
     sc = loader.load("s1_truck_overtake", overrides=[*S1_SCRIPTED, "duration_s=5.0"])
     backend = FakeBackend()
-    result = run_scenario(sc, "automated", backend=backend, controller=AutomatedController())
+    # the longitudinal planner: its 4 s lane change is the one the sentence on bodies below is about
+    result = run_scenario(sc, "automated", backend=backend, controller=AutomatedController(planner=choose("longitudinal")))
     assert result.end_reason == "duration"
     assert backend.ego_taken and len(backend.commands) == sc.steps
     ego = result.recorder.ego
@@ -102,8 +104,10 @@ def test_s1_automated_takes_the_ego_and_plans_every_tick() -> None:
     events = event_list(result)
     assert first_event(events, "cut_in_start", "car")["t_s"] < sc.duration_s
     assert result.summary["collisions"] == 0
-    assert "car" in ego["leader_id"], "the car ends up ahead of the ego in its lane"
-    assert result.summary["min_thw_s"] >= 0.5, "the planner's safety headway"
+    # the faster car moves across ahead of the ego, which moves left out of its way: their bodies
+    # never meet along the road, so the car is never the ego's conflict (it was, by lanes)
+    assert "car" not in ego["leader_id"]
+    assert all(thw is None or thw >= 0.5 for thw in ego["thw_s"]), "the planner's safety headway"
 
 
 def test_a_scripted_injection_is_applied_on_its_tick_and_released_when_the_change_is_done() -> None:

@@ -72,7 +72,9 @@ others = st.lists(
     rest=others,
     ego_speed=st.floats(20.0, 35.0),
 )
-def test_a_change_the_system_predicts_with_p_1_and_the_same_change_injected_are_planned_alike(make, target, direction, rest, ego_speed) -> None:
+def test_a_change_the_system_predicts_with_p_1_and_the_same_change_injected_are_planned_alike(
+    make, target, direction, rest, ego_speed
+) -> None:
     rel, lane, speed = target
     if not 0 <= lane + direction <= 2:
         direction = -direction

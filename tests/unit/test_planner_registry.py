@@ -25,6 +25,11 @@ from coop_sim.study.design import schedule
 REPO = Path(__file__).resolve().parents[2]
 
 
+def config_of(sc):
+    """The parameters a scenario's ``[planner]`` gives its planner."""
+    return choose(sc.planner.name, dict(sc.planner.values)).config
+
+
 def test_todays_planner_stays_by_name_and_the_joint_one_is_the_default() -> None:
     assert "longitudinal" in planner_names()
     found = entry("longitudinal")
@@ -94,9 +99,10 @@ def test_scenario_file_chooses_the_planner_and_set_overrides_it(tmp_path: Path) 
     f = tmp_path / "s.toml"
     f.write_text(text + '\n[planner]\nname = "longitudinal"\nhysteresis = 4.0\n[planner.least_risk]\ndecel_mps2 = 8.5\n')
     sc = loader.load(f)
-    assert sc.planner.name == "longitudinal" and sc.planner.config.hysteresis == 4.0 and sc.planner.config.least_risk.decel_mps2 == 8.5
-    assert loader.load(f, overrides=["planner.least_risk.decel_mps2=7"]).planner.config.least_risk.decel_mps2 == 7.0
-    assert loader.load("s1_truck_overtake").planner == choose()  # no table: the default with its defaults
+    assert sc.planner.name == "longitudinal" and config_of(sc).hysteresis == 4.0 and config_of(sc).least_risk.decel_mps2 == 8.5
+    assert config_of(loader.load(f, overrides=["planner.least_risk.decel_mps2=7"])).least_risk.decel_mps2 == 7.0
+    sc = loader.load("s1_truck_overtake")  # no table: the default with its defaults
+    assert (sc.planner.name, sc.planner.params_json) == (choose().name, choose().params_json())
 
 
 def test_a_bad_planner_in_a_scenario_file_names_the_file(tmp_path: Path) -> None:
@@ -114,7 +120,7 @@ def test_a_sweep_file_chooses_the_planner_for_every_run(tmp_path: Path) -> None:
     )
     specs = sweep_specs(load_sweep(f), tmp_path / "out")
     assert len(specs) == 2
-    chosen = [loader.load(s.scenario, seed=s.seed, overrides=list(s.overrides)).planner.config for s in specs]
+    chosen = [config_of(loader.load(s.scenario, seed=s.seed, overrides=list(s.overrides))) for s in specs]
     assert [c.hysteresis for c in chosen] == [2.0, 20.0] and {c.least_risk.decel_mps2 for c in chosen} == {8.0}
 
 
@@ -147,7 +153,7 @@ def test_a_study_file_chooses_the_planner_of_every_drive_the_practice_too(tmp_pa
     drives = schedule(study, 1)
     assert drives[0].practice and len(drives) == 2
     for d in drives:
-        assert loader.load(d.scenario, overrides=list(d.overrides)).planner.config.least_risk.decel_mps2 == 8.0
+        assert config_of(loader.load(d.scenario, overrides=list(d.overrides))).least_risk.decel_mps2 == 8.0
 
 
 def test_a_study_file_with_a_bad_planner_parameter_is_refused(tmp_path: Path) -> None:
