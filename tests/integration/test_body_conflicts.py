@@ -7,7 +7,9 @@ import math
 
 import pytest
 
+from coop_sim.control.automated import AutomatedController
 from coop_sim.cosim.runs import run_mode
+from coop_sim.planning.registry import choose
 from coop_sim.results.footprints import half_extent_d_m, heading_rad
 from coop_sim.scenario import loader
 
@@ -64,7 +66,10 @@ def test_no_conflict_between_bodies_a_metre_or_more_apart_laterally(mode: str, s
 def test_s2_cooperative_seed_3_is_no_conflict_its_bodies_never_within_a_metre() -> None:
     """The issue's case: by lanes a TTC of 0.03 s and a DRAC of 150 m/s^2 between bodies 1.6 m or
     more apart sideways whenever they were level; by bodies no conflict at all."""
-    result = run_mode(loader.load("s2_sports_car", seed=3), "cooperative")
+    # the run the issue measured: the longitudinal planner's (the joint one passes the sports car
+    # closer sideways, 0.7 m at least, as its 0.5 m clearance allows)
+    longitudinal = AutomatedController(planner=choose("longitudinal"))
+    result = run_mode(loader.load("s2_sports_car", seed=3), "cooperative", controller=longitudinal)
     gaps = lateral_gaps(result)
     ego, veh = result.recorder.ego, result.recorder.vehicles
     s_of = {k: s for k, s in zip(ego["step"], ego["s_m"], strict=True)}
