@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch study drive demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-families eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning eval-safety eval-actors eval-obstacles docs clean
+.PHONY: help install browser run batch study drive demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-families eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning eval-safety eval-actors eval-obstacles eval-planners docs clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -140,11 +140,16 @@ eval-safety: eval-families ## our TTC and DRAC against SUMO's SSM device per run
 eval-actors: eval-families ## the cut-ins SUMO's lane-change model decides, and P(cut-in | ego) before them -> docs/ACTORS.md
 	$(READ) actors --dataset $(EVAL_OUT) --out docs/ACTORS.md
 
+eval-planners: $(STAMP) ## the two planners side by side on s1-s3 (automated, cooperative; 21 seeds each) -> docs/PLANNERS.md
+	$(COOP) sweep sweeps/evaluations/planners.toml --jobs 2 --out $(EVAL_OUT)
+	$(COOP) sweep sweeps/evaluations/planners_gap.toml --jobs 2 --out $(EVAL_OUT)
+	$(READ) planners --dataset $(EVAL_OUT) --out docs/PLANNERS.md
+
 eval-obstacles: $(STAMP) ## collisions where the physics decides: the obstacle family o1-o3 in every mode, 21 seeds -> docs/OBSTACLES.md
 	$(COOP) batch --scenarios o1_stopped_car,o2_broken_truck,o3_queue_tail --modes reactive,automated,cooperative --seeds $(EVAL_SEEDS) --jobs 2 --out $(EVAL_OUT)
 	$(READ) obstacles --dataset $(EVAL_OUT) --out docs/OBSTACLES.md
 
-docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction eval-conditioning eval-safety eval-actors eval-obstacles ## regenerate every measured doc in docs/
+docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction eval-conditioning eval-safety eval-actors eval-obstacles eval-planners ## regenerate every measured doc in docs/
 
 eval-modes: eval-families ## outcomes per family and mode (21 variants each) -> docs/AUTOMATED_RESULTS.md
 	$(READ) modes --dataset $(EVAL_OUT) --modes reactive,automated --out docs/AUTOMATED_RESULTS.md

@@ -79,7 +79,10 @@ def main() -> None:
             walls[p].append(wall)
             if k == 0:
                 times[("bg_traffic", p)] = plan_ms(result)
-        print(f"repeat {k + 1}/{args.repeats}: bare {walls['bare'][-1]:.1f} s, " + ", ".join(f"{p} {walls[p][-1]:.1f} s" for p in PLANNERS), flush=True)
+        print(
+            f"repeat {k + 1}/{args.repeats}: bare {walls['bare'][-1]:.1f} s, " + ", ".join(f"{p} {walls[p][-1]:.1f} s" for p in PLANNERS),
+            flush=True,
+        )
     for name in FAMILIES:
         sc = loader.load(name)
         for p in PLANNERS:

@@ -65,20 +65,22 @@ class NominalRuns:
 
     def __init__(self, root: Path) -> None:
         self.root = root
-        self._done: dict[tuple[str, str], tuple[Any, Path]] = {}
+        self._done: dict[tuple[str, str, str | None], tuple[Any, Path]] = {}
 
-    def get(self, name: str, mode: str) -> tuple[Any, Path]:
-        """(RunResult, run directory with its four files) of ``name`` in ``mode``, seed 0."""
-        if (name, mode) not in self._done:
+    def get(self, name: str, mode: str, planner: str | None = None) -> tuple[Any, Path]:
+        """(RunResult, run directory with its four files) of ``name`` in ``mode``, seed 0
+        (``planner``: with that planner instead of the scenario's)."""
+        if (name, mode, planner) not in self._done:
             from coop_sim.cosim.runs import run_mode
             from coop_sim.results.run_files import write_result
             from coop_sim.scenario import loader
 
-            result = run_mode(loader.load(name, seed=0), mode)
-            out = self.root / f"{name}-{mode}"
+            overrides = [f'planner.name="{planner}"'] if planner else []
+            result = run_mode(loader.load(name, seed=0, overrides=overrides), mode)
+            out = self.root / f"{name}-{mode}-{planner or 'default'}"
             write_result(result, out)
-            self._done[(name, mode)] = (result, out)
-        return self._done[(name, mode)]
+            self._done[(name, mode, planner)] = (result, out)
+        return self._done[(name, mode, planner)]
 
 
 @pytest.fixture(scope="session")

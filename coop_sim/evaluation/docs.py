@@ -4,7 +4,8 @@
 
 READER is ``modes`` (``--modes``: which modes to tabulate), ``claims``, ``conditioning``,
 ``prediction``, ``need`` (peak braking beside the cut-ins' kinematic need), ``actors``,
-``obstacles`` (collisions in the obstacle family, avoidable or not),
+``obstacles`` (collisions in the obstacle family, avoidable or not), ``planners`` (the two
+planners side by side: claims, lateral profile, braking against the need),
 ``safety`` (a batch made with ``--sumo-output ssm``), ``styles`` (cooperative by the virtual
 participant's style) or ``selections`` (the runs' selections by distance). The runs come first, from ``coop-sim batch`` and ``coop-sim sweep`` (the Makefile's
 ``eval-*`` targets run both steps); a reader never simulates.
@@ -31,6 +32,7 @@ from coop_sim.evaluation import (
     need_table,
     obstacles,
     paper_claims,
+    planners,
     prediction_quality,
     safety_metrics,
     selection_accuracy,
@@ -47,6 +49,7 @@ READERS: dict[str, tuple[str, Callable[[Dataset, list[str]], str]]] = {
     "need": (need_table.BLOCK, lambda ds, _: need_table.markdown(ds)),
     "actors": (actors.BLOCK, lambda ds, _: actors.markdown(ds)),
     "obstacles": (obstacles.BLOCK, lambda ds, _: obstacles.markdown(ds)),
+    "planners": (planners.BLOCK, lambda ds, _: planners.markdown(ds)),
     "safety": (safety_metrics.BLOCK, lambda ds, _: safety_metrics.markdown(ds)),
     "styles": (driver_styles.BLOCK, driver_styles.markdown),
     "selections": (selection_accuracy.BLOCK_RUNS, selection_accuracy.markdown),

@@ -31,7 +31,9 @@ def integrate(s: float, v: float, a: float, jerk: float, dt: float) -> tuple[flo
     t_stop = _first_stop(v, a, jerk, dt)
     if t_stop is not None:
         return s + v * t_stop + 0.5 * a * t_stop**2 + jerk * t_stop**3 / 6.0, 0.0, 0.0
-    return s + v * dt + 0.5 * a * dt * dt + jerk * dt**3 / 6.0, v + a * dt + 0.5 * jerk * dt * dt, a + jerk * dt
+    # a stop found at the step's very end can leave a rounding error below 0: the speed is still 0
+    v_end = max(v + a * dt + 0.5 * jerk * dt * dt, 0.0)
+    return s + v * dt + 0.5 * a * dt * dt + jerk * dt**3 / 6.0, v_end, a + jerk * dt
 
 
 def _first_stop(v: float, a: float, jerk: float, dt: float) -> float | None:

@@ -137,8 +137,10 @@ class JointPlanner(Planner):
         lo_road, hi_road = min(d0, origin, target), max(d0, origin, target)
         if target >= d0:
             lo_road -= margin
+            hi_road += lim.target_margin_m
         if target <= d0:
             hi_road += margin
+            lo_road -= lim.target_margin_m
         n = tpl.n_knots
         lo, hi = np.full(n, lo_road), np.full(n, hi_road)
         cap = np.maximum(lim.heading_tan * np.maximum(v_plan_mps, 0.0), lim.min_cap_mps)

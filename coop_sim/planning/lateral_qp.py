@@ -68,8 +68,14 @@ class LateralLimits:
     """Lateral jerk (per knot interval)."""
     heading_tan: float = 0.25
     """The largest lateral speed per unit of longitudinal speed (tan of 14 degrees)."""
-    min_cap_mps: float = 0.3
-    """The lateral speed allowed however slow the ego (a plan from a standstill stays feasible)."""
+    min_cap_mps: float = 0.75
+    """The lateral speed allowed however slow the ego: ``heading_tan`` at a walking pace of 3 m/s,
+    the pace a driver creeps forward at while steering out from behind a stopped car (a plan from a
+    standstill stays feasible and gets out of the lane)."""
+    target_margin_m: float = 0.05
+    """How far past its target lane's centre a lane change may go (m): so that a plan from where the
+    executed motion put the ego (which moves between the knots, not on them) stays feasible as it
+    settles on the centre, one way only."""
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ def test_batch_records_the_planner_and_redoes_runs_of_another(tmp_path: Path, ca
     assert main([*base, "--set", "planner.least_risk.decel_mps2=7", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "automated seed 0" in printed and "reactive seed 0" not in printed  # only the run of the other parameters again
-    assert runs(out) == [("automated", "longitudinal", 7.0), ("reactive", None, None)]
+    assert runs(out) == [("automated", "joint", 7.0), ("reactive", None, None)]  # no --planner: the default, joint
 
 
 def test_sweep_file_compares_planner_settings_by_group_by(tmp_path: Path) -> None:

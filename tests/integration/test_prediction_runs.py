@@ -104,8 +104,11 @@ def test_the_prediction_is_conditioned_on_what_the_ego_does(nominal_runs) -> Non
     """s4: the car behind the slow truck needs a 1 s gap in the ego's lane. Before it moves, its
     cut-in is unlikely with the ego keeping its lane just behind it and likely were the ego to move
     left; SUMO's own driver leaves the gap and the car cuts in early; the car waits for its gap
-    (the ego at least 1 s away, or gone from the lane) whatever our ego does."""
-    auto, auto_dir = nominal_runs.get("s4_gap_dependent", "automated")
+    (the ego at least 1 s away, or gone from the lane) whatever our ego does. With the longitudinal
+    planner, whose ego moves left here; the joint planner's keeps its lane behind the car (its lane
+    change costs more), so the car's cut-in comes as in the reactive run and the last line does
+    not apply to it."""
+    auto, auto_dir = nominal_runs.get("s4_gap_dependent", "automated", planner="longitudinal")
     veh = read(auto_dir, "vehicles")
     early = [
         (k, lft)

@@ -132,23 +132,15 @@ def test_the_report_shows_the_comparisons_with_n_the_hypothesis_and_the_power_ta
     assert page.count("SYNTHETIC DATA") == 2, "the synthetic banner at the top and the bottom"
     for heading in ("Objective measures, within subjects", "Subjective measures", "The paper's hypothesis", "Power", "Provenance"):
         assert heading in page
-    assert re.search(r"peak braking</td><td>cooperative - automated</td>.*?\(n = 4\)</td><td>4</td>", page)
-    # lead times exist in cooperative drives only: their own mean, no paired difference; the mean lies
-    # among the leads the events show (each injection to its vehicle's next cut-in start)
-    shown = re.search(
-        r"intervention lead time \(cut-in start minus injection\)</td><td>cooperative - automated</td><td>-</td><td>(-?\d+\.\d\d)</td><td>-</td><td>0</td>",
-        page,
+    # the contrast with its n, its paired t with 3 degrees of freedom, and the n of pairs last
+    assert re.search(
+        r"peak braking</td><td>cooperative - automated</td>.*?\(n = 4\)</td><td>t\(3\) = -?[0-9.]+</td>.*?<td>4</td></tr>", page
     )
-    assert shown, page
-    events = ds.dataset(study_out / "events", format="parquet", partitioning="hive").to_table().to_pylist()
-    cuts = [(e["participant"], e["drive"], e["vehicle_id"], e["t_s"]) for e in events if e["kind"] == "cut_in_start"]
-    leads = [
-        min(t for p, d, v, t in cuts if (p, d, v) == (e["participant"], e["drive"], e["vehicle_id"]) and t >= e["t_s"]) - e["t_s"]
-        for e in events
-        if e["kind"] == "injection"
-        and any((p, d, v) == (e["participant"], e["drive"], e["vehicle_id"]) and t >= e["t_s"] for p, d, v, t in cuts)
-    ]
-    assert leads and min(leads) - 0.005 <= float(shown[1]) <= max(leads) + 0.005, (shown[1], leads)
+    # lead times exist in cooperative drives only: never a contrast against drives without interventions
+    assert (
+        "intervention lead time (cut-in start minus injection): not compared for cooperative - automated (values only in cooperative)"
+        in page
+    )
     assert "Acceptance of the system: satisfying" in page and "<svg" in page
     assert "s2_sports_car" in page and "sports_car injected" in page, "each participant's presses: when and on whom"
     styles = re.findall(r"<tr><td>(V0\d)</td><td>\d</td><td>[^<]*</td><td>([a-z_]+) \(synthetic\)</td>", page)
