@@ -18,9 +18,11 @@ Conflicts (:mod:`coop_sim.results.conflicts`, between the bodies): ``min_ttc_s``
 ``max_drac_mps2`` over the ego's steps, ``min_pet_s`` the least post-encroachment time of the run's
 lane changes and merges (the ego's or another vehicle's, into the other's way).
 
-Harm done to others: ``max_imposed_decel_mps2`` is the strongest braking of a vehicle following
-the ego on its lane or on the lane it moves to (the ego columns ``imposed_*``), with that vehicle
-(``max_imposed_vehicle_id``); ``emergency_brakings`` counts other vehicles' episodes of braking
+Harm done to others: ``max_imposed_decel_mps2`` is the strongest braking of a vehicle whose
+leader in SUMO's car following is the ego at that step (the ego columns ``imposed_*``), with that
+vehicle (``max_imposed_vehicle_id``): a vehicle beside the ego that brakes to fall in behind it
+for its own lane change, or not to pass it on the right (SUMO's LC2013), brakes for its own wishes,
+not behind the ego; ``emergency_brakings`` counts other vehicles' episodes of braking
 beyond their type's ``decel`` (``emergency_braking`` events), ``emergency_brakings_for_ego`` those
 in which SUMO's leader of the braking vehicle was the ego; ``teleports`` and ``emergency_stops``
 count SUMO's own.

@@ -15,26 +15,20 @@ from typing import Any
 from coop_sim.contracts.columns import BELIEF_COLUMNS, DERIVED_EVENT_COLUMNS, EGO_COLUMNS, EVENT_COLUMNS, VEHICLE_COLUMNS
 from coop_sim.results.conflicts import ego_conflict, post_encroachment_times
 from coop_sim.results.metrics import cut_in_columns
-from coop_sim.world.road import OFF_CENTRE_M
 from coop_sim.world.types import CONTROL_RECORD_COLUMNS, ControlRecord, Event, VehicleState, WorldSnapshot
 
 
-def imposed_braking(ego: VehicleState, snapshot: WorldSnapshot, lane_width_m: float) -> tuple[str | None, float | None]:
-    """The hardest-braking of the simulator's followers of the ego (``snapshot.ego_followers``)
-    behind it on its lane or on the lane it is moving to (its indicator, or its centre off its
-    lane's centre towards it), and that braking (positive, 0 when none brakes); (None, None)
-    without such a follower."""
-    offset = ego.d_m - ego.lane * lane_width_m
-    sides = {0}
-    if ego.signals.indicator_left or offset > OFF_CENTRE_M:
-        sides.add(1)
-    if ego.signals.indicator_right or offset < -OFF_CENTRE_M:
-        sides.add(-1)
+def imposed_braking(snapshot: WorldSnapshot) -> tuple[str | None, float | None]:
+    """The hardest-braking vehicle whose leader is the ego at this step (``snapshot.ego_led``, the
+    simulator's car following) and that braking (positive, 0 when none brakes); (None, None)
+    without such a vehicle. Braking of a vehicle beside the ego or in the lane the ego moves to
+    counts only once the ego is its leader: before that it brakes for someone else or for its own
+    lane-change wishes (SUMO's LC2013 slows a driver to fall in behind a neighbour it cannot pass)."""
     by_id = {v.vehicle_id: v for v in snapshot.others}
     best: tuple[str | None, float | None] = (None, None)
-    for vid, side in snapshot.ego_followers:
+    for vid in snapshot.ego_led:
         v = by_id.get(vid)
-        if v is None or side not in sides:
+        if v is None:
             continue
         decel = max(0.0, -v.accel_mps2)
         if best[1] is None or decel > best[1]:
@@ -133,7 +127,7 @@ class RunRecorder:
                 "drac_mps2": lead.drac_mps2 if lead else None,
                 "pet_s": None,  # from the whole run, at its end (on_end)
                 "pet_vehicle_id": None,
-                **dict(zip(("imposed_vehicle_id", "imposed_decel_mps2"), imposed_braking(ego, snapshot, self.lane_width_m), strict=True)),
+                **dict(zip(("imposed_vehicle_id", "imposed_decel_mps2"), imposed_braking(snapshot), strict=True)),
             }  # fmt: skip
             for c in CONTROL_RECORD_COLUMNS:
                 row[c] = getattr(record, c)

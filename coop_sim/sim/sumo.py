@@ -404,17 +404,18 @@ class SumoBackend:
         return WorldSnapshot(
             step=self._step, t_s=self._step * self._dt, ego=ego, others=tuple(others), collisions=self._new_collisions(),
             teleports=tuple(sim.getStartingTeleportIDList()), emergency_stops=tuple(sim.getEmergencyStoppingVehiclesIDList()),
-            ego_followers=self._ego_followers() if ego is not None else (),
+            ego_led=self._ego_led() if ego is not None else (),
             braking_leaders=tuple((v.vehicle_id, self._leader(v.vehicle_id)) for v in others if brakes_beyond_its_type(v)),
         )  # fmt: skip
 
-    def _ego_followers(self) -> tuple[tuple[str, int], ...]:
-        """SUMO's followers of the ego: on its lane (side 0) and on the lanes left (+1) and right (-1)."""
+    def _ego_led(self) -> tuple[str, ...]:
+        """The ego's followers on its lane and beside it (``getFollower``, ``getNeighbors``) whose
+        own ``getLeader`` (SUMO's car following) is the ego now."""
         behind, _ = libsumo.vehicle.getFollower(EGO_ID, self._range_m)
-        out = [(behind, 0)] if behind else []
-        for side, mode in ((1, 0b001), (-1, 0b000)):  # getNeighbors: bit 0 left, bit 1 leaders (off: followers)
-            out += [(vid, side) for vid, _ in libsumo.vehicle.getNeighbors(EGO_ID, mode)]
-        return tuple(out)
+        candidates = [behind] if behind else []
+        for mode in (0b001, 0b000):  # getNeighbors: bit 0 left, bit 1 leaders (off: followers)
+            candidates += [vid for vid, _ in libsumo.vehicle.getNeighbors(EGO_ID, mode)]
+        return tuple(sorted({vid for vid in candidates if self._leader(vid) == EGO_ID}))
 
     @staticmethod
     def _leader(vehicle_id: str) -> str:

@@ -92,9 +92,10 @@ class WorldSnapshot:
     """Vehicles the simulator started to teleport this step (it gave up on their blocked move)."""
     emergency_stops: tuple[str, ...] = ()
     """Vehicles the simulator stopped in an emergency this step (a stop they could not make)."""
-    ego_followers: tuple[tuple[str, int], ...] = ()
-    """The simulator's followers of the ego as (vehicle, side): side 0 behind it on its lane, +1 on
-    the lane to its left, -1 on the lane to its right (the ones that brake if the ego moves there)."""
+    ego_led: tuple[str, ...] = ()
+    """The other vehicles whose leader in the simulator's car following is the ego this step: the
+    only ones whose braking the ego imposes (a vehicle braking for someone else, or for its own
+    lane-change wishes beside the ego, is not braking behind the ego)."""
     braking_leaders: tuple[tuple[str, str], ...] = ()
     """(vehicle, its leader or "") of every other vehicle braking harder than its ``decel_mps2``
     this step: whom the simulator made it brake for."""

@@ -10,8 +10,7 @@ import pytest
 from coop_sim.results.metrics import summarise
 from coop_sim.results.recording import imposed_braking
 from coop_sim.sim.sim_warnings import SimWarnings
-from coop_sim.world.types import Signals
-from tests.unit.builders import LANE_W, snapshot, vehicle
+from tests.unit.builders import snapshot, vehicle
 
 DT = 0.1
 
@@ -45,17 +44,14 @@ def test_teleports_and_emergency_stops_become_events() -> None:
     assert [(e.kind, e.vehicle_id) for e in SimWarnings(DT).update(snap)] == [("teleport", "bg0001"), ("emergency_stop", "bg0002")]
 
 
-def test_imposed_braking_counts_the_follower_on_the_ego_lane_and_on_the_lane_it_moves_to() -> None:
+def test_imposed_braking_counts_only_vehicles_whose_leader_is_the_ego() -> None:
     behind = vehicle("behind", 270.0, 1, 30.0, accel=-2.0)
     left = vehicle("left", 280.0, 2, 30.0, accel=-5.0)
     ego = vehicle("ego", 300.0, 1, 30.0)
-    snap = dataclasses.replace(snapshot(1.0, ego, behind, left), ego_followers=(("behind", 0), ("left", 1)))
-    assert imposed_braking(ego, snap, LANE_W) == ("behind", 2.0), "keeping its lane: the left lane's braking is not the ego's doing"
-    indicating = ego._replace(signals=Signals(indicator_left=True))
-    assert imposed_braking(indicating, snap, LANE_W) == ("left", 5.0)
-    moving = ego._replace(d_m=3.9)
-    assert imposed_braking(moving, snap, LANE_W) == ("left", 5.0)
-    assert imposed_braking(ego, snapshot(1.0, ego), LANE_W) == (None, None)
+    snap = dataclasses.replace(snapshot(1.0, ego, behind, left), ego_led=("behind",))
+    assert imposed_braking(snap) == ("behind", 2.0), "the left lane's car brakes for someone else: not the ego's doing"
+    assert imposed_braking(dataclasses.replace(snap, ego_led=("behind", "left"))) == ("left", 5.0)
+    assert imposed_braking(snapshot(1.0, ego)) == (None, None)
 
 
 def test_the_summary_counts_them() -> None:
