@@ -38,6 +38,12 @@ class VehicleLimits:
     length_m: float
     max_speed_mps: float
     emergency_decel_mps2: float
+    decel_mps2: float = 4.5
+    """The braking its car-following model plans with (``decel``; SUMO's default 4.5)."""
+    tau_s: float = 1.0
+    """Its car-following model's time headway (``tau``; SUMO's default 1 s)."""
+    min_gap_m: float = 2.5
+    """Its standing gap to its leader (``minGap``; SUMO's default 2.5 m)."""
 
 
 @functools.cache
@@ -52,6 +58,9 @@ def vehicle_limits(vtypes_file: Path = VTYPES_FILE) -> dict[str, VehicleLimits]:
             length_m=float(t.get("length", "5.0")),
             max_speed_mps=float(max_speed) if max_speed is not None else VCLASS_MAX_SPEED_MPS.get(vclass, float("inf")),
             emergency_decel_mps2=float(t.get("emergencyDecel", "9.0")),
+            decel_mps2=float(t.get("decel", "4.5")),
+            tau_s=float(t.get("tau", "1.0")),
+            min_gap_m=float(t.get("minGap", "2.5")),
         )
     return out
 
