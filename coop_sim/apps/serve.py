@@ -22,6 +22,7 @@ from coop_sim.human.sources import BusSource
 from coop_sim.results.run_files import write_result
 from coop_sim.scenario import loader
 from coop_sim.transport.bus import ServiceBus
+from coop_sim.transport.link_check import LINK_WARNING_S
 from coop_sim.world.road import Corridor
 
 #: The speeds the pacer holds steps for, as multiples of real time: slower, a 0.1 s step would be a
@@ -63,12 +64,13 @@ class WallClockPacer:
             self._t0_wall, self._t0_sim = time.monotonic(), snapshot.t_s
 
 
-def wait_for_peers(bus: ServiceBus, *, bridge: bool, timeout_s: float) -> None:
+def wait_for_peers(bus: ServiceBus, *, bridge: bool, timeout_s: float, problem_after_s: float = LINK_WARNING_S) -> None:
     """Before the first run: wait (up to ``timeout_s``) for the eye-tracker bridge (if ``bridge``)
-    and for an HMI page open in a browser, so a live session does not start unseen."""
-    deadline = time.monotonic() + timeout_s
-    said = False
-    while time.monotonic() < deadline:
+    and for an HMI page open in a browser, so a live session does not start unseen; after
+    ``problem_after_s`` without them, say once why in one line (``bus.wait_problem``)."""
+    t0 = time.monotonic()
+    said = diagnosed = False
+    while (waited := time.monotonic() - t0) < timeout_s:
         have_bridge = bus.bridge_listening()
         have_hmi = bus.has_viewer()
         if (have_bridge or not bridge) and have_hmi:
@@ -79,6 +81,9 @@ def wait_for_peers(bus: ServiceBus, *, bridge: bool, timeout_s: float) -> None:
             ]
             print(f"co-simulation service: waiting up to {timeout_s:g} s for {' and '.join(missing)}", flush=True)
             said = True
+        if not diagnosed and waited >= problem_after_s:
+            print(f"co-simulation service: {bus.wait_problem(bridge)}", flush=True)
+            diagnosed = True
         time.sleep(0.05)
     print("co-simulation service: starting without them (the HMI shows what is offline)", flush=True)
 

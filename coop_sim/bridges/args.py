@@ -8,20 +8,17 @@ import contextlib
 import math
 import signal
 import sys
-import threading
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, NoReturn
 
 from coop_sim.contracts.wire import check_session_name
+from coop_sim.transport.link_check import LinkWatch
 
 if TYPE_CHECKING:
     from coop_sim.transport.zenoh_bus import BridgeBus
 
 #: The co-simulation service's default Zenoh port (``coop-sim serve --zenoh-port``).
 DEFAULT_PORT = 7447
-#: How long a bridge waits for the service before it says why it is not linked, s: a peer links
-#: about 0.5 s after its listener appears, so 3 s of silence is a set-up that is wrong.
-LINK_WARNING_S = 3.0
 
 
 def port_number(text: str) -> int:
@@ -136,36 +133,6 @@ def stop_flag() -> Callable[[], bool]:
     return lambda: stop["now"]
 
 
-class LinkWatch:
-    """Says in one line, on stderr, why the bridge has not linked to the service after
-    ``after_s`` (the endpoint, the session, the likeliest causes), and once more when it links.
-    A thread of its own: the bridge may be busy looking for its LSL streams meanwhile."""
-
-    def __init__(self, bus: BridgeBus, prog: str, after_s: float = LINK_WARNING_S) -> None:
-        self.bus, self.prog, self.after_s = bus, prog, after_s
-        self._stop = threading.Event()
-        self.said: list[str] = []
-        self._thread = threading.Thread(target=self._run, name="link-watch", daemon=True)
-        self._thread.start()
-
-    def _say(self, line: str) -> None:
-        self.said.append(line)
-        print(f"{self.prog}: {line}", file=sys.stderr, flush=True)
-
-    def _run(self) -> None:
-        if self._stop.wait(self.after_s) or self.bus.linked():
-            return
-        self._say(self.bus.link_problem())
-        while not self._stop.wait(0.2):
-            if self.bus.linked():
-                self._say(f"linked to the service of session {self.bus.session_name!r}")
-                return
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(5)
-
-
 @contextlib.contextmanager
 def bridge_bus(args: argparse.Namespace, prog: str = "coop-sim bridge") -> Iterator[BridgeBus]:
     """The bridge's bus (``--session``, ``--port``, ``--name``, ``--zenoh-config``), closed when the
@@ -175,7 +142,7 @@ def bridge_bus(args: argparse.Namespace, prog: str = "coop-sim bridge") -> Itera
     from coop_sim.transport.zenoh_bus import BridgeBus
 
     bus = BridgeBus(args.session, args.port, args.name, args.zenoh_config)
-    watch = LinkWatch(bus, prog)
+    watch = LinkWatch(bus, lambda line: print(f"{prog}: {line}", file=sys.stderr, flush=True))
     try:
         yield bus
     finally:

@@ -24,7 +24,7 @@ a stream's samples while its host does not answer time corrections; a sample who
 whose simulation time is more than 0.5 s from the simulation clock (the service would refuse it:
 a tracker's own clock stamped as LSL time, the line says which ``[time]`` to set). The summary
 line at the end gives the counts. A bridge that has not linked to the service within 3 s says why
-in one line (:class:`coop_sim.bridges.args.LinkWatch`). Ctrl-C / SIGTERM stop it. pylsl (the
+in one line (:class:`coop_sim.transport.link_check.LinkWatch`). Ctrl-C / SIGTERM stop it. pylsl (the
 ``[lsl]`` extra) is behind :mod:`coop_sim.transport.lsl`.
 """
 

@@ -5,7 +5,10 @@ every change of who is online to the hub (on Zenoh's threads; the hub moves them
 loop). Each message is decoded with the wire's limits and validated; a bad one is counted by reason
 (``/api/status``) and dropped. Scenes are latest-wins per browser (a slow page skips stale scenes,
 never lags behind); feedback and status messages are all delivered. While a browser is connected
-the hub holds the liveliness token ``hmi/viewer`` (the co-simulation service waits for it).
+the hub holds the liveliness token ``hmi/viewer`` (the co-simulation service waits for it). Not
+linked to the service after a few seconds, the HMI says why in one line (:class:`ServiceLink`,
+watched by :class:`coop_sim.transport.link_check.LinkWatch`), on its output and in the status
+(``link_problem``) for the page.
 
 The hub knows browsers as sockets with ``send_str`` and ``close`` (an aiohttp WebSocket), so it
 runs without a web server in the unit tests.
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import sys
 import time
 from collections import deque
 from collections.abc import Callable
@@ -22,7 +26,9 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from coop_sim.contracts.wire import HMI_STATUS_SCHEMA as STATUS_SCHEMA
+from coop_sim.contracts.wire import SERVICE_TOKEN
 from coop_sim.hmi.scene import validate_feedback, validate_scene
+from coop_sim.transport.link_check import LinkWatch, link_problem
 from coop_sim.transport.payload import BadCounts, BadMessage, decode
 
 
@@ -89,6 +95,23 @@ class Client:
                 await self.socket.send_str(text)
 
 
+class ServiceLink:
+    """The HMI's link to the co-simulation service as a :class:`~coop_sim.transport.link_check.LinkWatch`
+    asks it: linked while the service's liveliness token is seen (``seen``, set on Zenoh's thread);
+    ``bus``: the HMI's Zenoh peer (its ``session`` and the ``connect`` endpoints)."""
+
+    def __init__(self, session_name: str) -> None:
+        self.session_name = session_name
+        self.bus: Any = None
+        self.seen = False
+
+    def linked(self) -> bool:
+        return self.seen
+
+    def link_problem(self) -> str:
+        return link_problem(self.bus.session, self.bus.connect, self.session_name, role="hmi")
+
+
 class Hub:
     """Fan-out of the Zenoh messages to the browsers, on the event loop ``loop``. ``more_status``
     adds to the status (the driver input's clock)."""
@@ -107,6 +130,9 @@ class Hub:
         self.latest_layers: str | None = None
         """The last scene's ``layers`` (None before the first scene): in the status, so a page that
         joins mid-drive, or between drives, knows at once whether to draw the layers."""
+        self.link = ServiceLink(session)
+        self.link_problem: str | None = None
+        """Why the HMI has not linked to the service (None: linked, or not said yet)."""
 
     def attach(self, bus: ViewerBus) -> None:
         """The Zenoh peer that announces a viewer (it is opened with this hub's callbacks)."""
@@ -142,7 +168,21 @@ class Hub:
         self.loop.call_soon_threadsafe(self._feedback, payload)
 
     def on_presence(self, name: str, online: bool) -> None:
+        if name == SERVICE_TOKEN:
+            self.link.seen = online
         self.loop.call_soon_threadsafe(self._presence, name, online)
+
+    def watch_link(self, bus: Any) -> LinkWatch:
+        """Watch the link of the HMI's Zenoh peer ``bus`` (its ``session``, its ``connect``
+        endpoints) to the service: not linked after a few seconds, the line goes to stderr and into
+        the status. Stop the watch before the bus closes."""
+        self.link.bus = bus
+        return LinkWatch(self.link, self.on_link)
+
+    def on_link(self, line: str) -> None:
+        """The link watch's line (on its thread): on stderr, and kept for the status while not linked."""
+        print(f"coop-sim hmi: {line}", file=sys.stderr, flush=True)
+        self.loop.call_soon_threadsafe(self._link, line)
 
     # on the event loop
     def _decode(self, payload: bytes, kind: str) -> dict[str, Any] | None:
@@ -189,8 +229,17 @@ class Hub:
         for c in self.clients:
             c.offer(text)
 
+    def _link(self, line: str) -> None:
+        self.link_problem = None if self.link.seen else line
+        self._send_status()
+
     def _presence(self, name: str, online: bool) -> None:
         self.stats.presence[name] = online
+        if name == SERVICE_TOKEN and online:
+            self.link_problem = None
+        self._send_status()
+
+    def _send_status(self) -> None:
         text = json.dumps(self.status())
         for c in self.clients:
             c.offer(text)
@@ -204,6 +253,8 @@ class Hub:
             "cosim_online": any(on for k, on in s.presence.items() if k.startswith("service/")),
             # the co-simulation service knows (the bridge is its peer, not necessarily ours)
             "bridge_online": self.latest_bridge_online,
+            # why the HMI has not linked to the service, one line (None: linked, or not yet said)
+            "link_problem": self.link_problem,
             # the GUI's layers of the drive being shown (a study factor; None before any scene)
             "layers": self.latest_layers,
             "presence": s.presence,

@@ -227,8 +227,10 @@ class Live:
         )  # fmt: skip
         self.hub.attach(self.bus)
         self.driver.attach(self.bus)
+        self.watch = self.hub.watch_link(self.bus)
 
     async def close(self) -> None:
+        self.watch.stop()
         await self.hub.close_all()
         self.bus.close()
 

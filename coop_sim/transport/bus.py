@@ -42,6 +42,11 @@ class ServiceBus(Protocol):
 
     def wait_for_bridge(self, timeout_s: float) -> bool: ...
 
+    def wait_problem(self, bridge: bool) -> str:
+        """Why the bridge (if ``bridge``) or an HMI page is not there yet, in one line with the
+        likeliest causes (said by the service that waits for them)."""
+        ...
+
     def has_viewer(self) -> bool:
         """An HMI has the page open in a browser."""
         ...

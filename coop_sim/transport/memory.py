@@ -128,6 +128,10 @@ class MemoryServiceBus(LockstepReceiver):
     def wait_for_bridge(self, timeout_s: float) -> bool:
         return bool(self._bridges)
 
+    def wait_problem(self, bridge: bool) -> str:
+        missing = ["no bridge has joined"] * (bridge and not self._bridges) + ["no HMI page is open"] * (not self.viewer)
+        return f"in-memory bus: {'; '.join(missing) or 'waiting'}"
+
     def has_viewer(self) -> bool:
         return self.viewer
 

@@ -31,7 +31,7 @@ from coop_sim.contracts import wire
 from coop_sim.contracts.errors import PeerError
 from coop_sim.contracts.wire import FEEDBACK_SCHEMA, bridge_token, key
 from coop_sim.paths import zenoh_config_file, zenoh_configs
-from coop_sim.transport import credentials
+from coop_sim.transport import credentials, link_check
 from coop_sim.transport.lockstep import INBOX_LIMITS, Lockstep, LockstepReceiver, SyncCounter, clock_payload, clock_time_us
 from coop_sim.transport.payload import BadCounts, BadMessage
 
@@ -249,6 +249,12 @@ class ServiceBus(LockstepReceiver):
     def bridge_listening(self) -> bool:
         return self.bridges_online() and bool(self.clock_pub.matching_status.matching)  # type: ignore[attr-defined]
 
+    def wait_problem(self, bridge: bool) -> str:
+        """Why the bridge (if ``bridge``) or an HMI page is not there yet (:func:`coop_sim.transport.link_check.wait_problem`)."""
+        hmi = bool(self.scene_pub.matching_status.matching)  # type: ignore[attr-defined]
+        return link_check.wait_problem(self.session, self.listen, self.name, bridge_missing=bridge and not self.bridge_listening(),
+                                       hmi_linked=hmi, viewer=self.has_viewer())  # fmt: skip
+
     def wait_for_bridge(self, timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -339,7 +345,9 @@ class HmiBus:
         self._port, self._config_file = port, config_file
         self._session_name = session_name
         self._input: zenoh.Session | None = None
-        self.session = open_session("hmi", port, config_file)
+        cfg = config("hmi", port, config_file)
+        self.connect = endpoints(cfg)
+        self.session = open_session("hmi", port, config_file, cfg)
         try:
             self.scene_sub = self.session.declare_subscriber(key(session_name, wire.SCENE), lambda s: on_scene(s.payload.to_bytes()))
             self.feedback_sub = self.session.declare_subscriber(
@@ -455,9 +463,7 @@ class BridgeBus:
 
     def link_problem(self) -> str:
         """Why it is not linked (:func:`coop_sim.transport.link_check.link_problem`)."""
-        from coop_sim.transport.link_check import link_problem
-
-        return link_problem(self.session, self.connect, self.session_name)
+        return link_check.link_problem(self.session, self.connect, self.session_name)
 
     def publish(self, topic: str, message: dict[str, Any]) -> None:
         self.publish_raw(topic, json.dumps({**message, "source": self.bridge_name}).encode())

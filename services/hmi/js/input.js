@@ -42,7 +42,7 @@ export function createInputs(state, status, sink) {
         if (msg.layers === "on" || msg.layers === "off") state.layers = msg.layers; // the drive's layers, before its first scene
         state.cosimOnline = msg.cosim_online;
         status.badge("cosim", "co-simulation", msg.cosim_online);
-        if (!msg.cosim_online && !state.scenesDrawn) status.note("waiting for the co-simulation service (coop-sim serve)...");
+        if (!msg.cosim_online && !state.scenesDrawn) status.note(msg.link_problem ? `Not linked to the co-simulation service: ${msg.link_problem}` : "waiting for the co-simulation service (coop-sim serve)...");
         if (state.scenesDrawn === 0) status.badge("bridge", "eye tracker", msg.bridge_online);
       }
     };
