@@ -9,7 +9,7 @@ coop-sim hmi --port H [--replay RUN_DIR|BATCH_OUT]                 (the driver H
 coop-sim export-sumocfg SCENARIO --out DIR                         (the scenario for sumo-gui)
 coop-sim bridge replay|lsl ...                                     (an eye-tracker bridge: coop_sim.bridges)
 coop-sim study check|simulate|console|report ...                   (user studies: coop_sim.study)
-coop-sim list scenarios|displays|sweeps|studies|planners           (what there is to run)
+coop-sim list scenarios|displays|sweeps|studies|planners|configs   (what there is to run)
 coop-sim credentials make|export|import ...                        (the Zenoh credentials, one file per role)
 coop-sim --version
 
@@ -291,7 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_study_parser(sub, _engine_arguments, study_runner, count, study_capture)
     from coop_sim.apps.listing import KINDS
 
-    ls = sub.add_parser("list", help="list the scenarios, display set-ups, sweep files or study files, one line each")
+    ls = sub.add_parser(
+        "list", help="list the scenarios, display set-ups, sweep files, study files, planners or Zenoh configs, one line each"
+    )
     ls.add_argument("what", choices=KINDS, help="what to list")
     ls.set_defaults(func=cmd_list)
     cr = sub.add_parser(

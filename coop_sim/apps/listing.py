@@ -1,24 +1,30 @@
-"""``coop-sim list scenarios|displays|sweeps|studies|planners``: what there is to run, one line each.
+"""``coop-sim list scenarios|displays|sweeps|studies|planners|configs``: what there is to run, one line each.
 
 Scenarios, display set-ups and studies ship inside the package and are given by name (``coop-sim
 run NAME``, ``--display NAME``, ``coop-sim study ... NAME``); studies are listed from the working
 directory's ``studies/`` when it has one (a checkout's, or a lab's own), else the package's. Sweep
 files are given as files, so they are listed from the working directory's ``sweeps/``. Planners are the registered ones (:mod:`coop_sim.planning.registry`,
 chosen with ``--planner NAME`` or ``[planner] name``), each followed by the parameters a run can set
-(``--set planner.<param>=value``) with their defaults.
+(``--set planner.<param>=value``) with their defaults. Zenoh configs are the shipped ones
+(``services/**/*.json5``, :func:`coop_sim.paths.zenoh_configs`), given to ``--zenoh-config`` by
+name (``lan/bridge``) from anywhere, a wheel's install too, each with the endpoints it listens on or
+connects to.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Callable
 from pathlib import Path
 
 from coop_sim import toml_text
 from coop_sim.contracts.errors import ScenarioError
-from coop_sim.paths import displays_file, scenarios_dir, studies_dir
+from coop_sim.paths import displays_file, scenarios_dir, services_dir, studies_dir, zenoh_configs
 
-KINDS = ("scenarios", "displays", "sweeps", "studies", "planners")
+KINDS = ("scenarios", "displays", "sweeps", "studies", "planners", "configs")
+#: A JSON5 config's ``listen``/``connect`` endpoints, as the shipped files write them (one line each).
+_ENDPOINTS = re.compile(r"^\s*(listen|connect)\s*:\s*\{\s*endpoints\s*:\s*\[([^\]]*)\]", re.MULTILINE)
 
 
 def _toml(path: Path) -> dict:
@@ -44,6 +50,14 @@ def _describe(path: Path) -> str:
     return comment[: end + 1] if end >= 0 else comment
 
 
+def _config_line(path: Path) -> str:
+    """What a shipped Zenoh config does: the endpoints it listens on and connects to (read from the
+    text, without Zenoh: listing loads no adapter)."""
+    found = {verb: re.findall(r'"([^"]+)"', items) for verb, items in _ENDPOINTS.findall(path.read_text(encoding="utf-8"))}
+    said = [f"{'listens on' if verb == 'listen' else 'connects to'} {', '.join(ends)}" for verb, ends in found.items() if ends]
+    return ", ".join(said) or "no endpoints"
+
+
 def _files(folder: Path, describe: Callable[[Path], str]) -> list[tuple[str, str]]:
     return [(p.stem, describe(p)) for p in sorted(folder.glob("*.toml"))]
 
@@ -66,6 +80,9 @@ def entries(kind: str, cwd: Path) -> tuple[str, list[tuple[str, str]]]:
             rows.append((name, found.summary + (" (the default)" if name == DEFAULT_PLANNER else "")))
             rows += [(f"  {param}", f"= {json.dumps(default)}") for param, default in found.parameters().items()]
         return "planners (--planner NAME, [planner] name = ...; their parameters: --set planner.PARAM=VALUE)", rows
+    if kind == "configs":
+        rows = [(name, _config_line(path)) for name, path in zenoh_configs().items()]
+        return f"Zenoh configs (--zenoh-config NAME, or a file of your own), in {services_dir()}", rows
     if kind in ("sweeps", "studies"):
         folder = cwd / kind
         if kind == "studies" and not folder.is_dir():

@@ -11,7 +11,7 @@ import pytest
 
 from coop_sim import __version__
 from coop_sim.apps import cli, commands, listing
-from coop_sim.paths import scenarios_dir, user_config_dir, user_data_dir
+from coop_sim.paths import scenarios_dir, user_config_dir, user_data_dir, zenoh_configs
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -63,6 +63,18 @@ def test_list_displays_sweeps_and_studies(capsys, tmp_path) -> None:
     assert {name for name, _ in studies} == {p.stem for p in (REPO / "studies").glob("*.toml")}, header
     header, none = listing.entries("sweeps", tmp_path)
     assert none == [] and "no sweeps/ folder" in header
+
+
+def test_list_configs_names_every_shipped_zenoh_config_with_its_endpoints(capsys) -> None:
+    """The names ``--zenoh-config`` takes from a wheel, each with what its file listens on or
+    connects to (the LAN service on every interface, its bridge and HMI at the simulator PC)."""
+    assert cli.main(["list", "configs"]) == 0
+    out = capsys.readouterr().out
+    rows = {line.split(None, 1)[0]: line.split(None, 1)[1] for line in out.splitlines()[1:]}
+    assert set(rows) == set(zenoh_configs()) and {"bridge", "cosim", "hmi", "lan/bridge", "lan/cosim", "lan/hmi"} <= set(rows), out
+    assert rows["lan/cosim"] == "listens on tls/0.0.0.0:7447" and rows["cosim"] == "listens on tls/127.0.0.1:7447", out
+    assert rows["lan/bridge"] == rows["lan/hmi"] == "connects to tls/SIMULATOR-PC:7447", out
+    assert "--zenoh-config NAME" in out.splitlines()[0], out
 
 
 def test_user_folders_follow_xdg(monkeypatch, tmp_path) -> None:
