@@ -2,6 +2,13 @@
 button on Zenoh.
 
     coop-sim bridge lsl --session NAME [--port P | --zenoh-config FILE] [--mapping gaze/lsl/FILE.toml] [--display paper3]
+    coop-sim bridge lsl --calibrate "X,Y X,Y X,Y X,Y" [--mapping FILE] [--calibrate-to "U,V ..."]
+
+``--calibrate`` connects to nothing: it prints the ``[surface] homography`` (to paste into the
+mapping file) that takes the four points where the tracker reported the surface's top-left,
+top-right, bottom-right and bottom-left corners (as the stream gives them: the mapping's
+``[coordinates]`` apply) to those corners, or to the surface points of ``--calibrate-to``
+(:mod:`coop_sim.human.surface_fit`).
 
 The mapping file (:mod:`coop_sim.human.lsl_mapping`; examples per vendor layout in ``gaze/lsl/``)
 names a gaze stream, a marker stream of buttons, or both, by name or type. Each gaze sample is
@@ -30,6 +37,7 @@ in one line (:class:`coop_sim.transport.link_check.LinkWatch`). Ctrl-C / SIGTERM
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -77,6 +85,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--resolve-timeout", type=seconds(0, 3600), default=30.0, help="how long to look for each stream, s (default %(default)s)"
     )
+    ap.add_argument(
+        "--calibrate", default=None, metavar="POINTS",
+        help="print the [surface] homography from the tracker's readings at the surface's corners: 'X,Y X,Y X,Y X,Y', top left, top "
+        "right, bottom right, bottom left, in the mapping's coordinates (connects to nothing)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--calibrate-to", default=None, metavar="POINTS",
+        help="with --calibrate: where on the surface the measured points are (normalised, origin top left; default its corners)",
+    )  # fmt: skip
+    calibrating = argparse.ArgumentParser(add_help=False)  # --calibrate connects to nothing: no --session needed
+    for name in ("--calibrate", "--calibrate-to", "--mapping"):
+        calibrating.add_argument(name, default=None)
+    known, _ = calibrating.parse_known_args(argv)
+    if known.calibrate is not None and not {"-h", "--help"} & set(argv if argv is not None else sys.argv[1:]):
+        return calibrate(known)
     args = ap.parse_args(argv)
     if (problem := check_names(args) or credentials_problem(args)) is not None:
         return fail(PROG, problem)
@@ -108,6 +131,24 @@ def main(argv: list[str] | None = None) -> int:
     say(f"stopped: {c['gaze']} samples and {c['button']} presses published, "
         f"{bridge.refused()} refused ({c['bad_time']} not stamped with a finite time, {c['off_clock']} off the simulation clock), "
         f"{c['waiting']} before the simulation clock")  # fmt: skip
+    return 0
+
+
+def calibrate(args: Any) -> int:
+    """``--calibrate``: the mapping's ``[surface]`` table on stdout, its fit on stderr."""
+    from coop_sim.human import surface_fit
+
+    try:
+        mapping = load_mapping(Path(args.mapping) if args.mapping else default_mapping())
+        measured = surface_fit.parse_points(args.calibrate)
+        targets = surface_fit.parse_points(args.calibrate_to, "--calibrate-to") if args.calibrate_to else surface_fit.CORNERS
+        result = surface_fit.calibrate(mapping, measured, targets)
+    except CoopSimError as exc:
+        return fail(PROG, str(exc))
+    say(f"{len(measured)} points fitted, largest residual {result.max_residual:.2g} (normalised); paste into {mapping.source}:")
+    if mapping.surface_stream is not None:
+        say("the mapping names a surface stream: a fixed homography replaces it (right only while the camera stays where it was)")
+    print(surface_fit.surface_toml(result), end="", flush=True)
     return 0
 
 

@@ -386,6 +386,12 @@ def _point(m: LslMapping, x: float, y: float, h: Homography | None = None) -> tu
     return (x, y) if math.isfinite(x) and math.isfinite(y) else None
 
 
+def normalised(m: LslMapping, x: float, y: float) -> tuple[float, float] | None:
+    """Step 2 alone: a tracker's point as the mapping's ``[coordinates]`` read it, normalised with
+    the origin top left, before any homography (what ``[surface] homography`` takes)."""
+    return _point(replace(m, homography=None, surface_stream=None), x, y)
+
+
 def _eye(m: LslMapping, sample: Sequence[Any], e: EyeChannels, h: Homography | None) -> tuple[tuple[float, float], float | None] | None:
     """One eye's point and confidence, or None when it is not valid (lost: a ``missing`` value)."""
     x, y = _value(sample, e.x), _value(sample, e.y)
