@@ -2,24 +2,30 @@
 
 The scenario is set up as a run starts (the ego, the actors and the initial background traffic
 inserted by SUMO), and what SUMO then holds is written as a routes file: one ``<vehicle>`` per
-vehicle with its type, route, lane, position, speed and desired speed. Beside it, copies of the
-network and the vehicle types and a ``.sumocfg`` naming them with relative paths (the folder can
-be moved). SUMO's own models drive every vehicle there, the ego included (as in ``reactive``
-mode). What plain SUMO cannot do from these files is left out and said so, in the ``.sumocfg``
-(an XML comment) and in a ``README.md`` beside it (:func:`left_out`): the scripted manoeuvres
-(triggers on the live traffic, such as a gap to the ego, are coop-sim's), the ego's planner, the
-driver, the background inflow, the actors held to their lanes. For a whole run as it happened, use
-``coop-sim run --sumo-output fcd,lanechange``.
+vehicle with its route, lane, position and speed, and one ``<vType>`` of its own (``type@id``, as
+SUMO names the copy a run makes when it changes a vehicle) holding what a run sets per vehicle
+with libsumo: its desired speed as ``maxSpeed`` (a run's ``setMaxSpeed``), the actors' lane-change
+model parameters (``lcAssertive``, ...) and ``minGap``, and for an actor held to its lane (a run
+sets lane-change mode 0) ``lcStrategic="-1"``, ``lcCooperative="0"``, ``lcSpeedGain="0"`` and
+``lcKeepRight="0"``: no change of its own. Beside it, copies of the network and the vehicle types
+and a ``.sumocfg`` naming them with relative paths (the folder can be moved). SUMO's own models
+drive every vehicle there, the ego included (as in ``reactive`` mode). What plain SUMO cannot do
+from these files is left out and said so, in the ``.sumocfg`` (an XML comment) and in a
+``README.md`` beside it (:func:`left_out`): the scripted manoeuvres (triggers on the live traffic,
+such as a gap to the ego, are coop-sim's), the ego's planner, the driver, the background inflow.
+For a whole run as it happened, use ``coop-sim run --sumo-output fcd,lanechange``.
 """
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from coop_sim import atomic
 from coop_sim.scenario import loader
-from coop_sim.scenario.model import TRIGGER_THRESHOLDS, Scenario
+from coop_sim.scenario.model import TRIGGER_THRESHOLDS, ActorSpec, Scenario
 from coop_sim.scenario.networks import VTYPES_FILE
 from coop_sim.sim.traffic import spawn
 
@@ -44,11 +50,14 @@ def export_sumocfg(name_or_path: str, out: Path, *, seed: int | None = None, ove
         f"     them; what a coop-sim run adds is left out: see {sc.name}.sumocfg and README.md -->",
         "<routes>",
     ]
+    types = base_types()
+    actors = {a.actor_id: a for a in sc.actors}
     for v in vehicles:
-        attrs = " ".join(f"{k}={quoteattr(str(v[k]))}" for k in ("id", "type", "departLane", "departPos", "departSpeed"))
-        lines.append(f'    <vehicle {attrs} depart="0.00">')
+        own = vehicle_type(types[v["type"]], v, actors.get(v["id"]))
+        lines.append("    <vType " + " ".join(f"{k}={quoteattr(val)}" for k, val in own.items()) + "/>")
+        attrs = " ".join(f"{k}={quoteattr(str(v[k]))}" for k in ("id", "departLane", "departPos", "departSpeed"))
+        lines.append(f'    <vehicle {attrs} type={quoteattr(own["id"])} depart="0.00">')
         lines.append(f"        <route edges={quoteattr(' '.join(v['edges']))}/>")
-        lines.append(f'        <param key="coop_sim.desired_speed_mps" value={quoteattr(v["maxSpeed"])}/>')
         lines.append("    </vehicle>")
     lines.append("</routes>")
     atomic.write_text(routes, "\n".join(lines) + "\n")
@@ -94,6 +103,29 @@ def export_sumocfg(name_or_path: str, out: Path, *, seed: int | None = None, ove
     return cfg
 
 
+#: An actor held to its lane (a run's lane-change mode 0) in LC2013's terms: no strategic change
+#: (-1 turns them off), and neither cooperative, speed-gain nor keep-right changes (0).
+HELD = {"lcStrategic": "-1", "lcCooperative": "0", "lcSpeedGain": "0", "lcKeepRight": "0"}
+
+
+def base_types() -> dict[str, dict[str, str]]:
+    """The vehicle types of ``sumo_nets/vtypes.add.xml``: id -> attributes."""
+    return {t.attrib["id"]: dict(t.attrib) for t in ET.parse(VTYPES_FILE).getroot().iter("vType")}
+
+
+def vehicle_type(base: dict[str, str], v: dict[str, Any], actor: ActorSpec | None) -> dict[str, str]:
+    """A vehicle's own ``<vType>``: its type's attributes and what the run sets for it (its desired
+    speed, the actor's lane-change model and ``minGap``, held to its lane)."""
+    own = {**base, "id": f"{base['id']}@{v['id']}", "maxSpeed": str(v["maxSpeed"])}
+    if actor is not None:
+        own.update({k: f"{value:g}" for k, value in actor.lane_change_model})
+        if actor.min_gap_m is not None:
+            own["minGap"] = f"{actor.min_gap_m:g}"
+    if v["lane_change_mode"] == 0:
+        own.update(HELD)
+    return own
+
+
 def left_out(sc: Scenario) -> list[str]:
     """What a coop-sim run of ``sc`` has that the exported files leave out, one line each."""
     lines = ["the ego's prediction, planner and behaviour selection (automated and cooperative modes)"]
@@ -104,19 +136,10 @@ def left_out(sc: Scenario) -> list[str]:
         if t.not_before_s > 0:
             when += f", not before {t.not_before_s:g} s"
         speed = f", then desired speed {m.desired_speed_mps:g} m/s" if m.desired_speed_mps is not None else ""
+        if m.lane_change_model:
+            speed += ", lane-change model " + ", ".join(f"{k} {v:g}" for k, v in m.lane_change_model)
         how = f", forced: {m.forced}" if m.forced is not None else ", its lane-change model deciding when"
         lines.append(f"manoeuvre {m.index}: {m.actor_id} {m.action.replace('_', ' ')} {when}{speed}{how} (a trigger on the live traffic)")
-    for a in sc.actors:
-        if a.lane_change_model or a.min_gap_m is not None:
-            params = ", ".join(
-                [f"{k} {v:g}" for k, v in a.lane_change_model] + ([f"minGap {a.min_gap_m:g}"] if a.min_gap_m is not None else [])
-            )
-            lines.append(f"{a.actor_id}'s lane-change model parameters ({params})")
-    held = [a.actor_id for a in sc.actors if not a.lane_changes]
-    if held:
-        lines.append(
-            f"{', '.join(held)} kept from lane changes of their own (coop-sim sets their lane-change mode 0): here SUMO's model may move them"
-        )
     if sc.driver is not None or sc.injections:
         lines.append("the driver's gaze and button presses, and the injected predictions (cooperative mode)")
     if sc.background is not None and sc.background.inflow_veh_per_h > 0:

@@ -128,7 +128,7 @@ def test_the_exported_sumocfg_runs_in_sumo(tmp_path: Path) -> None:
         assert (
             "Left out" in text and "manoeuvre 0: sports_car change left at 5 s, then desired speed 36 m/s, its lane-change model" in text
         ), text
-        assert "sports_car's lane-change model parameters (lcAssertive 5)" in text
+        assert "lane-change model parameters" not in text and "kept from lane changes" not in text, "exported now, not left out"
         assert "planner" in text and "driver's gaze" in text
     sumo = Path(sys.executable).parent / "sumo"
     sim = subprocess.run(
@@ -141,6 +141,59 @@ def test_the_exported_sumocfg_runs_in_sumo(tmp_path: Path) -> None:
     assert {"ego", "truck", "sports_car"} <= ids
     first = {v.id: float(v.x) for v in sumolib.xml.parse(str(tmp_path / "fcd.xml"), "vehicle") if v.id in ("ego", "truck")}
     assert first, "vehicles placed where the scenario puts them"
+
+
+def test_plain_sumo_runs_the_exported_vehicles_with_their_desired_speeds_and_lane_change_models(tmp_path: Path) -> None:
+    """The exported s2 in plain ``sumo -c`` (the sumo wheel's binary): SUMO's own saved state holds
+    each vehicle's desired speed as ``maxSpeed``, the sports car's ``lcAssertive`` and the held
+    truck's lane-change parameters; no vehicle goes over its desired speed (the ego reached 40 m/s
+    of 30 when the speed was only a <param>), the truck stays in its lane, and up to the scripted
+    manoeuvre (5 s, which plain SUMO cannot do) every speed is the co-simulated reactive run's
+    within 1 m/s."""
+    from coop_sim.apps.export import export_sumocfg
+
+    sc = loader.load("s2_sports_car")
+    cfg = export_sumocfg("s2_sports_car", tmp_path / "cfg")
+    reactive = run_mode(sc, "reactive")
+    sumo = Path(sys.executable).parent / "sumo"
+    fcd, lanechange, state = tmp_path / "fcd.xml", tmp_path / "lanechange.xml", tmp_path / "state.xml"
+    sim = subprocess.run(
+        [str(sumo), "-c", str(cfg), "--fcd-output", str(fcd), "--lanechange-output", str(lanechange),
+         "--save-state.times", "1", "--save-state.files", str(state), "--no-step-log"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert sim.returncode == 0, sim.stderr
+    import sumolib
+
+    vtypes = {t.id: t for t in sumolib.xml.parse(str(state), "vType")}
+    of = {v.id: vtypes[v.type] for v in sumolib.xml.parse(str(state), "vehicle")}
+    desired = {"ego": sc.ego.desired_speed_mps, **{a.actor_id: a.desired_speed_mps for a in sc.actors}}
+    assert set(of) == set(desired), of
+    assert {vid: float(t.maxSpeed) for vid, t in of.items()} == desired, "each vehicle's desired speed, as SUMO loaded it"
+    assert (
+        float(of["sports_car"].lcAssertive)
+        == dict(next(a for a in sc.actors if a.actor_id == "sports_car").lane_change_model)["lcAssertive"]
+    )
+    assert (of["truck"].lcStrategic, of["truck"].lcSpeedGain) == ("-1", "0") and of["ego"].lcStrategic is None
+
+    plain: dict[tuple[str, float], float] = {}
+    for ts in sumolib.xml.parse(str(fcd), "timestep"):
+        for v in ts.vehicle or []:
+            plain[(v.id, round(float(ts.time), 1))] = float(v.speed)
+    for (vid, _), speed in plain.items():
+        assert speed <= desired[vid] + 0.01, (vid, speed, desired[vid])
+    changes = [c.id for c in sumolib.xml.parse(str(lanechange), "change")]
+    assert "truck" not in changes, changes
+
+    cosim = {("ego", round(t, 1)): v for t, v in zip(reactive.recorder.ego["t_s"], reactive.recorder.ego["speed_mps"], strict=True)}
+    vehicles = reactive.recorder.vehicles
+    cosim.update({(vid, round(t, 1)): v for vid, t, v in zip(vehicles["vehicle_id"], vehicles["t_s"], vehicles["speed_mps"], strict=True)})
+    manoeuvre_s = sc.manoeuvres[0].trigger.threshold
+    compared = [(key, plain[key], cosim[key]) for key in plain if key in cosim and key[1] < manoeuvre_s]
+    assert len(compared) >= 3 * 40, f"speeds compared: {len(compared)}"
+    worst = max(compared, key=lambda c: abs(c[1] - c[2]))
+    print(f"\nplain SUMO against the reactive run up to {manoeuvre_s:g} s: {len(compared)} speeds, largest difference {worst}")
+    assert abs(worst[1] - worst[2]) <= 1.0, worst
 
 
 @pytest.mark.parametrize("name", sorted(networks.NETWORKS))
