@@ -2,7 +2,11 @@
 :mod:`coop_sim.evaluation.report_stats` computed and writes it as SVG and PNG, with a CSV of the
 numbers it draws beside them (each file to a temporary name, renamed). One colour per mode in
 every figure; the colours keep a contrast of at least 4.5 against white (WCAG AA), where the
-report also writes the mode names in them."""
+report also writes the mode names in them.
+
+For a paper: the SVG keeps its text as text (``svg.fonttype = "none"``: labels stay editable and
+searchable, in the reader's font), every legend stands beside the axes, never over the data, and a
+mode without runs in a scenario gets no empty slot."""
 
 from __future__ import annotations
 
@@ -27,6 +31,8 @@ from coop_sim.evaluation.tables import PairedDifference, quartiles
 COLOURS = {"reactive": "#666666", "automated": "#1f77b4", "cooperative": "#d62728"}
 #: The aligned time series: this window around the actor's cut_in_start (s).
 WINDOW_S = (-6.0, 10.0)
+#: Legends beside the axes (upper left corner just right of them), clear of every data point.
+BESIDE: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0}
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,7 +61,8 @@ def _save(fig: Any, path: Path, rows: list[dict[str, Any]]) -> Figure:
     file), and ``rows``, the numbers drawn, as the CSV beside them."""
     svg, table = path.with_suffix(".svg"), path.with_suffix(".csv")
     _replace(path, lambda tmp: fig.savefig(tmp, format="png", dpi=90, bbox_inches="tight"))
-    _replace(svg, lambda tmp: fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None}))
+    with plt.rc_context({"svg.fonttype": "none"}):  # text as <text> elements, not glyph paths: an editor can change a label
+        _replace(svg, lambda tmp: fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None}))
     plt.close(fig)
     _write_csv(table, rows)
     return Figure(svg.name, path.name, table.name)
@@ -106,7 +113,7 @@ def plot_aligned(scenario: str, by_mode: dict[str, list[AlignedRun]], aligned_al
     handles += [Line2D([], [], marker=mk, color="white", mec="black", mfc="grey", ls="none", label=lab) for lab, mk in MARKS.values()]
     if aligned_all:
         handles.append(Line2D([], [], color="black", lw=0.8, ls="--", label="actor's cut_in_start"))
-    ax_a.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    ax_a.legend(handles=handles, fontsize=8, **BESIDE)
     ax_a.set_title(f"{scenario}: the ego around the cut-in, every seed")
     rows = [
         {"scenario": scenario, "mode": mode, "series": attr, "n": counts[mode], "t_rel_s": t, "median": m, "q1": lo, "q3": hi}
@@ -123,23 +130,23 @@ def plot_distributions(runs: dict[str, list[Any]], out: Path) -> Figure:
     fig, axes = plt.subplots(1, len(scenarios), figsize=(4 * len(scenarios), 3.8), squeeze=False)
     rows: list[dict[str, Any]] = []
     for ax, sc in zip(axes[0], scenarios, strict=True):
-        labels = list(MODES)
-        for j, mode in enumerate(MODES):
-            idx = [i for i in ok_rows(runs) if runs["scenario"][i] == sc and runs["mode"][i] == mode]
+        cells = {mode: [i for i in ok_rows(runs) if runs["scenario"][i] == sc and runs["mode"][i] == mode] for mode in MODES}
+        present = [mode for mode in MODES if cells[mode]]  # a mode without runs here gets no slot
+        labels = []
+        for j, mode in enumerate(present):
+            idx = cells[mode]
             v = [runs["peak_decel_mps2"][i] for i in idx]
-            if not v:
-                continue
             q1, med, q3, n = quartiles(v)
             ax.bar(j, q3 - q1, bottom=q1, width=0.6, color=COLOURS[mode], alpha=0.35)
             ax.plot([j - 0.3, j + 0.3], [med, med], color=COLOURS[mode], lw=2)
             ax.plot(np.full(len(v), j) + np.linspace(-0.12, 0.12, len(v)), v, "o", color=COLOURS[mode], ms=4)
-            labels[j] = f"{mode}\nn = {n}"
+            labels.append(f"{mode}\nn = {n}")
             rows += [
                 {"scenario": sc, "mode": mode, "seed": runs["seed"][i], "peak_decel_mps2": runs["peak_decel_mps2"][i],
                  "n": n, "q1": q1, "median": med, "q3": q3}
                 for i in idx
             ]  # fmt: skip
-        ax.set_xticks(range(len(MODES)), labels)
+        ax.set_xticks(range(len(present)), labels)
         ax.set_title(sc)
         ax.set_ylabel("peak deceleration (m/s^2)")
     return _save(fig, out, rows)
@@ -172,7 +179,7 @@ def plot_paired(diffs: dict[tuple[str, str], dict[str, PairedDifference]], out: 
     ax.legend(
         handles=[Line2D([], [], marker="s", color=COLOURS[a], mec="black", label=f"{a} - {b}: mean, 95 % CI ({method})") for a, b in diffs],
         fontsize=8,
-        loc="best",
+        **BESIDE,
     )
     ax.set_title("Paired by seed (negative: less braking)")
     return _save(fig, out, rows)
@@ -192,7 +199,7 @@ def plot_sweep(sweep: dict[str, list[Any]], out: Path) -> Figure:
     ax.set_xlabel("press time - cut_in_start (s)")
     ax.set_ylabel("peak deceleration saved (m/s^2)")
     ax.set_title("How early must the driver act?")
-    ax.legend()
+    ax.legend(**BESIDE)
     return _save(fig, out, rows)
 
 
@@ -221,5 +228,5 @@ def plot_sweep_axis(curves: list[SweepCurve], baselines: dict[tuple[str, str, st
     ax.set_xlabel(axis + (f" ({SWEEP_BINS} bins)" if curves[0].binned else ""))
     ax.set_ylabel("peak deceleration (m/s^2): median, IQR")
     ax.set_title(f"{curves[0].sweep}: peak braking against {axis}", fontsize=10)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, **BESIDE)
     return _save(fig, out, rows)
