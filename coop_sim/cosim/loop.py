@@ -12,13 +12,10 @@ returns typed values; none calls back into the loop. Every part is passed in (:f
 
 from __future__ import annotations
 
-import functools
 import math
-import subprocess
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from coop_sim import __version__
@@ -36,6 +33,7 @@ from coop_sim.prediction.foresight import Foresight, ForesightOutput
 from coop_sim.results import metrics
 from coop_sim.results.recording import RunRecorder
 from coop_sim.results.run_files import RunResult
+from coop_sim.revision import revision
 from coop_sim.scenario.model import Scenario
 from coop_sim.sim.backend import Backend
 from coop_sim.sim.traffic import BackgroundTraffic, check_inserted, spawn
@@ -43,20 +41,9 @@ from coop_sim.world.road import corridor_to_dict
 from coop_sim.world.types import EGO_ID, ControlRecord, WorldSnapshot
 
 
-@functools.cache  # a process's code does not change, and each ask is a git process (benchmarks/bench_startup.py)
-def _asked_git() -> str:
-    out = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5, check=True
-    )
-    return out.stdout.strip()
-
-
 def git_revision() -> str:
-    """The checkout's revision of the code this process runs ("unknown" is not kept: asked again)."""
-    try:
-        return _asked_git()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+    """The revision of the code this process runs (:func:`coop_sim.revision.revision`)."""
+    return revision()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

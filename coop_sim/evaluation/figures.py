@@ -23,10 +23,11 @@ import matplotlib.pyplot as plt
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from coop_sim import atomic
+from coop_sim import __version__, atomic
 from coop_sim.contracts.columns import MODES
 from coop_sim.evaluation.report_stats import MARKS, SWEEP_BINS, AlignedRun, SweepCurve, band, ok_rows
 from coop_sim.evaluation.tables import PairedDifference, quartiles
+from coop_sim.revision import revision
 
 COLOURS = {"reactive": "#666666", "automated": "#1f77b4", "cooperative": "#d62728"}
 #: The aligned time series: this window around the actor's cut_in_start (s).
@@ -56,13 +57,19 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         writer.writerows(rows)
 
 
+def made_by() -> str:
+    """What made a figure: coop-sim's version and revision, and matplotlib's (in its files' metadata)."""
+    return f"coop-sim {__version__} (revision {revision()}), matplotlib {matplotlib.__version__}"
+
+
 def _save(fig: Any, path: Path, rows: list[dict[str, Any]]) -> Figure:
-    """``fig`` as ``path`` (a .png) and the SVG beside it (no date inside: the same figure, the same
-    file), and ``rows``, the numbers drawn, as the CSV beside them."""
+    """``fig`` as ``path`` (a .png) and the SVG beside it (no date inside: the same figure from the
+    same code, the same file; what made it in their metadata), and ``rows``, the numbers drawn, as
+    the CSV beside them."""
     svg, table = path.with_suffix(".svg"), path.with_suffix(".csv")
-    _replace(path, lambda tmp: fig.savefig(tmp, format="png", dpi=90, bbox_inches="tight"))
+    _replace(path, lambda tmp: fig.savefig(tmp, format="png", dpi=90, bbox_inches="tight", metadata={"Software": made_by()}))
     with plt.rc_context({"svg.fonttype": "none"}):  # text as <text> elements, not glyph paths: an editor can change a label
-        _replace(svg, lambda tmp: fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None}))
+        _replace(svg, lambda tmp: fig.savefig(tmp, format="svg", bbox_inches="tight", metadata={"Date": None, "Creator": made_by()}))
     plt.close(fig)
     _write_csv(table, rows)
     return Figure(svg.name, path.name, table.name)

@@ -34,6 +34,7 @@ from coop_sim.evaluation.report_stats import (
 from coop_sim.evaluation.tables import BOOTSTRAP, BOOTSTRAP_SEED
 from coop_sim.results import html, parquet_io
 from coop_sim.results.run_files import BatchLayout, RunKey
+from coop_sim.revision import revision
 
 HMI_URL = "http://127.0.0.1:8080/"
 TEMPLATES = Path(__file__).parent / "templates"
@@ -143,9 +144,10 @@ def _distinct(runs: dict[str, list[Any]], column: str) -> str:
 
 
 def provenance(every_run: dict[str, list[Any]], command: str) -> dict[str, str]:
-    """What made the page (coop-sim's version, the date, the command) and what made the runs."""
+    """What made the page (coop-sim's version and revision, the date, the command) and what made the runs."""
     return {
         "version": __version__,
+        "revision": revision(),
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "command": command,
         "run_versions": _distinct(every_run, "coop_sim_version"),

@@ -91,15 +91,26 @@ def test_the_wheel_holds_only_the_packages_files(installed) -> None:
     tracked = set(subprocess.check_output(["git", "ls-files"], cwd=REPO, text=True).splitlines())
     three = {f"coop_sim/_data/services/hmi/node_modules/three/build/three.{m}.js" for m in ("module", "core")}
     assert three <= set(names), "the page's three.js ships"
+    built = {"coop_sim/_revision.txt"}  # the commit the wheel was built from (setup.py)
+    assert built <= set(names), "the wheel names its revision"
     foreign = []
     for name in names:
         parts = name.split("/")
         source = "/".join(parts[2:]) if parts[:2] == ["coop_sim", "_data"] else name
-        if name not in three and source not in tracked:
+        if name not in three | built and source not in tracked:
             foreign.append(name)
     assert not foreign, f"files in the wheel that are not the package's: {foreign}"
     assert not [n for n in names if n.startswith("coop_sim/_data/") and n.endswith(".py")], "the data folders ship data only"
     assert "coop_sim/_data/services/demo.py" not in names
+
+
+def test_the_installed_package_names_the_commit_it_was_built_from(installed, tmp_path) -> None:
+    """From another directory, where no git answers, the wheel's revision is the checkout's commit
+    (what runs record as ``git_revision`` and the report and its figures name): not "unknown"."""
+    head = subprocess.check_output(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, text=True).strip()
+    code = "from coop_sim.revision import built_revision, revision; print(built_revision(), revision())"
+    out = subprocess.check_output([installed / "bin" / "python", "-c", code], text=True, cwd=tmp_path, env=ENV).split()
+    assert out[0] == out[1] and out[0].removesuffix("+dirty") == head, out
 
 
 @pytest.mark.timeout(300)

@@ -18,7 +18,7 @@ from tests.helpers import parsed
 
 PACKAGE = Path(__file__).resolve().parents[2] / "coop_sim"
 
-#: The data flow, lowest layer first (the top-level modules ``paths``, ``atomic``, ``toml_text`` and ``__init__`` are layer 0).
+#: The data flow, lowest layer first (the top-level modules ``paths``, ``atomic``, ``toml_text``, ``revision`` and ``__init__`` are layer 0).
 LAYERS = (
     "contracts", "world", "transport", "perception", "prediction", "planning", "human", "scenario", "control", "sim",
     "results", "cosim", "hmi", "bridges", "evaluation", "study", "apps",
@@ -111,7 +111,9 @@ def graph() -> dict[str, set[str]]:
 
 def test_every_module_is_in_a_layer() -> None:
     stray = [
-        m for m in modules() if m.count(".") >= 1 and layer(m) == 0 and m not in ("coop_sim.paths", "coop_sim.atomic", "coop_sim.toml_text")
+        m
+        for m in modules()
+        if m.count(".") >= 1 and layer(m) == 0 and m not in ("coop_sim.paths", "coop_sim.atomic", "coop_sim.toml_text", "coop_sim.revision")
     ]
     assert not stray, f"modules outside the layers {LAYERS}: {stray}"
 

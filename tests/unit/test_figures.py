@@ -8,9 +8,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from PIL import Image
 
+import coop_sim
 from coop_sim.evaluation import figures
 from coop_sim.evaluation.tables import PairedDifference
+from coop_sim.revision import revision
 
 
 @pytest.fixture
@@ -49,6 +52,9 @@ def test_svg_text_is_text_and_a_mode_without_runs_has_no_slot(tmp_path, drawn) -
     assert "automated" in texts and "peak deceleration (m/s^2)" in texts, texts
     assert not re.search(r'<path id="[A-Za-z]+-[0-9a-f]+"', svg), "text drawn as glyph paths"
     assert drawn[0]["ticks"] == [["automated\nn = 3", "cooperative\nn = 3"]], drawn[0]["ticks"]
+    made = f"coop-sim {coop_sim.__version__} (revision {revision()})"
+    assert made in svg and revision() != "unknown", "the SVG names the code that made it"
+    assert made in Image.open(tmp_path / fig.png).info["Software"], "and so does the PNG"
 
 
 def test_the_paired_legend_stands_beside_the_axes(tmp_path, drawn) -> None:
