@@ -634,3 +634,18 @@ def test_a_page_opened_without_the_token_says_where_to_get_it(tmp_path, page) ->
         page.goto(url)  # the GUI too, by the cookie alone
         page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.wsConnected", timeout=20_000)
         assert json.load(urllib.request.urlopen(url + "api/status"))["sockets_refused"] == 0
+
+
+def test_a_live_page_without_the_service_says_why_it_is_not_linked(tmp_path, page) -> None:
+    """No service on the HMI's Zenoh port: after the HMI's 3 s the page's note names the endpoint
+    and the likeliest cause (the line of /api/status) instead of the bare waiting note."""
+    port = headless.free_port()
+    hmi, url = start_hmi("--session", "nobody", "--zenoh-port", str(port), log=tmp_path / "hmi.log")
+    with hmi:
+        page.goto(with_token(url))
+        page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.wsConnected", timeout=20_000)
+        page.wait_for_function(
+            "document.getElementById('message').textContent.includes('Not linked to the co-simulation service')", timeout=20_000
+        )
+        note = page.locator("#message").inner_text()
+        assert f"tls/127.0.0.1:{port}" in note and "nothing listens there" in note and "wrong port" in note, note
