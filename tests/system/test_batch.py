@@ -2,8 +2,9 @@
 summary; and batches that survive their workers (Ctrl-C, a crashed worker, a killed batch, a
 half-written run, one scenario by path and by name).
 
-The fault tests never race a signal against a run's end: they signal while runs of 600 s of
-simulation (many seconds of wall time) are in progress, and wait on conditions with deadlines.
+The fault tests never race a signal against a run's end: they signal while runs are held (each
+blocked reading its scenario, a named pipe the test writes nothing more to), and wait on conditions
+with deadlines.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import pyarrow.dataset as ds
@@ -38,7 +40,7 @@ def runs(out: Path) -> list[dict]:
 
 def long_scenario(tmp_path: Path, name: str = "long_s2") -> Path:
     """s2 with 600 s of simulation and an ego at 4 m/s (it stays on the 3 km road): a run takes
-    many seconds of wall time (about 7 s alone on a free core), so a signal sent as it starts finds it running."""
+    many seconds of wall time (about 3 s alone on a free core). A test whose signal must land mid-run holds it instead (HeldScenario)."""
     path = tmp_path / f"{name}.toml"
     text = (REPO / "scenarios" / "s2_sports_car.toml").read_text()
     ego = "[ego]\nlane = 1\ns_m = 300.0\nspeed_mps = 30.0\ndesired_speed_mps = 30.0\n"
@@ -47,6 +49,47 @@ def long_scenario(tmp_path: Path, name: str = "long_s2") -> Path:
     path.write_text(text.replace("duration_s = 30.0", "duration_s = 600.0"))
     assert "duration_s = 600.0" in path.read_text()
     return path
+
+
+class HeldScenario:
+    """s2 as a named pipe (FIFO): the batch reads it once as it plans, then each worker's run
+    blocks reading it, held until the test lets go (:meth:`close`). A signal sent while
+    a run is held lands before that run can end, however loaded the machine."""
+
+    def __init__(self, tmp_path: Path, name: str = "held_s2") -> None:
+        self.path = tmp_path / f"{name}.toml"
+        self.text = (REPO / "scenarios" / "s2_sports_car.toml").read_text().replace('name = "s2_sports_car"', f'name = "{name}"')
+        os.mkfifo(self.path)
+        self.writer: int | None = None
+        self.feeder = threading.Thread(target=self.path.write_text, args=(self.text,), daemon=True)
+        self.feeder.start()  # blocks until the batch opens the file to plan
+
+    def wait_held(self, pids: Callable[[], list[int]], count: int) -> None:
+        """Once the batch has planned (its first line printed): wait until ``count`` of ``pids()``
+        have the scenario open, each blocked reading it (a run started and held)."""
+        self.feeder.join(timeout=60)
+        assert not self.feeder.is_alive(), "the batch never read the scenario"
+
+        def open_writer() -> bool:  # opens once a reader waits (no data is ever written)
+            try:
+                self.writer = os.open(self.path, os.O_WRONLY | os.O_NONBLOCK)  # may be fd 0 under pytest
+            except OSError:
+                return False
+            return True
+
+        wait_until(open_writer, 120, "a worker reading the scenario")
+        wait_until(lambda: len([p for p in pids() if self._reading(p)]) >= count, 120, f"{count} runs held reading the scenario")
+
+    def _reading(self, pid: int) -> bool:
+        try:
+            return any(os.readlink(f"/proc/{pid}/fd/{fd}") == str(self.path) for fd in os.listdir(f"/proc/{pid}/fd"))
+        except OSError:
+            return False
+
+    def close(self) -> None:
+        if self.writer is not None:
+            os.close(self.writer)
+            self.writer = None
 
 
 def workers(pid: int) -> list[int]:
@@ -139,26 +182,26 @@ def test_bad_batch_arguments_are_one_line(tmp_path) -> None:
 
 
 def test_ctrl_c_stops_promptly_and_the_batch_resumes(tmp_path) -> None:
-    """Ctrl-C while the first runs are in progress: the batch exits with 130 at once (it does not
-    run the rest), leaves no half-written run, and the same command resumes."""
-    scenario = long_scenario(tmp_path)
+    """Ctrl-C while the first runs are in progress (held: they cannot end before it lands): the
+    batch exits with 130 without waiting for them (it does not run the rest), leaves no
+    half-written run, and the same command resumes."""
+    scenario = HeldScenario(tmp_path)
     out = tmp_path / "c"
-    args = ["--scenarios", str(scenario), "--modes", "automated", "--seeds", "4"]
-    proc = start(out, *args)
-    assert proc.stdout is not None
-    first = proc.stdout.readline()
-    assert "4 runs to do" in first, first
-    wait_until(lambda: len(workers(proc.pid)) >= 2, 60, "two worker processes")
-    pids = children(proc.pid)
-    t0 = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
-    _, err = proc.communicate(timeout=60)
-    stopped_s = time.monotonic() - t0
+    proc = start(out, "--scenarios", str(scenario.path), "--modes", "automated", "--seeds", "4")
+    try:
+        assert proc.stdout is not None
+        first = proc.stdout.readline()
+        assert "4 runs to do" in first, first
+        scenario.wait_held(lambda: workers(proc.pid), 2)
+        pids = children(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
+        _, err = proc.communicate(timeout=60)
+    finally:
+        scenario.close()
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err, err
-    assert stopped_s < 5, f"stopped after {stopped_s:.1f} s"
     wait_until(lambda: not any(alive(p) for p in pids), 10, "the workers to be gone")
-    assert not list((out / "summary").rglob("*.parquet")), "no run of 600 s could have finished"
+    assert not list((out / "summary").rglob("*.parquet")), "no run could have finished"
     for table in ("ego", "vehicles", "events"):
         assert not list((out / table).rglob("*.parquet")) if (out / table).exists() else True
     again = batch(out, "--scenarios", "s2_sports_car", "--modes", "automated", "--seeds", "1")
@@ -189,15 +232,18 @@ def test_a_crashed_worker_fails_its_run_and_a_fresh_worker_goes_on(tmp_path) -> 
 
 
 def test_killing_the_batch_kills_its_workers_and_a_half_written_run_is_redone(tmp_path) -> None:
-    scenario = long_scenario(tmp_path)
+    scenario = HeldScenario(tmp_path)
     out = tmp_path / "k"
-    proc = start(out, "--scenarios", str(scenario), "--modes", "automated", "--seeds", "2")
-    assert proc.stdout is not None
-    assert "2 runs to do" in proc.stdout.readline()
-    wait_until(lambda: len(workers(proc.pid)) >= 2, 60, "two workers")
-    pids = children(proc.pid)  # the workers and multiprocessing's resource tracker
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.communicate(timeout=30)
+    proc = start(out, "--scenarios", str(scenario.path), "--modes", "automated", "--seeds", "2")
+    try:
+        assert proc.stdout is not None
+        assert "2 runs to do" in proc.stdout.readline()
+        scenario.wait_held(lambda: workers(proc.pid), 2)
+        pids = children(proc.pid)  # the workers and multiprocessing's resource tracker
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=30)
+    finally:
+        scenario.close()
     wait_until(lambda: not any(alive(p) for p in pids), 10, "the workers to die with the batch")
     # what a kill between the renames leaves: a run's ego, vehicles and events files, no summary
     # (the summary is renamed last), and a hidden temporary file: not done, redone

@@ -21,7 +21,7 @@ import pytest
 
 from coop_sim.contracts.columns import TIMING_COLUMNS
 from tests.helpers import wait_until
-from tests.system.test_batch import long_scenario
+from tests.system.test_batch import HeldScenario, long_scenario
 
 ray = pytest.importorskip("ray")
 from ray.cluster_utils import Cluster  # noqa: E402
@@ -98,20 +98,33 @@ def _running_task_pids() -> list[int]:
     return out
 
 
-def _long_ray_batch(cluster, tmp_path: Path, out: Path, act: Callable[[subprocess.Popen, list[int]], None]) -> tuple[int, str, str]:
-    """A Ray batch of one long run (many seconds of wall time); ``act(batch, task pids)`` once a Ray
-    worker is running it; (exit code, stdout, stderr) when the batch has ended."""
-    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(long_scenario(tmp_path)), "--modes", "automated", "--engine", "ray",
+def _long_ray_batch(
+    cluster, tmp_path: Path, out: Path, act: Callable[[subprocess.Popen, list[int]], None], held: bool = False
+) -> tuple[int, str, str]:
+    """A Ray batch of one long run (many seconds of wall time; ``held``: one that cannot end, held
+    reading its scenario); ``act(batch, task pids)`` once a Ray worker is running it; (exit code,
+    stdout, stderr) when the batch has ended."""
+    scenario = HeldScenario(tmp_path, "long_s2") if held else None
+    path = scenario.path if scenario is not None else long_scenario(tmp_path)
+    cmd = [*CLI, "batch", "--out", str(out), "--scenarios", str(path), "--modes", "automated", "--engine", "ray",
            "--address", cluster.address]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
     try:
+        first = ""
+        if scenario is not None:
+            assert proc.stdout is not None
+            first = proc.stdout.readline()  # planned: the batch has read the scenario
+            assert "1 runs to do" in first, first
+            scenario.wait_held(_running_task_pids, 1)
         act(proc, wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run"))
         stdout, stderr = proc.communicate(timeout=300)
     finally:
+        if scenario is not None:
+            scenario.close()
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    return proc.returncode, stdout, stderr
+    return proc.returncode, first + stdout, stderr
 
 
 def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, tmp_path) -> None:
@@ -134,7 +147,7 @@ def test_sigterm_stops_a_ray_batch_as_ctrl_c_does(cluster, tmp_path) -> None:
     """ray.init puts in its own SIGTERM handler (an exit); the batch's is put back: SIGTERM cancels
     the tasks, keeps what finished, leaves no partial run and exits 130, as Ctrl-C does."""
     out = tmp_path / "terminated"
-    code, stdout, stderr = _long_ray_batch(cluster, tmp_path, out, lambda batch, pids: batch.send_signal(signal.SIGTERM))
+    code, stdout, stderr = _long_ray_batch(cluster, tmp_path, out, lambda batch, pids: batch.send_signal(signal.SIGTERM), held=True)
     assert code == 130, stdout + stderr
     assert "interrupted; 0 finished runs are kept" in stderr, stderr
     wait_until(lambda: not _running_task_pids(), timeout_s=60, what="the cancelled task's worker gone")
