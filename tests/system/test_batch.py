@@ -78,18 +78,39 @@ class HeldScenario:
             return True
 
         wait_until(open_writer, 120, "a worker reading the scenario")
-        wait_until(lambda: len([p for p in pids() if self._reading(p)]) >= count, 120, f"{count} runs held reading the scenario")
+        wait_until(lambda: len([p for p in pids() if self.reading(p)]) >= count, 120, f"{count} runs held reading the scenario")
 
-    def _reading(self, pid: int) -> bool:
+    def reading(self, pid: int) -> bool:
         try:
             return any(os.readlink(f"/proc/{pid}/fd/{fd}") == str(self.path) for fd in os.listdir(f"/proc/{pid}/fd"))
         except OSError:
             return False
 
+    def serve(self) -> None:
+        """Let go: the held runs read nothing more (end of file), and every later reader (the batch
+        recording a failed run's parameters reads the scenario again) gets the whole text, until
+        :meth:`close`."""
+        if self.writer is not None:
+            os.close(self.writer)
+            self.writer = None
+        self.serving = True
+
+        def feed() -> None:
+            while self.serving:
+                self.path.write_text(self.text)  # blocks until a reader opens the pipe
+
+        self.server = threading.Thread(target=feed, daemon=True)
+        self.server.start()
+
     def close(self) -> None:
         if self.writer is not None:
             os.close(self.writer)
             self.writer = None
+        if getattr(self, "serving", False):
+            self.serving = False
+            reader = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK)  # unblocks a feeder waiting for a reader
+            self.server.join(timeout=10)
+            os.close(reader)
 
 
 def workers(pid: int) -> list[int]:
@@ -209,19 +230,29 @@ def test_ctrl_c_stops_promptly_and_the_batch_resumes(tmp_path) -> None:
 
 
 def test_a_crashed_worker_fails_its_run_and_a_fresh_worker_goes_on(tmp_path) -> None:
-    """One worker, two runs: the worker is killed with SIGSEGV during the first (600 s of
-    simulation, it cannot have finished); that run is recorded as failed with the reason, a fresh
-    worker does the second."""
-    scenario = long_scenario(tmp_path, "crash_s2")
+    """One worker, two runs: the worker is killed with SIGSEGV during the first (held reading its
+    scenario: it has its job and cannot have finished); that run is recorded as failed with the
+    reason, a fresh worker does the second."""
+    scenario = HeldScenario(tmp_path, "crash_s2")
     quick = tmp_path / "quick_s2.toml"
     quick.write_text((REPO / "scenarios" / "s2_sports_car.toml").read_text().replace('name = "s2_sports_car"', 'name = "quick_s2"'))
     out = tmp_path / "s"
-    proc = start(out, "--scenarios", f"{scenario},{quick}", "--modes", "automated", "--seeds", "1", jobs="1")
-    assert proc.stdout is not None
-    assert "2 runs to do" in proc.stdout.readline()
-    worker = wait_until(lambda: workers(proc.pid), 60, "the worker process")[0]
-    os.kill(worker, signal.SIGSEGV)
-    stdout, err = proc.communicate(timeout=300)
+    proc = start(out, "--scenarios", f"{scenario.path},{quick}", "--modes", "automated", "--seeds", "1", jobs="1")
+    try:
+        assert proc.stdout is not None
+        assert "2 runs to do" in proc.stdout.readline()
+        # the worker is started before the batch plans: killed then, it would be replaced with no run
+        # blamed; held reading the scenario, it is running the first run
+        scenario.wait_held(lambda: workers(proc.pid), 1)
+        (worker,) = [p for p in workers(proc.pid) if scenario.reading(p)]
+        os.kill(worker, signal.SIGSEGV)
+        scenario.serve()
+        stdout, err = proc.communicate(timeout=300)
+    finally:
+        scenario.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 1, stdout + err
     rows = {r["scenario"]: r for r in runs(out)}
     assert rows["crash_s2"]["status"] == "failed"
