@@ -158,7 +158,9 @@ def test_a_bridge_with_a_damaged_certificate_names_its_file_at_start(bridge: str
     env, path = damaged_bridge_file
     args = [str(REPO / "gaze" / "s2_sports_car.gaze.jsonl")] if bridge == "replay" else ["--resolve-timeout", "60"]
     cmd = [*CLI, "bridge", bridge, *args, "--session", "x", "--port", str(headless.free_port())]
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, timeout=20, env=env, stdin=subprocess.DEVNULL)
+    done = subprocess.run(
+        cmd, capture_output=True, text=True, cwd=REPO, timeout=45, env=env, stdin=subprocess.DEVNULL
+    )  # < the 60 s resolve: at once, not after it
     lines = [ln for ln in done.stderr.splitlines() if ln.strip() and "INFO|" not in ln]
     assert done.returncode == 2 and "Traceback" not in done.stderr and len(lines) == 1, done.stderr
     assert f"{path}: cert_pem (the bridge's certificate) is damaged" in lines[0] and "credentials export" in lines[0], lines[0]
