@@ -34,7 +34,7 @@ import numpy as np
 
 from coop_sim.contracts.columns import Mode
 from coop_sim.study.model import Condition, Study
-from coop_sim.study.questionnaires import Questionnaire
+from coop_sim.study.questionnaires import Answer, Questionnaire
 
 #: How far towards a scale's ends the latent's extremes (z = +-1) answer: room for the item noise at both ends.
 SPAN = 0.8
@@ -69,17 +69,34 @@ def construct_latent(study: Study, participant: int, drive: int, construct: str,
 
 
 def answers(study: Study, q: Questionnaire, participant: int, drive: int, z: float) -> list[dict[str, Any]]:
-    """One row per item of ``q``: the position the model answers with at construct latent ``z``
-    (positive: the better pole), and its score."""
+    """One row per item of ``q``: what the model answers at construct latent ``z`` (positive: the
+    better pole). A rating item: the position nearest the target score; a slider: the target on its
+    0-100 line; the unscored types a fixed answer (a number item its range's middle, a choice its
+    first option, free text empty): the model has nothing to say about them."""
     rng = np.random.default_rng([study.seed, participant, drive, zlib.crc32(q.name.encode())])
-    lo, hi = min(q.values), max(q.values)
-    mid, half = (lo + hi) / 2, (hi - lo) / 2
     out = []
     for item in q.items:
-        target = mid + q.sign * SPAN * half * (z + float(rng.normal(0.0, study.responses.item_sd)))
-        position = q.position_for(item.number, target)
-        out.append({"questionnaire": q.name, "item": item.number, "position": position, "score": q.item_score(item.number, position)})
+        noisy = z + float(rng.normal(0.0, study.responses.item_sd))
+        if item.kind == "scale":
+            lo, hi = min(q.values), max(q.values)
+            target = (lo + hi) / 2 + q.sign * SPAN * (hi - lo) / 2 * noisy
+            a = q.check(item.number, q.position_for(item.number, target))
+        elif item.kind == "slider":
+            target = 50.0 + q.sign * SPAN * 50.0 * noisy
+            a = q.check(item.number, round(float(np.clip(100.0 - target if item.number in q.reverse else target, 0.0, 100.0)), 1))
+        elif item.kind == "number":
+            mid = (item.lo + item.hi) / 2
+            a = q.check(item.number, int(mid) if item.integer else mid)
+        else:
+            a = q.check(item.number, 1 if item.kind == "choice" else "")
+        out.append(answer_row(q.name, a))
     return out
+
+
+def answer_row(questionnaire: str, a: Answer) -> dict[str, Any]:
+    """An answer as a row of the ``responses`` table (without its drive's columns)."""
+    return {"questionnaire": questionnaire, "item": a.item, "kind": a.kind, "position": a.position, "value": a.value, "text": a.text,
+            "score": a.score}  # fmt: skip
 
 
 def drive_answers(

@@ -112,7 +112,7 @@ def test_unknown_scenario_questionnaire_and_variants_are_refused(tmp_path: Path)
 def test_shipped_questionnaires_have_their_sources_items_and_scales() -> None:
     q = {p.stem: questionnaires.load(p) for p in QDIR.glob("*.toml")}
     assert {k: len(v.items) for k, v in q.items()} == {"van_der_laan": 9, "jian_trust": 12, "ueq_s": 8, "felt_in_control": 1, "comfort": 1,
-                                                        "nasa_tlx": 6, "ssq": 16}  # fmt: skip
+                                                        "nasa_tlx": 6, "ssq": 16, "demographics": 6}  # fmt: skip
     assert {k for k, v in q.items() if v.polarity == "negative"} == {"nasa_tlx", "ssq"}, "higher workload and sickness are worse"
     assert q["van_der_laan"].reverse == {3, 6, 8} and q["jian_trust"].reverse == {1, 2, 3, 4, 5}
     assert (min(q["ueq_s"].values), max(q["ueq_s"].values)) == (-3, 3) and (q["jian_trust"].points, q["van_der_laan"].points) == (7, 5)
