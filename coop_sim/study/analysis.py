@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -31,6 +31,7 @@ from coop_sim.contracts.events import EventKind
 from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean
 from coop_sim.study import dataset
 from coop_sim.study.model import Study
+from coop_sim.study.questionnaires import SCORED_TYPES
 from coop_sim.study.statistics import PairedTest, contrasts, holm, paired_test
 
 #: Objective measures: summary column (or a derived one), label, unit.
@@ -111,6 +112,11 @@ class Data:
     speeds: dict[Key, dict[int, float]]
     """The ego's speed per step of each drive (the hypothesis' "trajectory barely changed")."""
     synthetic: bool
+    left_out: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """The participants whose data are kept but not analysed (declined, withdrawn, excluded, or
+    stopped where the study says so): their ``participants`` rows."""
+    stages: dict[str, dict[str, list[dict[str, Any]]]] = field(default_factory=dict)
+    """participant -> stage (``before``, ``after``) -> the answers of the session's own stages."""
 
 
 def _by_key(rows: Iterable[dict[str, Any]]) -> dict[Key, list[dict[str, Any]]]:
@@ -121,22 +127,33 @@ def _by_key(rows: Iterable[dict[str, Any]]) -> dict[Key, list[dict[str, Any]]]:
 
 
 def load(layout: dataset.StudyLayout, study: Study) -> Data:
+    """The dataset's finished drives (practice left out) of the participants it analyses: one whose
+    ``analysed`` is false (withdrawn, excluded, declined; their files stay) is left out."""
+    everyone = {str(r["participant"]): r for r in dataset.rows(dataset.read(layout, "participants"))}
+    left_out = {p: r for p, r in everyone.items() if r.get("analysed") is False}
+    people = {p: r for p, r in everyone.items() if p not in left_out}
     drives = {
         k: v[0]
         for k, v in _by_key(dataset.rows(dataset.read(layout, "drives"))).items()
-        if v[0]["status"] == "done" and not v[0]["practice"]
+        if v[0]["status"] == "done" and not v[0]["practice"] and k[0] in people
     }
     summaries = {k: v[0] for k, v in _by_key(dataset.rows(dataset.read(layout, "summary"))).items() if k in drives}
     cols = ["participant", "drive", "t_s", "kind", "vehicle_id", "reason"]
     events = {k: v for k, v in _by_key(dataset.rows(dataset.read(layout, "events", cols))).items() if k in drives}
     responses = {k: v for k, v in _by_key(dataset.rows(dataset.read(layout, "responses"))).items() if k in drives}
-    people = {str(r["participant"]): r for r in dataset.rows(dataset.read(layout, "participants"))}
+    stages: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for r in dataset.rows(dataset.read(layout, "stage_responses")):
+        if str(r["participant"]) in people:
+            stages[str(r["participant"])][str(r["stage"])].append(r)
     synthetic = any(r.get("synthetic") for r in people.values()) or any(r.get("synthetic") for rs in responses.values() for r in rs)
     ego = dataset.read(layout, "ego", ["participant", "drive", "step", "speed_mps"])
     speeds: dict[Key, dict[int, float]] = defaultdict(dict)
     for p, d, step, v in zip(ego.get("participant", []), ego.get("drive", []), ego.get("step", []), ego.get("speed_mps", []), strict=True):
-        speeds[(str(p), int(d))][int(step)] = float(v)
-    return Data(study, drives, summaries, events, responses, people, dict(speeds), synthetic)
+        if (str(p), int(d)) in drives:
+            speeds[(str(p), int(d))][int(step)] = float(v)
+    return Data(
+        study, drives, summaries, events, responses, people, dict(speeds), synthetic, left_out, {p: dict(v) for p, v in stages.items()}
+    )
 
 
 def lead_times(events: list[dict[str, Any]]) -> list[float | None]:
@@ -159,7 +176,11 @@ def drive_value(data: Data, key: Key, measure: str) -> float | None:
 
 
 def subscale_value(data: Data, key: Key, questionnaire: str, subscale: str) -> float | None:
-    answers = {int(r["item"]): int(r["position"]) for r in data.responses.get(key, []) if r["questionnaire"] == questionnaire}
+    answers = {
+        int(r["item"]): int(r["position"]) if r.get("value") is None else float(r["value"])
+        for r in data.responses.get(key, [])
+        if r["questionnaire"] == questionnaire and r.get("kind", "scale") in SCORED_TYPES
+    }
     if not answers:
         return None
     return data.study.questionnaire(questionnaire).scores(answers)[subscale]

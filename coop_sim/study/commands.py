@@ -31,6 +31,17 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(
         f"conditions: {', '.join(c.label for c in study.conditions)}; order {study.order}" + (f" ({groups} order groups)" if groups else "")
     )
+    plan = study.session
+    stages = [
+        f"consent ({plan.consent_file})" if plan.consent else "no consent stage",
+        f"before the first drive: {', '.join(plan.before)}" if plan.before else "",
+        "the drives" + (f" (after each: {', '.join(study.after_drive)})" if study.after_drive else ""),
+        f"after the last drive: {', '.join(plan.after)}" if plan.after else "",
+    ]
+    print("session: " + " -> ".join(x for x in stages if x))
+    for rule in plan.stop_rules:
+        print(f"stop rule: the session stops when {rule.questionnaire} {rule.score} is above {rule.above:g}")
+    print(f"data of a withdrawn participant: {plan.withdrawn}; of a stopped session: {plan.stopped}")
     for k in range(1, args.participants + 1):
         drives = design.schedule(study, k)
         group, _ = design.condition_order(study, k)

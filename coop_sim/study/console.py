@@ -1,9 +1,11 @@
 """The experimenter console and the participant's questionnaire page (``coop-sim study console``).
 
 A small aiohttp app on loopback: ``/`` is the experimenter's console (participant code, the order,
-start / pause / abort / repeat a drive, close the session for the next participant, progress, the drive's injection feedback: live from the
-service's LSL markers with ``--lsl``, else when the drive ends; timestamped notes), ``/participant`` the participant's page on the GUI screen (the instructions before a
-block, the questionnaires after a drive; mouse, keys or a gamepad). Both pages are static files
+start / pause / abort / repeat a drive, end the session early with a reason: stopped for motion
+sickness, withdrawn, excluded; close the session for the next participant, progress, the drive's injection feedback: live from the
+service's LSL markers with ``--lsl``, else when the drive ends; timestamped notes), ``/participant`` the participant's page on the GUI screen (the consent text,
+the questionnaires before the first drive, the instructions before a block, the questionnaires
+after a drive and after the last; mouse, keys or a gamepad). Both pages are static files
 (``study/templates/console.html``, ``participant.html``) that speak the JSON API below. The
 session's state is :mod:`coop_sim.study.session` (on disk at every change), a drive's process is
 :mod:`coop_sim.study.live`. Requests must name a loopback host; a POST from another site's page
@@ -23,12 +25,11 @@ from aiohttp import web
 
 from coop_sim.contracts.errors import CoopSimError
 from coop_sim.results import parquet_io
-from coop_sim.study import dataset, live
-from coop_sim.study.model import Study
+from coop_sim.study import dataset, live, participant_page
+from coop_sim.study.model import STAGES, Study
 from coop_sim.study.session import Session, open_session
 
 PAGES = Path(__file__).parent / "templates"
-LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
 FEEDBACK_KINDS = ("button", "selection", "selection_rejected", "injection", "injection_rejected", "injection_released")
 
 
@@ -42,7 +43,9 @@ class Console:
                 "use --runner live, or pilot the layers factor with coop-sim study simulate"
             )
         self.study, self.layout, self.runner = study, dataset.StudyLayout(out.resolve()), runner
-        dataset.keep_protocol(self.layout, study.file, study.file_sha256, [q.file for q in study.questionnaires])
+        dataset.keep_protocol(
+            self.layout, study.file, study.file_sha256, [q.file for q in study.questionnaires], study.session.consent_file
+        )
         self.session: Session | None = None
         self.drive: live.DriveProcess | None = None
         self.aborted = False
@@ -66,7 +69,7 @@ class Console:
         if self.drive is not None:
             raise CoopSimError(f"drive {self.drive.drive.number} is running; abort it or let it end before closing the session")
         s = self.session
-        if s is not None:
+        if s is not None and not s.ended:
             due = [d.number for d in s.drives if s.states[d.number].status == "done" and s.pending_questionnaires(d.number)]
             if due:
                 raise CoopSimError(
@@ -103,6 +106,14 @@ class Console:
         }  # fmt: skip
         self.drive = live.DriveProcess(self.runner, d, live.attempt_dir(self.layout.root, s.code, number, attempt), info)
 
+    def finish(self, status: str, reason: str) -> None:
+        """End the participant's session early (a running drive is aborted first, to be repeated if
+        the session is ever resumed: it is not)."""
+        s = self.need_session()
+        if self.drive is not None:
+            self.abort()
+        s.finish(status, reason)
+
     def abort(self) -> None:
         if self.drive is None:
             raise CoopSimError("no drive is running")
@@ -136,6 +147,10 @@ class Console:
         else:
             s.end(number, "failed", proc.error_text())
 
+    def participant_view(self) -> dict[str, Any]:
+        """What the participant's page shows now (:func:`coop_sim.study.participant_page.view`)."""
+        return participant_page.view(self.study, self.session, self.drive is not None)
+
     def state(self) -> dict[str, Any]:
         s = self.session
         base: dict[str, Any] = {"study": self.study.name, "title": self.study.title, "participant": None}
@@ -149,6 +164,10 @@ class Console:
             "running": None if self.drive is None else self.drive.drive.number, "paused": bool(self.drive and self.drive.paused),
             "next": None if nxt is None else nxt.number, "progress": {"done": done, "total": len(rows)},
             "notes": s.notes, "feedback": self.feedback, "break": s.current_break(),
+            "consent": None if not self.study.session.consent else (s.consent or {}).get("answer", "not answered yet"),
+            "outcome": s.outcome, "analysed": s.analysed,
+            "stages": {k: {"questionnaires": list(self.study.session.before if k == "before" else self.study.session.after),
+                           "answered": list(s.stage_answered[k])} for k in STAGES},
         }  # fmt: skip
 
     @staticmethod
@@ -159,42 +178,17 @@ class Console:
             "questionnaires": list(d.questionnaires), "status": st.status, "attempts": st.attempts, "error": st.error, "answered": st.answered,
         }  # fmt: skip
 
-    def participant_view(self) -> dict[str, Any]:
-        """What the participant's page shows now: a questionnaire due, else the next drive's instructions."""
-        s = self.session
-        if s is None:
-            return {"kind": "wait", "text": self.study.instruction("welcome")}
-        for d in s.drives:
-            if s.states[d.number].status == "done" and s.pending_questionnaires(d.number):
-                q = self.study.questionnaire(s.pending_questionnaires(d.number)[0])
-                items = [{"number": i.number, "text": i.text, "left": i.left, "right": i.right} for i in q.items]
-                return {"kind": "questionnaire", "participant": s.code, "drive": d.number, "name": q.name, "title": q.title,
-                        "instructions": q.instructions, "points": q.points, "anchors": list(q.anchors), "items": items}  # fmt: skip
-        if self.drive is not None:
-            return {"kind": "driving", "text": ""}
-        b = s.current_break()
-        if b is not None:
-            return {"kind": "break", "participant": s.code, "drive": b["after_drive"], "remaining_s": round(b["remaining_s"], 1),
-                    "planned_s": b["planned_s"], "text": "A break. Please rest; the next drive starts when it is over."}  # fmt: skip
-        nxt = s.next_drive()
-        if nxt is None:
-            return {"kind": "end", "text": self.study.instruction("end")}
-        key = "practice" if nxt.practice else nxt.condition.mode
-        first = nxt.practice or nxt.number == 1 or s.drive(nxt.number - 1).block != nxt.block
-        return {
-            "kind": "wait",
-            "text": self.study.instruction(key) if first else "",
-            "welcome": self.study.instruction("welcome") if nxt.number == s.drives[0].number else "",
-        }
+
+LOOPBACK = ("127.0.0.1", "localhost", "[::1]")
 
 
-def _guard(request: web.Request) -> None:
+def guard(request: web.Request) -> None:
     host = (request.host or "").rsplit(":", 1)[0]
     if host not in LOOPBACK:
-        raise _refuse(f"host {request.host!r}: the console answers on loopback only", web.HTTPForbidden)
+        raise refuse(f"host {request.host!r}: the console answers on loopback only", web.HTTPForbidden)
     origin = request.headers.get("Origin")
     if request.method == "POST" and origin is not None and origin != f"{request.scheme}://{request.host}":
-        raise _refuse("a request from another site's page", web.HTTPForbidden)
+        raise refuse("a request from another site's page", web.HTTPForbidden)
 
 
 #: What a request body may be: at most this many bytes, objects and lists nested at most this deep
@@ -204,7 +198,7 @@ MAX_DEPTH = 4
 ITEM_KEY = re.compile(r"[0-9]{1,4}")
 
 
-def _refuse(text: str, status: type[web.HTTPClientError] = web.HTTPBadRequest) -> web.HTTPClientError:
+def refuse(text: str, status: type[web.HTTPClientError] = web.HTTPBadRequest) -> web.HTTPClientError:
     """A refusal the pages show: ``{"error": text}``."""
     return status(text=json.dumps({"error": text}), content_type="application/json")
 
@@ -224,7 +218,7 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a JSON number")
 
 
-async def _json(request: web.Request) -> dict[str, Any]:
+async def body_of(request: web.Request) -> dict[str, Any]:
     """The request's JSON object (an empty body is ``{}``), within the size and depth above."""
     try:
         raw = await request.read()
@@ -238,57 +232,87 @@ async def _json(request: web.Request) -> dict[str, Any]:
     try:
         body = json.loads(raw.decode("utf-8"), parse_constant=_no_constant)
     except RecursionError:
-        raise _refuse(f"a JSON body nested more than {MAX_DEPTH} deep") from None
+        raise refuse(f"a JSON body nested more than {MAX_DEPTH} deep") from None
     except ValueError:  # not JSON, not UTF-8, NaN or Infinity, an integer of thousands of digits
-        raise _refuse("expected a JSON object (UTF-8)") from None
+        raise refuse("expected a JSON object (UTF-8)") from None
     if not isinstance(body, dict):
-        raise _refuse("expected a JSON object")
+        raise refuse("expected a JSON object")
     if _depth(body) > MAX_DEPTH:
-        raise _refuse(f"a JSON body nested more than {MAX_DEPTH} deep")
+        raise refuse(f"a JSON body nested more than {MAX_DEPTH} deep")
     return body
 
 
-def _given(body: dict[str, Any], key: str) -> Any:
+def given_field(body: dict[str, Any], key: str) -> Any:
     if key not in body:
-        raise _refuse(f"{key!r} missing")
+        raise refuse(f"{key!r} missing")
     return body[key]
 
 
-def _int(body: dict[str, Any], key: str) -> int:
+def whole(body: dict[str, Any], key: str) -> int:
     """A whole number as JSON has it (``1``; not ``1.5``, ``1.0``, ``true`` or ``"1"``)."""
-    value = _given(body, key)
+    value = given_field(body, key)
     if not isinstance(value, int) or isinstance(value, bool):
-        raise _refuse(f"{key}: expected a whole number, got {json.dumps(value)[:40]}")
+        raise refuse(f"{key}: expected a whole number, got {json.dumps(value)[:40]}")
     return value
 
 
-def _text(body: dict[str, Any], key: str, limit: int) -> str:
-    value = _given(body, key)
+def text(body: dict[str, Any], key: str, limit: int) -> str:
+    value = given_field(body, key)
     if not isinstance(value, str):
-        raise _refuse(f"{key}: expected a text, got {json.dumps(value)[:40]}")
+        raise refuse(f"{key}: expected a text, got {json.dumps(value)[:40]}")
     if len(value) > limit:
-        raise _refuse(f"{key}: {len(value)} characters, at most {limit}")
+        raise refuse(f"{key}: {len(value)} characters, at most {limit}")
     return value
 
 
-def _positions(body: dict[str, Any]) -> dict[int, int]:
-    """The answers' ``{"item": position}``: item numbers as decimal keys, positions whole numbers."""
-    given = _given(body, "positions")
+def answers(body: dict[str, Any]) -> dict[int, object]:
+    """The answers' ``{"item": answer}`` (``answers``; ``positions`` is the older name, every item a
+    whole number): item numbers as decimal keys; each answer is checked against its item's type by
+    the questionnaire (:meth:`coop_sim.study.questionnaires.Questionnaire.check`)."""
+    key = "answers" if "answers" in body or "positions" not in body else "positions"
+    given = given_field(body, key)
     if not isinstance(given, dict):
-        raise _refuse("positions: expected an object {item: position}")
-    out = {}
-    for key in given:
-        if not ITEM_KEY.fullmatch(key):
-            raise _refuse(f"positions: item {json.dumps(key)[:40]} is not an item number")
-        out[int(key)] = _int(given, key)
+        raise refuse(f"{key}: expected an object {{item: answer}}")
+    out: dict[int, object] = {}
+    for item in given:
+        if not ITEM_KEY.fullmatch(item):
+            raise refuse(f"{key}: item {json.dumps(item)[:40]} is not an item number")
+        out[int(item)] = whole(given, item) if key == "positions" else given[item]
     return out
+
+
+def _own_session(console: Console, body: dict[str, Any]) -> Session:
+    code = text(body, "participant", 20)
+    s = console.need_session()
+    if code != s.code:  # a page left open from an earlier session
+        raise CoopSimError(f"these answers are participant {code}'s, whose session is not open (now: {s.code}); reload the page")
+    return s
+
+
+def _answers(console: Console, body: dict[str, Any]) -> None:
+    """The participant's page sends one questionnaire's answers: after a ``drive``, or of a ``stage``."""
+    name = text(body, "questionnaire", 100)
+    where = text(body, "stage", 10) if body.get("stage") is not None else whole(body, "drive")
+    given = answers(body)
+    s = _own_session(console, body)
+    if isinstance(where, str):
+        s.answer_stage(where, name, given)
+    else:
+        s.answer(where, name, given)
+
+
+def _consent(console: Console, body: dict[str, Any]) -> None:
+    agree = given_field(body, "agree")
+    if not isinstance(agree, bool):
+        raise refuse(f"agree: expected true or false, got {json.dumps(agree)[:40]}")
+    _own_session(console, body).give_consent(agree)
 
 
 def make_app(console: Console) -> web.Application:
     def act(fn: Any) -> Any:
         async def handler(request: web.Request) -> web.Response:
-            _guard(request)
-            body = await _json(request) if request.method == "POST" else {}
+            guard(request)
+            body = await body_of(request) if request.method == "POST" else {}
             try:
                 fn(body)
             except (CoopSimError, ValueError) as exc:
@@ -299,28 +323,20 @@ def make_app(console: Console) -> web.Application:
 
     def page(name: str) -> Any:
         async def handler(request: web.Request) -> web.FileResponse:
-            _guard(request)
+            guard(request)
             return web.FileResponse(PAGES / name, headers={"Cache-Control": "no-store"})
 
         return handler
 
     async def state(request: web.Request) -> web.Response:
-        _guard(request)
+        guard(request)
         console.check()
         return web.json_response(console.state())
 
     async def participant(request: web.Request) -> web.Response:
-        _guard(request)
+        guard(request)
         console.check()
         return web.json_response(console.participant_view())
-
-    def answers(body: dict[str, Any]) -> None:
-        code, drive, name = _text(body, "participant", 20), _int(body, "drive"), _text(body, "questionnaire", 100)
-        positions = _positions(body)
-        s = console.need_session()
-        if code != s.code:  # a page left open from an earlier session
-            raise CoopSimError(f"these answers are participant {code}'s, whose session is not open (now: {s.code}); reload the page")
-        s.answer(drive, name, positions)
 
     def pause(_: dict[str, Any]) -> None:
         if console.drive is None:
@@ -337,15 +353,17 @@ def make_app(console: Console) -> web.Application:
     app.router.add_get("/participant", page("participant.html"))
     app.router.add_get("/api/state", state)
     app.router.add_get("/api/participant", participant)
-    app.router.add_post("/api/open", act(lambda b: console.open(_text(b, "code", 20))))
-    app.router.add_post("/api/start", act(lambda b: console.start(None if b.get("drive") is None else _int(b, "drive"))))
+    app.router.add_post("/api/open", act(lambda b: console.open(text(b, "code", 20))))
+    app.router.add_post("/api/start", act(lambda b: console.start(None if b.get("drive") is None else whole(b, "drive"))))
     app.router.add_post("/api/pause", act(pause))
     app.router.add_post("/api/resume", act(resume))
     app.router.add_post("/api/abort", act(lambda b: console.abort()))
     app.router.add_post("/api/close", act(lambda b: console.close()))
-    app.router.add_post("/api/note", act(lambda b: console.need_session().note(_text(b, "text", 2000))))
+    app.router.add_post("/api/note", act(lambda b: console.need_session().note(text(b, "text", 2000))))
     app.router.add_post("/api/end_break", act(lambda b: console.need_session().end_break()))
-    app.router.add_post("/api/answers", act(answers))
+    app.router.add_post("/api/answers", act(lambda b: _answers(console, b)))
+    app.router.add_post("/api/consent", act(lambda b: _consent(console, b)))
+    app.router.add_post("/api/end_session", act(lambda b: console.finish(text(b, "outcome", 20), text(b, "reason", 500))))
 
     async def watch(app: web.Application) -> Any:
         async def loop() -> None:

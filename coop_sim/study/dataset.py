@@ -5,7 +5,10 @@
 ``condition`` and ``block`` as columns; ``OUT/responses/participant=P/drive=N/responses.parquet``
 (one row per item answered after drive N, the raw position and its score); ``OUT/drives/
 participant=P/drives.parquet`` (one row per drive: order, condition, scenario, status, timings);
-``OUT/participants/participant=P/participants.parquet`` (code, order group; nothing identifying).
+``OUT/participants/participant=P/participants.parquet`` (code, order group, consent, how the
+session ended and whether its data are analysed; nothing identifying);
+``OUT/stage_responses/participant=P/stage=S/responses.parquet`` (the answers of the session's
+stages ``before`` the first drive and ``after`` the last).
 ``OUT/session/participant=P/drive=N/session.gaze.jsonl`` is the driver's input a drive used (its
 gaze, presses and selections: what replay and capture of the drive overlay).
 ``OUT/protocol/`` holds the study file and its questionnaires as run; a virtual cohort's engine batch is ``OUT/batch/``.
@@ -30,9 +33,15 @@ DRIVE_KINDS = {
     "questionnaires": "str", "synthetic": "bool", "started_at": "str",
 }  # fmt: skip
 RESPONSE_KINDS = {
-    "questionnaire": "str", "item": "int", "position": "int", "block": "int", "condition": "str", "synthetic": "bool",
+    "questionnaire": "str", "item": "int", "kind": "str", "position": "int", "value": "float", "text": "str", "block": "int",
+    "condition": "str", "synthetic": "bool",
 }  # fmt: skip
-PARTICIPANT_KINDS = {"order_group": "int", "order": "str", "style": "str", "synthetic": "bool", "study": "str", "study_sha256": "str"}
+PARTICIPANT_KINDS = {
+    "order_group": "int", "order": "str", "style": "str", "synthetic": "bool", "study": "str", "study_sha256": "str",
+    "consent": "str", "status": "str", "status_reason": "str", "analysed": "bool",
+}  # fmt: skip
+#: The stage is the partition (``stage=before``), as the drive is the responses'.
+STAGE_RESPONSE_KINDS = {k: v for k, v in RESPONSE_KINDS.items() if k not in ("block", "condition")}
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +74,13 @@ class StudyLayout:
         return self.root / "protocol" / "questionnaires"
 
     @property
+    def consent_dir(self) -> Path:
+        return self.root / "protocol" / "consent"
+
+    def stage_responses_path(self, participant: str, stage: str) -> Path:
+        return self.root / "stage_responses" / f"participant={participant}" / f"stage={stage}" / "responses.parquet"
+
+    @property
     def batch(self) -> Path:
         return self.root / "batch"
 
@@ -75,8 +91,9 @@ class StudyLayout:
         return sorted(p.parent.name.split("=", 1)[1] for p in self.root.glob("participants/participant=*/participants.parquet"))
 
 
-def keep_protocol(layout: StudyLayout, study_file: str, sha256: str, questionnaire_files: Sequence[str]) -> None:
-    """The study file and its questionnaires as run (``OUT/protocol/``); another study's dataset is refused."""
+def keep_protocol(layout: StudyLayout, study_file: str, sha256: str, questionnaire_files: Sequence[str], consent_file: str = "") -> None:
+    """The study file, its questionnaires and its consent text as run (``OUT/protocol/``, the
+    consent text in ``protocol/consent/``); another study's dataset is refused."""
     import hashlib
 
     from coop_sim.contracts.errors import ScenarioError
@@ -87,7 +104,10 @@ def keep_protocol(layout: StudyLayout, study_file: str, sha256: str, questionnai
                 f"{layout.root}: holds another study's dataset (its protocol/study.toml is not {study_file}); give another --out"
             )
         return
-    for src, dst in [*((q, layout.questionnaire_dir / Path(q).name) for q in questionnaire_files), (study_file, layout.study_file)]:
+    files = [(q, layout.questionnaire_dir / Path(q).name) for q in questionnaire_files]
+    if consent_file:
+        files.append((consent_file, layout.consent_dir / Path(consent_file).name))
+    for src, dst in [*files, (study_file, layout.study_file)]:
         dst.parent.mkdir(parents=True, exist_ok=True)
         tmp = dst.with_name(f".{dst.name}.tmp")
         shutil.copyfile(src, tmp)
@@ -111,6 +131,11 @@ def write_drives(layout: StudyLayout, participant: str, rows: Sequence[Mapping[s
 def write_responses(layout: StudyLayout, participant: str, drive: int, rows: Sequence[Mapping[str, Any]], study_sha256: str) -> None:
     if rows:
         parquet_io.write_rows(layout.responses_path(participant, drive), rows, RESPONSE_KINDS, _meta(study_sha256))
+
+
+def write_stage_responses(layout: StudyLayout, participant: str, stage: str, rows: Sequence[Mapping[str, Any]], study_sha256: str) -> None:
+    if rows:
+        parquet_io.write_rows(layout.stage_responses_path(participant, stage), rows, STAGE_RESPONSE_KINDS, _meta(study_sha256))
 
 
 def write_drive_run(

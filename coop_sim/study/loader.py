@@ -20,6 +20,7 @@ from coop_sim.scenario import loader as scenario_loader
 from coop_sim.scenario.toml_table import Table
 from coop_sim.study import questionnaires
 from coop_sim.study.model import (
+    DATA_RULES,
     DEFAULT_STYLES,
     EFFECT_TERMS,
     LAYER_LEVELS,
@@ -30,8 +31,11 @@ from coop_sim.study.model import (
     Condition,
     Practice,
     ResponseModel,
+    SessionPlan,
+    StopRule,
     Study,
 )
+from coop_sim.study.questionnaires import Questionnaire
 
 
 def resolve(name: str) -> Path:
@@ -168,6 +172,63 @@ def _instructions(t: Table) -> tuple[tuple[str, str], ...]:
     return out
 
 
+def _session(t: Table, known_q: set[str], base: Path, consent_dir: Path | None) -> SessionPlan:
+    """``[session]``: the stages around the drives. ``consent`` is a text file relative to the study
+    file (read from ``consent_dir`` when given: a dataset's own copy)."""
+    s = t.table("session", {})
+    assert s is not None
+    name = s.string("consent", "")
+    text = ""
+    if name:
+        path = (consent_dir / Path(name).name) if consent_dir is not None else base / name
+        try:
+            text = path.read_text(encoding="utf-8").strip()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise s.fail(
+                "consent", f"cannot read {path} ({exc.__class__.__name__})", "give a UTF-8 text file relative to the study file"
+            ) from None
+        if not text:
+            raise s.fail("consent", f"{path} is empty", "write the consent text the participant agrees to")
+    before = _names(s, "before", known_q, "questionnaire", [])
+    after = _names(s, "after", known_q, "questionnaire", [])
+    rules = []
+    raw = s.raw("stop_rules", [])
+    if not isinstance(raw, list):
+        raise s.fail(
+            "stop_rules",
+            f"expected [[session.stop_rules]] tables, got {raw!r}",
+            "write [[session.stop_rules]] with questionnaire, score, above",
+        )
+    for i, entry in enumerate(raw):
+        r = Table(entry, f"session.stop_rules[{i}]", t.origin)
+        q = r.string("questionnaire")
+        if q not in known_q:
+            raise r.fail("questionnaire", f"no questionnaire {q!r}", f"use one of {', '.join(sorted(known_q))}")
+        rules.append(StopRule(questionnaire=q, score=r.string("score"), above=r.number("above")))
+        r.done()
+    plan = SessionPlan(
+        consent=text, consent_file=str(path) if name else "", before=before, after=after, stop_rules=tuple(rules),
+        withdrawn=s.string("withdrawn", "exclude", choices=DATA_RULES), stopped=s.string("stopped", "analyse", choices=DATA_RULES),
+    )  # fmt: skip
+    s.done()
+    return plan
+
+
+def _check_stop_rules(t: Table, plan: SessionPlan, qs: tuple[Questionnaire, ...], asked: set[str]) -> None:
+    """A stop rule reads a score its questionnaire has, of a questionnaire the session asks."""
+    by_name = {q.name: q for q in qs}
+    for i, rule in enumerate(plan.stop_rules):
+        r = Table({}, f"session.stop_rules[{i}]", t.origin)
+        if rule.questionnaire not in asked:
+            raise r.fail("questionnaire", f"{rule.questionnaire!r} is never asked in this study",
+                         "ask it in [session] before/after or [questionnaires] (or remove the rule)")  # fmt: skip
+        scales = by_name[rule.questionnaire].scales
+        if rule.score not in scales:
+            raise r.fail(
+                "score", f"{rule.questionnaire} has no score {rule.score!r}", f"use one of {', '.join(scales) or 'none (it is not scored)'}"
+            )
+
+
 def _response_model(t: Table, constructs: set[str]) -> ResponseModel:
     r = t.table("response_model", {})
     assert r is not None
@@ -196,9 +257,10 @@ def _response_model(t: Table, constructs: set[str]) -> ResponseModel:
     return model
 
 
-def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
+def load(name: str | Path, questionnaire_dir: Path | None = None, consent_dir: Path | None = None) -> Study:
     """Read ``name`` (a path or a name in ``studies/``) and every questionnaire it names (from
-    ``questionnaire_dir`` if given: a study dataset's own copies)."""
+    ``questionnaire_dir`` if given: a study dataset's own copies; its consent text from
+    ``consent_dir``)."""
     path = resolve(str(name))
     origin = str(path)
     text = path.read_bytes()
@@ -221,13 +283,15 @@ def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
     pause_block = pauses.number("after_block_s", 0.0, lo=0.0, hi=3600.0, unit=" s")
     pauses.done()
     practice = _practice(t, known_q)
-    used = sorted({*after_drive, *after_block, *(practice.questionnaires if practice else ())})
+    plan = _session(t, known_q, path.parent, consent_dir)
+    used = sorted({*after_drive, *after_block, *(practice.questionnaires if practice else ()), *plan.before, *plan.after})
     scenarios, variants, scenario_order, reps, overrides = _drives(t)
     cohort = t.table("cohort", {})
     assert cohort is not None
     styles = _levels(cohort, "styles", STYLES, list(DEFAULT_STYLES))
     cohort.done()
     qs = tuple(questionnaires.load(qdir / f"{n}.toml") for n in used)
+    _check_stop_rules(t, plan, qs, set(used))
     study = Study(
         name=t.string("name"),
         title=t.string("title", ""),
@@ -251,6 +315,7 @@ def load(name: str | Path, questionnaire_dir: Path | None = None) -> Study:
         instructions=_instructions(t),
         styles=styles,
         responses=_response_model(t, {q.construct for q in qs}),
+        session=plan,
     )
     t.done()
     return study

@@ -39,6 +39,46 @@ class Practice:
     questionnaires: tuple[str, ...] = ()
 
 
+#: What becomes of a participant's data when the session ends early: ``analyse`` (kept, and the drives
+#: done analysed) or ``exclude`` (kept, marked, and left out of the analysis).
+DATA_RULES = ("analyse", "exclude")
+#: How a session ended: ``complete`` (every stage done), ``declined`` (no consent: no data),
+#: ``stopped`` (motion sickness or another stop, by the experimenter or a stop rule), ``withdrawn``
+#: (the participant asked to stop), ``excluded`` (the experimenter left the participant out).
+OUTCOMES = ("complete", "declined", "stopped", "withdrawn", "excluded")
+#: The session's own stages of questionnaires, beside the drives': before the first drive (after
+#: consent) and after the last.
+STAGES = ("before", "after")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StopRule:
+    """A score over which the session stops (a motion-sickness rule: the SSQ's total above 100)."""
+
+    questionnaire: str
+    score: str
+    above: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SessionPlan:
+    """The stages around the drives (``[session]``): consent, questionnaires before the first
+    drive and after the last, stop rules, and what an early end does with the data."""
+
+    consent: str = ""
+    """The consent text the participant must agree to before anything (empty: no consent stage)."""
+    consent_file: str = ""
+    before: tuple[str, ...] = ()
+    """Questionnaires after consent and before the first drive (demographics, a pre-drive SSQ)."""
+    after: tuple[str, ...] = ()
+    """Questionnaires after the last drive (a post-drive SSQ)."""
+    stop_rules: tuple[StopRule, ...] = ()
+    withdrawn: str = "exclude"
+    """A withdrawn participant's data: one of :data:`DATA_RULES`."""
+    stopped: str = "analyse"
+    """The data of a session stopped (motion sickness): one of :data:`DATA_RULES`."""
+
+
 #: The terms a construct's effect may name: the factors' levels against the reference (automated,
 #: layers on) and their interaction.
 EFFECT_TERMS = ("cooperative", "layers_off", "cooperative_x_layers_off")
@@ -107,6 +147,7 @@ class Study:
     """``welcome``, ``practice``, ``end`` and one per mode (``automated``, ``cooperative``), as shown."""
     styles: tuple[str, ...]
     responses: ResponseModel
+    session: SessionPlan = SessionPlan()
 
     def questionnaire(self, name: str) -> Questionnaire:
         for q in self.questionnaires:

@@ -16,7 +16,7 @@ from typing import Any
 
 from coop_sim.results import parquet_io
 from coop_sim.results.html import render as render_page
-from coop_sim.study import analysis, dataset, loader, statistics, videos
+from coop_sim.study import analysis, dataset, declared, loader, statistics, videos
 from coop_sim.study.analysis import Comparison, Data
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -126,7 +126,7 @@ def _provenance(data: Data, layout: dataset.StudyLayout) -> list[tuple[str, str]
 
 
 def load(layout: dataset.StudyLayout) -> Data:
-    return analysis.load(layout, loader.load(layout.study_file, questionnaire_dir=layout.questionnaire_dir))
+    return analysis.load(layout, loader.load(layout.study_file, questionnaire_dir=layout.questionnaire_dir, consent_dir=layout.consent_dir))
 
 
 def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
@@ -149,8 +149,10 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
         }
         for r in analysis.power(objective)
     ]
+    left_out = [f"{code} ({r.get('status')}: {r.get('status_reason') or 'no reason given'})" for code, r in sorted(data.left_out.items())]
     return {
-        "study": study, "synthetic": data.synthetic, "synthetic_note": SYNTHETIC_NOTE, "questionnaires": study.questionnaires,
+        "study": study, "synthetic": data.synthetic, "stages": _comparisons(declared.stage_changes(data)),
+        "left_out": left_out, "synthetic_note": SYNTHETIC_NOTE, "questionnaires": study.questionnaires,
         "objective": _comparisons(objective), "subjective": _comparisons(subjective),
         "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": statistics.factorial(study),
         "not_compared": analysis.not_compared(data),

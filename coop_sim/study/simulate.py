@@ -156,6 +156,17 @@ def assemble_participant(
         dataset.write_responses(layout, p.code, d.number, [{**a, **extra} for a in answers], study.file_sha256)
         t_s = row["session_end_s"] + SECONDS_PER_ITEM * len(answers) + d.pause_after_s
     dataset.write_drives(layout, p.code, rows, study.file_sha256)
+    # the session's own stages: before the first drive at the participant's own level, after the
+    # last at the mean of the drives'
+    stage_g = {"before": responses.participant_offset(study, p.number), "after": sum(z) / len(z) if z else 0.0}
+    for stage, names in (("before", study.session.before), ("after", study.session.after)):
+        stage_rows = []
+        for name in names:
+            q = study.questionnaire(name)
+            tag = 100_001 if stage == "before" else 100_002  # apart from the drive numbers 0, 1, ...
+            zq = responses.construct_latent(study, p.number, tag, q.construct, stage_g[stage], None)
+            stage_rows += [{**a, "synthetic": True} for a in responses.answers(study, q, p.number, tag, zq)]
+        dataset.write_stage_responses(layout, p.code, stage, stage_rows, study.file_sha256)
     order_text = ",".join(study.conditions[i].label for i in order)
     row = {
         "order_group": group,
@@ -164,6 +175,10 @@ def assemble_participant(
         "synthetic": True,
         "study": study.name,
         "study_sha256": study.file_sha256,
+        "consent": None,
+        "status": "complete",
+        "status_reason": None,
+        "analysed": True,
     }
     dataset.write_participant(layout, p.code, row, study.file_sha256)
 
@@ -171,7 +186,7 @@ def assemble_participant(
 def simulate(study: Study, participants: int, out: Path, run: Runner) -> int:
     """Run the protocol for ``participants`` virtual participants into ``out``; the engine's exit code."""
     layout = dataset.StudyLayout(out.resolve())
-    dataset.keep_protocol(layout, study.file, study.file_sha256, [q.file for q in study.questionnaires])
+    dataset.keep_protocol(layout, study.file, study.file_sha256, [q.file for q in study.questionnaires], study.session.consent_file)
     people = cohort(study, participants)
     schedules, runs = plan(study, people)
     print(
