@@ -65,7 +65,7 @@ def test_answers_out_of_type_or_range_are_refused_with_the_reason(item: int, raw
 def test_a_21_point_scale_takes_every_position_and_a_reversed_slider_scores_from_the_other_end(tmp_path: Path) -> None:
     tlx = questionnaires.load(QDIR / "nasa_tlx.toml")
     assert [tlx.check(1, p).score for p in (1, 11, 21)] == [0.0, 50.0, 100.0]
-    with pytest.raises(ValueError, match="position 22 is not in 1..21"):
+    with pytest.raises(ValueError, match=r"position 22 is not in 1\.\.21"):
         tlx.check(1, 22)
     q = questionnaires.load(
         write(
