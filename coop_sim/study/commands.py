@@ -42,6 +42,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     for rule in plan.stop_rules:
         print(f"stop rule: the session stops when {rule.questionnaire} {rule.score} is above {rule.above:g}")
     print(f"data of a withdrawn participant: {plan.withdrawn}; of a stopped session: {plan.stopped}")
+    for h in study.hypotheses:
+        print(f"hypothesis {h.name}: {h.measure}, {h.contrast}, {h.direction} (alpha {h.alpha:g})" + (f": {h.text}" if h.text else ""))
     for k in range(1, args.participants + 1):
         drives = design.schedule(study, k)
         group, _ = design.condition_order(study, k)

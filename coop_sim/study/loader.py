@@ -8,6 +8,7 @@ files, and the questionnaires named are read from the study's ``questionnaire_di
 from __future__ import annotations
 
 import hashlib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -22,13 +23,16 @@ from coop_sim.study import questionnaires
 from coop_sim.study.model import (
     DATA_RULES,
     DEFAULT_STYLES,
+    DIRECTIONS,
     EFFECT_TERMS,
     LAYER_LEVELS,
+    OBJECTIVE_MEASURES,
     ORDER_SCHEMES,
     SCENARIO_ORDERS,
     STUDY_MODES,
     STYLES,
     Condition,
+    Hypothesis,
     Practice,
     ResponseModel,
     SessionPlan,
@@ -229,6 +233,36 @@ def _check_stop_rules(t: Table, plan: SessionPlan, qs: tuple[Questionnaire, ...]
             )
 
 
+def _hypotheses(t: Table, study: Study) -> tuple[Hypothesis, ...]:
+    """``[[hypotheses]]``: each names a measure the report compares (an objective one, or a score of a
+    questionnaire answered after drives), a contrast of the study's design (its name, or for mode x
+    layers its effect: ``mode``, ``layers``, ``mode x layers``) and a direction."""
+    from coop_sim.study.statistics import contrasts
+
+    raw = t.raw("hypotheses", [])
+    if not isinstance(raw, list):
+        raise t.fail("hypotheses", f"expected [[hypotheses]] tables, got {raw!r}", "write [[hypotheses]] with measure, contrast, direction")
+    drive_qs = {*study.after_drive, *study.after_block}
+    measures = [*OBJECTIVE_MEASURES, *(f"{q.name}.{sc}" for q in study.questionnaires if q.name in drive_qs for sc in q.scales)]
+    known = contrasts(study)
+    names = {k.name: k.name for k in known} | {k.effect: k.name for k in known if k.effect}
+    out = []
+    for i, entry in enumerate(raw):
+        h = Table(entry, f"hypotheses[{i}]", t.origin)
+        measure = h.string("measure")
+        if measure not in measures:
+            raise h.fail("measure", f"the report compares no measure {measure!r}", f"use one of {', '.join(measures)}")
+        contrast = h.string("contrast")
+        if contrast not in names:
+            raise h.fail("contrast", f"the design has no contrast {contrast!r}", "use one of " + "; ".join(f'"{n}"' for n in names))
+        out.append(Hypothesis(name=h.string("name", f"H{i + 1}"), text=h.string("text", ""), measure=measure, contrast=names[contrast],
+                              direction=h.string("direction", choices=DIRECTIONS), alpha=h.number("alpha", 0.05, lo=0.0001, hi=0.5)))  # fmt: skip
+        h.done()
+    if len({x.name for x in out}) != len(out):
+        raise t.fail("hypotheses", "two hypotheses have the same name", "name each once (H1, H2, ...)")
+    return tuple(out)
+
+
 def _response_model(t: Table, constructs: set[str]) -> ResponseModel:
     r = t.table("response_model", {})
     assert r is not None
@@ -317,5 +351,6 @@ def load(name: str | Path, questionnaire_dir: Path | None = None, consent_dir: P
         responses=_response_model(t, {q.construct for q in qs}),
         session=plan,
     )
+    study = replace(study, hypotheses=_hypotheses(t, study))
     t.done()
     return study

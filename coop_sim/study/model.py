@@ -79,6 +79,29 @@ class SessionPlan:
     """The data of a session stopped (motion sickness): one of :data:`DATA_RULES`."""
 
 
+#: The objective measures a hypothesis may name (a drive's summary column, or the lead time of its
+#: interventions); :data:`coop_sim.study.analysis.OBJECTIVE` labels them.
+OBJECTIVE_MEASURES = ("peak_decel_mps2", "peak_jerk_mps3", "rms_jerk_mps3", "min_ttc_s", "interventions", "lead_time_s")
+#: A hypothesis' direction: the contrast's mean above zero, below it, or either (the test's alternative).
+DIRECTIONS = ("greater", "less", "two-sided")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Hypothesis:
+    """A hypothesis declared with the protocol (``[[hypotheses]]``): a measure, a contrast of the
+    design and the direction its mean is expected to take, tested one-sided (or two-sided) at
+    ``alpha``, Holm-adjusted across the study's declared hypotheses."""
+
+    name: str
+    text: str
+    measure: str
+    """An objective measure (:data:`OBJECTIVE_MEASURES`) or ``QUESTIONNAIRE.SCORE``."""
+    contrast: str
+    """The contrast's name (:func:`coop_sim.study.statistics.contrasts`)."""
+    direction: str
+    alpha: float = 0.05
+
+
 #: The terms a construct's effect may name: the factors' levels against the reference (automated,
 #: layers on) and their interaction.
 EFFECT_TERMS = ("cooperative", "layers_off", "cooperative_x_layers_off")
@@ -148,6 +171,7 @@ class Study:
     styles: tuple[str, ...]
     responses: ResponseModel
     session: SessionPlan = SessionPlan()
+    hypotheses: tuple[Hypothesis, ...] = ()
 
     def questionnaire(self, name: str) -> Questionnaire:
         for q in self.questionnaires:

@@ -83,16 +83,17 @@ def contrasts(study: Study) -> list[Contrast]:
     ]  # fmt: skip
 
 
-def paired_test(d: Iterable[float]) -> PairedTest | None:
-    """The tests of one contrast's per-participant values ``d`` (None for fewer than two or no spread)."""
+def paired_test(d: Iterable[float], alternative: str = "two-sided") -> PairedTest | None:
+    """The tests of one contrast's per-participant values ``d`` (None for fewer than two or no
+    spread); ``alternative`` ``greater`` or ``less`` makes the t and Wilcoxon tests one-sided."""
     x = np.asarray([v for v in d if math.isfinite(v)], dtype=float)
     if x.size < 2 or float(x.std(ddof=1)) == 0.0:
         return None
-    res = stats.ttest_1samp(x, 0.0)
+    res = stats.ttest_1samp(x, 0.0, alternative=alternative)
     n, dz = int(x.size), float(x.mean() / x.std(ddof=1))
     se = math.sqrt(1.0 / n + dz**2 / (2.0 * n))
     try:
-        w = float(stats.wilcoxon(x).pvalue)
+        w = float(stats.wilcoxon(x, alternative=alternative).pvalue)
     except ValueError:  # every value zero
         w = math.nan
     return PairedTest(float(res.statistic), n - 1, float(res.pvalue), dz, dz - Z_95 * se, dz + Z_95 * se, w)

@@ -185,7 +185,9 @@ def test_an_empty_consent_text_is_refused(tmp_path: Path) -> None:
         loader.load(study_file(tmp_path, session='[session]\nconsent = "empty.txt"\n'))
 
 
-def test_the_shipped_2x2_study_declares_every_stage() -> None:
+def test_the_shipped_2x2_study_declares_every_stage_and_its_hypotheses() -> None:
     s = loader.load("mode_layers")
     assert s.session.consent.startswith("Consent to take part") and s.session.before == ("demographics", "ssq")
     assert s.session.after == ("ssq",) and s.session.stop_rules[0].above == 100
+    assert [(h.name, h.direction) for h in s.hypotheses] == [("H1", "greater"), ("H2", "less"), ("H3", "less"), ("H4", "two-sided")]
+    assert s.hypotheses[3].contrast.startswith("interaction mode x layers")
