@@ -29,7 +29,7 @@ from coop_sim.results import parquet_io
 
 DRIVE_KINDS = {
     "drive": "int", "block": "int", "condition": "str", "mode": "str", "layers": "str", "scenario": "str", "seed": "int",
-    "repetition": "int", "practice": "bool", "status": "str", "run": "str", "error": "str", "order_group": "int",
+    "repetition": "int", "practice": "bool", "status": "str", "attempts": "int", "run": "str", "error": "str", "order_group": "int",
     "questionnaires": "str", "synthetic": "bool", "started_at": "str",
 }  # fmt: skip
 RESPONSE_KINDS = {

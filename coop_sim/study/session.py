@@ -354,6 +354,7 @@ class Session:
         return {
             "drive": d.number, "block": d.block, "condition": d.condition.label, "mode": d.condition.mode, "layers": d.condition.layers,
             "scenario": d.scenario, "seed": d.seed, "repetition": d.repetition, "practice": d.practice, "status": s.status,
+            "attempts": s.attempts,
             "run": "", "error": s.error or None, "order_group": self.order_group, "questionnaires": ",".join(d.questionnaires),
             "synthetic": False, "session_start_s": None, "session_end_s": None,
             "wall_time_s": (s.ended_unix_s - s.started_unix_s) if s.ended_unix_s and s.started_unix_s else None,

@@ -117,7 +117,7 @@ def _drive_row(p: VirtualParticipant, d: Drive, group: int, run: DriveRun, summa
     return {
         "drive": d.number, "block": d.block, "condition": d.condition.label, "mode": d.condition.mode, "layers": d.condition.layers,
         "scenario": d.scenario, "seed": d.seed, "repetition": d.repetition, "practice": d.practice,
-        "status": "done" if ok else "interrupted" if summary.get("status") == "missing" else "failed", "run": run.key.label(), "error": None if ok else str(summary.get("error")),
+        "status": "done" if ok else "interrupted" if summary.get("status") == "missing" else "failed", "attempts": 1, "run": run.key.label(), "error": None if ok else str(summary.get("error")),
         "order_group": group, "questionnaires": ",".join(d.questionnaires), "synthetic": True,
         "session_start_s": start_s, "session_end_s": start_s + float(summary.get("sim_time_s") or 0.0),
         "wall_time_s": summary.get("wall_time_s"), "started_at": None,
