@@ -150,10 +150,10 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
         for r in analysis.power(objective)
     ]
     hypotheses = [
-        {"name": r.hypothesis.name, "text": r.hypothesis.text, "measure": r.hypothesis.measure, "contrast": r.hypothesis.contrast,
+        {**(_comparisons([r.comparison])[0] if r.comparison is not None else {"difference": "-", "t": "-", "p": "-", "dz": "-", "n": 0}),
+         "name": r.hypothesis.name, "text": r.hypothesis.text, "measure": r.hypothesis.measure, "contrast": r.hypothesis.contrast,
          "direction": {"greater": "contrast > 0", "less": "contrast < 0", "two-sided": "contrast != 0"}[r.hypothesis.direction],
-         "alpha": f"{r.hypothesis.alpha:g}", "p_holm": _p(r.p_holm), "decision": r.decision,
-         **(_comparisons([r.comparison])[0] if r.comparison is not None else {"difference": "-", "t": "-", "p": "-", "dz": "-", "n": 0})}
+         "alpha": f"{r.hypothesis.alpha:g}", "p_holm": _p(r.p_holm), "decision": r.decision}
         for r in declared.declared(data)
     ]  # fmt: skip
     left_out = [f"{code} ({r.get('status')}: {r.get('status_reason') or 'no reason given'})" for code, r in sorted(data.left_out.items())]

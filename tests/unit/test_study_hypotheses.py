@@ -106,3 +106,18 @@ def test_the_measures_a_hypothesis_may_name_are_the_reports() -> None:
     from coop_sim.study.model import OBJECTIVE_MEASURES
 
     assert tuple(m for m, _, _ in analysis.OBJECTIVE) == OBJECTIVE_MEASURES
+
+
+def test_the_report_shows_each_declared_hypothesis_with_its_own_holm_p(tmp_path: Path) -> None:
+    from coop_sim.study import dataset, report
+
+    s = study_with(tmp_path, H)
+    rng = np.random.default_rng(3)
+    peak = {c.label: list(rng.normal(3.0 - 0.5 * (c.mode == "cooperative"), 0.3, 8)) for c in s.conditions}
+    d = data(s, peak)
+    rows = report.context(dataset.StudyLayout(tmp_path / "out"), d)["declared"]
+    results = declared.declared(d)
+    assert [r["name"] for r in rows] == ["H1", "layers", "H3"]
+    assert [r["p_holm"] for r in rows] == [report._p(r.p_holm) for r in results]
+    assert [r["decision"] for r in rows] == [r.decision for r in results] and rows[0]["direction"] == "contrast < 0"
+    assert rows[0]["t"].startswith("t(7) = ")
