@@ -191,3 +191,16 @@ def test_the_shipped_2x2_study_declares_every_stage_and_its_hypotheses() -> None
     assert s.session.after == ("ssq",) and s.session.stop_rules[0].above == 100
     assert [(h.name, h.direction) for h in s.hypotheses] == [("H1", "greater"), ("H2", "less"), ("H3", "less"), ("H4", "two-sided")]
     assert s.hypotheses[3].contrast.startswith("interaction mode x layers")
+
+
+def test_study_check_prints_the_stages_and_the_hypotheses(capsys) -> None:
+    import argparse
+
+    from coop_sim.study.commands import cmd_check
+
+    assert cmd_check(argparse.Namespace(study="mode_layers", participants=1)) == 0
+    out = capsys.readouterr().out
+    assert "session: consent (" in out and "-> before the first drive: demographics, ssq -> the drives" in out
+    assert "-> after the last drive: ssq" in out and "stop rule: the session stops when ssq total is above 100" in out
+    assert "data of a withdrawn participant: exclude; of a stopped session: analyse" in out
+    assert "hypothesis H3: nasa_tlx.raw_tlx, main effect of mode" in out
