@@ -141,10 +141,17 @@ def test_bad_requests_are_refused_with_the_reason_and_change_nothing(console: Co
 
 
 ROUTES = [("GET", p) for p in ("/", "/participant", "/api/state", "/api/participant")] + [
-    ("POST", f"/api/{p}") for p in ("open", "start", "pause", "resume", "abort", "close", "note", "answers")
+    ("POST", f"/api/{p}") for p in ("open", "start", "pause", "resume", "abort", "close", "note", "answers", "consent", "end_session")
 ]
-FIELDS = ("code", "drive", "text", "participant", "questionnaire", "positions", "1")
-scalars = st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=30) | st.sampled_from(["P01", "comfort", "1", ""])
+FIELDS = ("code", "drive", "text", "participant", "questionnaire", "positions", "answers", "stage", "agree", "outcome", "reason", "1")
+scalars = (
+    st.none()
+    | st.booleans()
+    | st.integers()
+    | st.floats()
+    | st.text(max_size=30)
+    | st.sampled_from(["P01", "P02", "comfort", "1", "", "before", "after", "withdrawn", "stopped"])
+)
 values = st.recursive(
     scalars, lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=5), inner, max_size=4), max_leaves=12
 )
