@@ -69,7 +69,7 @@ class Console:
         if self.drive is not None:
             raise CoopSimError(f"drive {self.drive.drive.number} is running; abort it or let it end before closing the session")
         s = self.session
-        if s is not None and not s.ended:
+        if s is not None and s.outcome is None:
             due = [d.number for d in s.drives if s.states[d.number].status == "done" and s.pending_questionnaires(d.number)]
             if due:
                 raise CoopSimError(

@@ -18,6 +18,8 @@ def view(study: Study, s: Session | None, driving: bool) -> dict[str, Any]:
     drive's instructions, the questionnaires after the last drive, the end."""
     if s is None:
         return {"kind": "wait", "text": study.instruction("welcome")}
+    if s.sickness_stopped and s.pending_stage("after"):  # the SSQ after, at the stop
+        return questionnaire_view(study.questionnaire(s.pending_stage("after")[0]), s.code, stage="after")
     if s.outcome is not None and s.outcome["status"] != "complete":
         return {"kind": "end", "participant": s.code, "text": "The session has ended. Thank you for your time."}
     if s.consent_due:

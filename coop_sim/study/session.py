@@ -113,10 +113,6 @@ class Session:
         """The study asks consent and the participant has not answered yet."""
         return bool(self.study.session.consent) and self.consent is None
 
-    @property
-    def ended(self) -> bool:
-        return self.outcome is not None
-
     def pending_stage(self, stage: str) -> list[str]:
         """The questionnaires of the session's stage ``before`` or ``after`` not answered yet."""
         names = self.study.session.before if stage == "before" else self.study.session.after
@@ -125,14 +121,9 @@ class Session:
     @property
     def analysed(self) -> bool:
         """Whether this participant's data go into the analysis (they are kept either way)."""
-        status = self.outcome["status"] if self.outcome else None
-        if status in ("declined", "excluded"):
-            return False
-        if status == "withdrawn":
-            return self.study.session.withdrawn == "analyse"
-        if status == "stopped":
-            return self.study.session.stopped == "analyse"
-        return True
+        status = self.outcome["status"] if self.outcome else "in progress"
+        plan = self.study.session
+        return {"declined": "exclude", "excluded": "exclude", "withdrawn": plan.withdrawn, "stopped": plan.stopped}.get(status) != "exclude"
 
     def _must_be_open(self) -> None:
         if self.outcome is not None:
@@ -165,17 +156,23 @@ class Session:
             raise ScenarioError(f"{status}: give the reason (it is recorded)")
         if any(st.status == "running" for st in self.states.values()):
             raise ScenarioError(f"participant {self.code}: a drive is running; abort it first")
-        if self.outcome is not None and self.outcome["status"] not in ("complete", "stopped"):
+        if self.outcome is not None and (self.outcome["status"] not in ("complete", "stopped") or status == "stopped"):
             raise ScenarioError(f"participant {self.code}'s session has ended already ({self.outcome['status']})")
-        if self.outcome is not None and status == "stopped":
-            raise ScenarioError(f"participant {self.code}'s session has ended already ({self.outcome['status']}); withdraw or exclude")
         now = time.time()
         self.outcome = {"status": status, "reason": reason.strip(), "by": by, "unix_s": now}
         self.notes.append({"unix_s": now, "drive": None, "text": f"session {status} by the {by}: {reason.strip()}"})
         self.save()
         return self.outcome
 
+    @property
+    def sickness_stopped(self) -> bool:
+        """Stopped (motion sickness, by the experimenter or a rule): the questionnaires ``after``
+        the last drive are still asked, so the SSQ's after is the one at the stop."""
+        return self.outcome is not None and self.outcome["status"] == "stopped"
+
     def _stop_rules(self, q: Questionnaire, rows: list[dict[str, Any]]) -> None:
+        if self.outcome is not None:
+            return
         scores = q.scores({r["item"]: r["position"] if r["value"] is None else r["value"] for r in rows if r["score"] is not None})
         for rule in self.study.session.stop_rules:
             v = scores.get(rule.score) if rule.questionnaire == q.name else None
@@ -306,13 +303,14 @@ class Session:
         before the first drive starts) or ``after`` (once every drive is done)."""
         if stage not in STAGES:
             raise ScenarioError(f"stage {stage!r}: the session's stages are {', '.join(STAGES)}")
-        self._must_be_open()
+        if not (stage == "after" and self.sickness_stopped):  # a session stopped for sickness still takes its after-SSQ
+            self._must_be_open()
         names = self.study.session.before if stage == "before" else self.study.session.after
         if questionnaire not in names:
             raise ScenarioError(f"the {stage} stage has no questionnaire {questionnaire!r}; it has {', '.join(names) or 'none'}")
         if stage == "before" and any(st.attempts for st in self.states.values()):
             raise ScenarioError("the drives have begun: the questionnaires before the first drive are closed")
-        if stage == "after" and self.next_drive() is not None:
+        if stage == "after" and self.next_drive() is not None and not self.sickness_stopped:
             raise ScenarioError(f"drive {self.next_drive().number} is not done: the questionnaires after the last drive come after it")  # type: ignore[union-attr]
         q = self.study.questionnaire(questionnaire)
         new = self._checked(q, given)

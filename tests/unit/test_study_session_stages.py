@@ -204,3 +204,25 @@ def test_study_check_prints_the_stages_and_the_hypotheses(capsys) -> None:
     assert "-> after the last drive: ssq" in out and "stop rule: the session stops when ssq total is above 100" in out
     assert "data of a withdrawn participant: exclude; of a stopped session: analyse" in out
     assert "hypothesis H3: nasa_tlx.raw_tlx, main effect of mode" in out
+
+
+def test_a_session_stopped_for_sickness_still_takes_the_ssq_after_and_nothing_else(tmp_path: Path) -> None:
+    c = console(tmp_path)
+    s = c.open("P07")
+    s.give_consent(True)
+    s.answer_stage("before", "demographics", DEMOGRAPHICS)
+    s.answer_stage("before", "ssq", SSQ_NONE)
+    s.begin(1)
+    s.end(1, "done")
+    s.answer(1, "comfort", {1: 2})
+    c.finish("stopped", "nausea during drive 1")
+    view = c.participant_view()
+    assert (view["kind"], view["stage"], view["name"]) == ("questionnaire", "after", "ssq"), "the SSQ at the stop"
+    with pytest.raises(ScenarioError, match="session has ended"):
+        s.begin(2)
+    s.answer_stage("after", "ssq", SSQ_SEVERE)  # over the rule's threshold: the session is stopped already
+    assert s.outcome is not None and (s.outcome["status"], s.outcome["by"]) == ("stopped", "experimenter")
+    assert c.participant_view()["kind"] == "end"
+    layout = dataset.StudyLayout(tmp_path / "out")
+    stages = {r["stage"] for r in dataset.rows(dataset.read(layout, "stage_responses")) if r["questionnaire"] == "ssq"}
+    assert stages == {"before", "after"}
