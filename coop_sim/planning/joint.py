@@ -54,6 +54,10 @@ class JointConfig(PlannerConfig):
 
     lateral_weights: LateralWeights = field(default_factory=LateralWeights)
     lateral_limits: LateralLimits = field(default_factory=LateralLimits)
+    lateral_physical: LateralLimits = field(default_factory=lambda: LateralLimits(accel_mps2=4.0, jerk_mps3=15.0))
+    """The lateral limits of the least-risk pass (out of a conflict): 4 m/s^2 and 15 m/s^3, about
+    the parametrised evasive move's peaks (3.2 m/s^2 and 13 m/s^3 over 2.5 s) with room to spare, and
+    within the tyres' grip (about 8 m/s^2 on a dry road)."""
     iterations: int = 3
     """Lateral re-solves after the first longitudinal one, at most (the path/speed iteration)."""
     lateral_tolerance_m: float = 0.05
@@ -79,7 +83,11 @@ class JointPlanner(Planner):
         self.lateral_template = LateralTemplate(
             config.horizon_knots, config.knot_dt_s, weights=config.lateral_weights, limits=config.lateral_limits
         )
-        _ = self.lateral_template.P, self.lateral_template.A
+        self.lateral_relaxed = LateralTemplate(
+            config.horizon_knots, config.knot_dt_s, weights=config.lateral_weights, limits=config.lateral_physical
+        )
+        for tpl in (self.lateral_template, self.lateral_relaxed):
+            _ = tpl.P, tpl.A
 
     def _candidate(self, cand: Candidate, ego: EgoState, prediction: Prediction, occ: Occupancy, ps: PlanningPass) -> CandidateResult:
         if cand.lateral.kind == "keep" or cand.evasive:
@@ -126,7 +134,9 @@ class JointPlanner(Planner):
     ) -> tuple[LateralPlan, float] | None:
         """The candidate's lateral profile from the ego's lateral state, within ``vehicles``' bounds
         (None: free), with its cost; None if it cannot be solved."""
-        tpl, lim = self.lateral_template, self.config.lateral_limits
+        # the least-risk pass: the same optimisation within the physical limits, sideways too
+        tpl = self.lateral_template if ps.now is None else self.lateral_relaxed
+        lim = tpl.limits
         lat, corr = cand.lateral, self.corridor
         abs_t = ego.t_s + tpl.times()
         d0, target = ego.d_m, corr.lane_centre_d(lat.to_lane)
