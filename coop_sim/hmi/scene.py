@@ -17,10 +17,11 @@ A message (JSON)::
              "indicator_left", "indicator_right", "brake_light", "behaviour"},
      "plan": {"behaviour": "left", "sd_m": [[s_ego, d_ego], [s, d] at each knot of the plan]} | null,
      "vehicles": [{"id", "vtype", "s_m", "d_m", "yaw_rad", "length_m", "width_m", "speed_mps",
-                   "brake_light", "p_change_left", "p_change_right",
+                   "brake_light", "indicator_left", "indicator_right", "p_change_left", "p_change_right",
                    "predicted": "left" | "right" | null, "selected": bool}, ...]}
 
 ``vehicles`` holds what the system perceives (confirmed tracks, at their estimated position);
+``brake_light`` and the indicators are SUMO's signals (the page blinks an indicator that is on);
 ``predicted`` is set where a lane-change probability reaches the threshold; ``selected`` marks a
 vehicle whose lane change the driver injected (still active).
 """
@@ -92,6 +93,8 @@ def vehicle_entry(row: Mapping[str, Any], threshold: float) -> dict[str, Any]:
         "width_m": _num(row.get("width_m"), 1.8),
         "speed_mps": _num(row.get("est_speed_mps", row.get("speed_mps"))),
         "brake_light": bool(row.get("brake_light")),
+        "indicator_left": bool(row.get("indicator_left")),
+        "indicator_right": bool(row.get("indicator_right")),
         "p_change_left": _num(p_left),
         "p_change_right": _num(p_right),
         "predicted": predicted_direction(p_left, p_right, threshold),
@@ -260,7 +263,8 @@ def _check_scene(m: Any) -> None:
         for k in _VEHICLE_OPTIONAL_NUMBERS:
             _finite(v, k, "vehicles", optional=True)
         _flag(v, "selected", "vehicles")
-        _flag(v, "brake_light", "vehicles", optional=True)
+        for k in ("brake_light", "indicator_left", "indicator_right"):
+            _flag(v, k, "vehicles", optional=True)
         if v.get("predicted") not in _DIRECTIONS:
             raise _Bad("vehicles.predicted not left, right or null")
 
@@ -345,7 +349,13 @@ class ScenePublisher:
         }  # fmt: skip
         empty: dict[str, Any] = {}
         rows = [
-            {**v._asdict(), "brake_light": v.signals.brake_light, **beliefs.get(v.vehicle_id, empty)}
+            {
+                **v._asdict(),
+                "brake_light": v.signals.brake_light,
+                "indicator_left": v.signals.indicator_left,
+                "indicator_right": v.signals.indicator_right,
+                **beliefs.get(v.vehicle_id, empty),
+            }
             for v in snapshot.others
             if v.vehicle_id in beliefs
         ]

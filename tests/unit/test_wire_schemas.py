@@ -160,7 +160,7 @@ RAMP = Corridor(
 
 def scenes() -> list[dict[str, Any]]:
     vehicles = [
-        _vehicle("right_car", 340.0, 0.0, p_change_left=0.8, p_change_right=0.0),
+        _vehicle("right_car", 340.0, 0.0, p_change_left=0.8, p_change_right=0.0, indicator_left=True),
         _vehicle("left_car", 360.0, 7.0, p_change_left=None, p_change_right=None, injected=True),
         _vehicle("far_behind", 100.0, 0.0),
         _vehicle("unconfirmed", 320.0, 0.0, track_confirmed=False),
@@ -182,6 +182,15 @@ def test_scenes_of_the_builder_validate() -> None:
     for m in built:
         assert validate_scene(m) is None
         assert_valid("scene", json.loads(json.dumps(m)))  # as it crosses the wire
+
+
+def test_a_scene_carries_each_vehicles_indicators_as_sumo_signals_them() -> None:
+    shown = {v["id"]: v for v in scenes()[0]["vehicles"]}
+    assert (shown["right_car"]["indicator_left"], shown["right_car"]["indicator_right"]) == (True, False)
+    assert (shown["left_car"]["indicator_left"], shown["left_car"]["indicator_right"]) == (False, False)
+    bad = scenes()[0]
+    bad["vehicles"][0]["indicator_right"] = "on"
+    assert validate_scene(bad) == "vehicles.indicator_right not true or false"
 
 
 def bus_literal(function: str, **names: Any) -> dict[str, Any]:
