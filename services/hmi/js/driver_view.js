@@ -41,7 +41,7 @@ export function createDriverView(renderer, container, display, only) {
   sun.position.set(-30, 60, 20);
   scene.add(sun);
   const ground = new THREE.Mesh(new THREE.PlaneGeometry(4000, 4000).rotateX(-Math.PI / 2), new THREE.MeshBasicMaterial({ color: COLORS.grass }));
-  ground.position.y = -0.02;
+  ground.position.y = -0.15; // well below the road: the depth buffer may be 16 bits (software WebGL), and 2 cm fought with it
   scene.add(ground);
   const cameras = display.panels.map(() => new THREE.PerspectiveCamera());
   let viewports = [];
