@@ -22,19 +22,23 @@ world view's frame rate at full resolution with 50 vehicles (headless Chromium, 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import statistics
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_hmi import HMI_ENV, HMI_TOKEN, N_VEHICLES, synthetic_hmi  # noqa: E402
+from bench_hmi import CORRIDOR, HMI_ENV, HMI_TOKEN, synthetic_hmi  # noqa: E402
 
 from coop_sim.apps import headless  # noqa: E402
+from coop_sim.hmi.scene import scene_message  # noqa: E402
 from coop_sim.human.display import load_display  # noqa: E402
 from coop_sim.scenario import loader  # noqa: E402
 
@@ -115,50 +119,98 @@ def press_latency(browser, presses: int, tick_s: float, work: Path) -> dict:
     return {"latencies_ms": latencies_ms, "reasons": reasons, "missed": missed}
 
 
-def frame_rate(browser, seconds: float) -> list[tuple[str, float, float, int]]:
+VTYPES = (("car", 4.5, 1.8), ("car", 4.5, 1.8), ("van", 5.5, 2.0), ("sports_car", 4.4, 1.9), ("truck", 16.5, 2.55), ("car", 4.5, 1.8), ("bus", 12.0, 2.55))
+
+
+def mixed_scene(n: int) -> Callable[[int, float], bytes]:
+    """Synthetic 20 Hz scenes of ``n`` vehicles of every type (80 m behind to 300 m ahead of the
+    ego), moving relative to it, some braking and some indicating."""
+
+    def scene(seq: int, t_s: float) -> bytes:
+        ego_s = 500.0 + 30.0 * t_s
+        ego = {"s_m": ego_s, "d_m": 3.5, "yaw_rad": 0.0, "lane": 1, "speed_mps": 30.0, "accel_mps2": -0.5, "length_m": 4.8, "width_m": 1.9,
+               "indicator_left": True, "indicator_right": False, "brake_light": True, "behaviour": "left",
+               "plan_s_m": [ego_s + 15.0 * k for k in range(1, 17)], "plan_d_m": [3.5 + min(3.5, 0.5 * k) for k in range(1, 17)]}  # fmt: skip
+        rows, gap = [], 370.0 / -(-n // 3)
+        for i in range(n):
+            lane = i % 3
+            vtype, length, width = VTYPES[i % len(VTYPES)] if lane == 0 or i % len(VTYPES) not in (4, 6) else VTYPES[0]
+            rows.append({
+                "vehicle_id": f"v{i:03d}", "vtype": vtype, "s_m": ego_s - 70.0 + (i // 3) * gap + 2.0 * math.sin(0.3 * t_s + i), "d_m": 3.5 * lane,
+                "yaw_rad": 0.0, "length_m": length, "width_m": width, "speed_mps": 28.0, "brake_light": i % 4 == 0,
+                "indicator_left": i % 6 == 0, "indicator_right": i % 9 == 4, "track_confirmed": True, "injected": i == 10,
+                "p_change_left": 0.9 if i % 6 == 0 else 0.05, "p_change_right": 0.8 if i % 9 == 4 else 0.0,
+            })  # fmt: skip
+        msg = scene_message(seq=seq, t_s=t_s, scenario="bench", mode="cooperative", corridor=CORRIDOR, ego=ego, vehicles=rows,
+                            bridge_online=True, threshold=0.5)  # fmt: skip
+        return json.dumps(msg).encode()
+
+    return scene
+
+
+#: the views compared in one run: today's (boxes, ?world=plain) and the driver's world
+VIEWS = (("plain", "world=plain"), ("world", ""))
+LAYOUTS = (("one panel 1920 x 1080 (?panel=1)", "panel=1", (1920, 1080)), ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080)))
+
+
+def frame_rate(browser, seconds: float, counts: tuple[int, ...]) -> list[dict]:
+    """Frames/s of each view, layout and vehicle count; the views alternate per layout, so both see
+    the same machine load."""
     out = []
-    with synthetic_hmi("bench-driver-fps") as (http, _):
-        for name, query, viewport in (("one panel 1920 x 1080 (?panel=1)", "?panel=1", (1920, 1080)),
-                                      ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080))):  # fmt: skip
-            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
-            page = ctx.new_page()
-            page.goto(f"http://127.0.0.1:{http}/driver{query}{'&' if query else '?'}token={HMI_TOKEN}")
-            wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
-            page.wait_for_timeout(3000)  # warm-up: shaders compiled
-            a = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
-            page.wait_for_timeout(seconds * 1000)
-            b = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
-            drawn = page.evaluate("window.driver.state.shown.length")
-            dt = (b[2] - a[2]) / 1000
-            out.append((name, (b[0] - a[0]) / dt, (b[1] - a[1]) / dt, drawn))
-            ctx.close()
+    for n in counts:
+        with synthetic_hmi(f"bench-driver-fps-{n}", mixed_scene(n)) as (http, _):
+            for layout, query, viewport in LAYOUTS:
+                for view, vquery in VIEWS:
+                    ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
+                    page = ctx.new_page()
+                    q = "&".join(x for x in (query, vquery, f"token={HMI_TOKEN}") if x)
+                    page.goto(f"http://127.0.0.1:{http}/driver?{q}")
+                    wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
+                    page.wait_for_timeout(3000)  # warm-up: shaders compiled
+                    a = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
+                    page.wait_for_timeout(seconds * 1000)
+                    b = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
+                    drawn = page.evaluate("window.driver.state.shown.length")
+                    dt = (b[2] - a[2]) / 1000
+                    out.append({"n": n, "layout": layout, "view": view, "fps": (b[0] - a[0]) / dt, "scenes": (b[1] - a[1]) / dt, "drawn": drawn})
+                    ctx.close()
     return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--presses", type=int, default=30)
-    ap.add_argument("--seconds", type=float, default=8.0)
+    ap.add_argument("--presses", type=int, default=30, help="presses to time (0: none, the frame rates only)")
+    ap.add_argument("--seconds", type=float, default=8.0, help="seconds of frames per view, layout and count")
+    ap.add_argument("--vehicles", default="50,100", help="vehicle counts of the frame-rate scenes")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
     tick_s = loader.load(SCENARIO).controller_period_s
+    counts = tuple(int(x) for x in args.vehicles.split(","))
     with tempfile.TemporaryDirectory(prefix="bench-driver-") as tmp, sync_playwright() as p:
         browser = headless.launch(p)
-        lat = press_latency(browser, args.presses, tick_s, Path(tmp))
-        fps = frame_rate(browser, args.seconds)
+        lat = press_latency(browser, args.presses, tick_s, Path(tmp)) if args.presses > 0 else None
+        fps = frame_rate(browser, args.seconds, counts)
         browser.close()
-    ms = sorted(lat["latencies_ms"])
-    med, p95 = statistics.median(ms), ms[int(0.95 * (len(ms) - 1))]
     tick_ms = tick_s * 1e3
     print(f"Driver station benchmark ({SCENARIO} live, controller tick {tick_ms:g} ms; headless Chromium, SwiftShader)")
-    print(
-        f"  key press -> injection applied: median {med:.1f} ms = {med / (tick_ms + 20):.2f} x the target (one tick + 20 ms), "
-        f"p95 {p95:.1f} ms = {p95 / (2 * tick_ms):.2f} x the target (two ticks), min {ms[0]:.1f}, max {ms[-1]:.1f} ms "
-        f"(n = {len(ms)}, {lat['missed']} without feedback; outcomes {lat['reasons']})"
-    )
-    for name, f, scenes, drawn in fps:
-        print(f"  world view, {name}: {f:.1f} frames/s with {drawn} of {N_VEHICLES} vehicles in view ({scenes:.1f} scenes drawn/s)")
+    if lat is not None:
+        ms = sorted(lat["latencies_ms"])
+        med, p95 = statistics.median(ms), ms[int(0.95 * (len(ms) - 1))]
+        print(
+            f"  key press -> injection applied: median {med:.1f} ms = {med / (tick_ms + 20):.2f} x the target (one tick + 20 ms), "
+            f"p95 {p95:.1f} ms = {p95 / (2 * tick_ms):.2f} x the target (two ticks), min {ms[0]:.1f}, max {ms[-1]:.1f} ms "
+            f"(n = {len(ms)}, {lat['missed']} without feedback; outcomes {lat['reasons']})"
+        )
+    print("  world view, frames/s (full resolution; today's view is ?world=plain, measured in this run; target: world >= 0.7 x plain)")
+    for n in counts:
+        for layout, _, _ in LAYOUTS:
+            got = {r["view"]: r for r in fps if r["n"] == n and r["layout"] == layout}
+            plain, world = got["plain"], got["world"]
+            print(
+                f"    {n} vehicles, {layout}: world {world['fps']:.1f}, plain {plain['fps']:.1f} = {world['fps'] / plain['fps']:.2f} x "
+                f"({world['drawn']} vehicles in view; {world['scenes']:.1f} and {plain['scenes']:.1f} scenes drawn/s)"
+            )
     return 0
 
 

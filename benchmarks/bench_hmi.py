@@ -28,7 +28,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -75,9 +75,10 @@ def synthetic_scene(seq: int, t_s: float) -> bytes:
 
 
 class Publisher(threading.Thread):
-    def __init__(self, bus: ServiceBus) -> None:
+    def __init__(self, bus: ServiceBus, scene: Callable[[int, float], bytes] = synthetic_scene) -> None:
         super().__init__(daemon=True)
         self.bus = bus
+        self.scene = scene
         self.stop = threading.Event()
         self.sent = 0
 
@@ -89,7 +90,7 @@ class Publisher(threading.Thread):
             if delay > 0:
                 time.sleep(delay)
             self.sent += 1
-            self.bus.publish_scene(synthetic_scene(self.sent, t))
+            self.bus.publish_scene(self.scene(self.sent, t))
 
 
 def measure(browser, url: str, seconds: float) -> dict:
@@ -124,14 +125,15 @@ def measure(browser, url: str, seconds: float) -> dict:
 
 
 @contextmanager
-def synthetic_hmi(session: str) -> Iterator[tuple[int, Publisher]]:
-    """A ``coop-sim hmi`` process fed by this process's synthetic scenes (:class:`Publisher`, started
-    once the HMI's subscriber matches, or after 10 s); yields (HTTP port, publisher); stops both."""
+def synthetic_hmi(session: str, scene: Callable[[int, float], bytes] = synthetic_scene) -> Iterator[tuple[int, Publisher]]:
+    """A ``coop-sim hmi`` process fed by this process's synthetic scenes (``scene(seq, t_s)``, by
+    :class:`Publisher`, started once the HMI's subscriber matches, or after 10 s); yields (HTTP
+    port, publisher); stops both."""
     zport, http = headless.free_port(), headless.free_port()
     bus = ServiceBus(session, zport)
     hmi = subprocess.Popen([str(Path(sys.executable).parent / "coop-sim"), "hmi", "--port", str(http), "--session", session,
                             "--zenoh-port", str(zport)], stdout=subprocess.DEVNULL, env=HMI_ENV)  # fmt: skip
-    pub = Publisher(bus)
+    pub = Publisher(bus, scene)
     try:
         headless.wait_http(f"http://127.0.0.1:{http}/api/config")
         deadline = time.monotonic() + 10
