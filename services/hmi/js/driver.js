@@ -1,6 +1,10 @@
 // coop-sim driver view: the world from the driver's eye through the display set-up the selection
-// uses (driver_view.js), the road and the perceived vehicles of the scene messages (road.js,
-// vehicles.js, without the ego: the eye is inside it). Open /driver for all panels side by side,
+// uses (driver_view.js): the motorway (driver_road.js), the perceived vehicles by type
+// (driver_fleet.js, driver_models.js) and the ego's cockpit with its head-up instruments
+// (driver_cockpit.js), from the scene messages. The GUI's layers (lane tint, plan, prediction
+// arrows, the selection's red) are never drawn here: the paper shows them on the GUI screen.
+// ?world=plain draws today's boxes instead (road.js, vehicles.js: the benchmark's yardstick, and a
+// fallback for a slow PC); window.driver.world(name) switches. Open /driver for all panels side by side,
 // /driver?panel=N for panel N alone (one browser window per physical panel, fullscreen). The GUI
 // (/, main.js) stays the second screen.
 //
@@ -12,11 +16,15 @@
 // names a run of a batch or study dataset as the GUI's run picker does.
 // Page state for tests and tools: window.driver. Nothing is drawn or sent at import: main() does it.
 import { SCHEMAS, FEEDBACK_REASONS } from "./contracts.js";
+import { createCockpit } from "./driver_cockpit.js";
+import { createFleet } from "./driver_fleet.js";
 import { createDriverInput } from "./driver_input.js";
 import { createDriverReplay } from "./driver_replay.js";
+import { createDriverRoad } from "./driver_road.js";
 import { createDriverView } from "./driver_view.js";
 import { authorized, NO_SECRET } from "./input.js";
 import { createRoad } from "./road.js";
+import { COLORS, SKY_COLOR } from "./state.js";
 import { createRenderer } from "./three_setup.js";
 import { createVehicles } from "./vehicles.js";
 import * as THREE from "three";
@@ -24,9 +32,11 @@ import * as THREE from "three";
 function createDriverState() {
   return {
     ready: false, display: null, config: null, t_s: null, scenesReceived: 0, scenesDrawn: 0, framesRendered: 0, fps: 0,
-    ego: null, shown: [], wsConnected: false, presses: [], pointerSamples: 0, lastPointer: null, feedback: [], vehicles: {}, error: null,
+    world: null, cockpit: null, ego: null, shown: [], wsConnected: false, presses: [], pointerSamples: 0, lastPointer: null, feedback: [], vehicles: {}, error: null,
   };
 }
+
+const SKY = 0x9dbad6, HAZE = 0xc4d3df, GRASS = 0x5d7a48; // the world's sky, its haze at the horizon, the grass
 
 async function main() {
   const params = new URLSearchParams(location.search);
@@ -49,32 +59,82 @@ async function main() {
   renderer.setPixelRatio(window.devicePixelRatio || 1);
   const view = createDriverView(renderer, document.getElementById("view"), state.display, only);
   const shared = { unitPlane: new THREE.PlaneGeometry(1, 1).rotateX(-Math.PI / 2), unitBox: new THREE.BoxGeometry(1, 1, 1) };
-  const road = createRoad(view.scene, shared);
-  const vehicles = createVehicles(view.scene, shared, { ego: false });
-  const gui = { indicatorLit: { left: false, right: false }, vehicles: {} };
-  let pending = null, ws = null;
+  const knownTypes = new Map(); // vehicle id -> vtype, of every vehicle seen (the cockpit names the selected one)
+  const worlds = {}; // built when first shown
+  const build = {
+    // the driver's world: motorway, vehicles by type, cockpit; distance haze towards the horizon
+    world() {
+      const group = new THREE.Group();
+      const road = createDriverRoad(group), fleet = createFleet(group, shared);
+      const cockpit = createCockpit(group, state.display);
+      return {
+        group, fog: new THREE.Fog(HAZE, 90, 850), sky: SKY, ground: GRASS,
+        draw(msg) { road.draw(msg); fleet.draw(msg, state); },
+        tick(t) {
+          fleet.tick(t);
+          const feedback = state.config.mode === "replay" ? state.lastFeedback : state.feedback.at(-1);
+          cockpit.update({ ego: state.ego, mode: state.mode, t_s: t, feedback, vtypeOf: (id) => knownTypes.get(id) });
+          state.cockpit = cockpit.shown;
+        },
+        spot: (name) => view.pointPixel(cockpit.spotWorld(name)),
+        info: fleet.info,
+      };
+    },
+    // today's view: the GUI's boxes (and its layers)
+    plain() {
+      const group = new THREE.Group();
+      const road = createRoad(group, shared), vehicles = createVehicles(group, shared, { ego: false });
+      const gui = { indicatorLit: { left: false, right: false }, vehicles: {} };
+      return {
+        group, fog: new THREE.Fog(COLORS.grass, 250, 500), sky: SKY_COLOR, ground: COLORS.grass,
+        draw(msg) { road.draw(msg); vehicles.draw(msg, gui); state.vehicles = gui.vehicles; },
+        tick() { state.cockpit = null; }, spot: () => null, info: () => null,
+      };
+    },
+  };
+  let world = null, lastMsg = null, pending = null, ws = null;
+  function useWorld(name) {
+    if (!build[name]) throw new Error(`no world ${name}: ${Object.keys(build).join(", ")}`);
+    if (!worlds[name]) { worlds[name] = build[name](); view.scene.add(worlds[name].group); }
+    for (const [k, w] of Object.entries(worlds)) w.group.visible = k === name;
+    world = worlds[name];
+    view.scene.fog = world.fog;
+    view.scene.background.setHex(world.sky);
+    view.ground.material.color.setHex(world.ground);
+    state.world = name;
+    if (lastMsg) draw(lastMsg);
+  }
+  let sceneAt = performance.now();
 
   function draw(msg) {
+    lastMsg = msg;
+    sceneAt = performance.now();
     state.t_s = msg.t_s;
     state.ego = msg.ego;
-    state.shown = msg.vehicles.map((v) => ({ id: v.id, vtype: v.vtype, s_m: v.s_m, d_m: v.d_m, selected: v.selected }));
-    road.draw(msg);
-    vehicles.draw(msg, gui);
-    state.vehicles = gui.vehicles;
+    state.mode = msg.mode;
+    state.shown = msg.vehicles.map((v) => ({ id: v.id, vtype: v.vtype, s_m: v.s_m, d_m: v.d_m, length_m: v.length_m, selected: v.selected }));
+    for (const v of msg.vehicles) knownTypes.set(v.id, v.vtype);
+    world.draw(msg);
     view.place(msg.ego);
+    refresh();
     state.scenesDrawn += 1;
   }
 
+  // the simulation time now: the replay's; live, the last scene's and the time since it came (at most a scene period)
+  const simTime = () => (state.config.mode === "replay" && state.replay ? state.replay.t_s : (state.t_s ?? 0) + Math.min((performance.now() - sceneAt) / 1000, 0.1));
+  function refresh() { if (state.ego) world.tick(simTime()); }
+  useWorld(params.get("world") === "plain" ? "plain" : "world");
+
   const send = (m) => { if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(m)); };
   const input = createDriverInput(state, view, send);
-  const replay = createDriverReplay(state, { draw, view, say });
+  const replay = createDriverReplay(state, { draw, view, say, refresh });
   const still = params.get("capture") === "1" && state.config.mode === "replay";
   let fpsCount = 0, fpsSince = performance.now();
   function frame(now) {
     requestAnimationFrame(frame);
     input.pollGamepads();
     if (state.config.mode === "replay") replay.tick(now);
-    if (pending) { draw(pending); pending = null; }
+    if (pending) { draw(pending); pending = null; } else refresh();
     if (!still) view.render(); // ?capture=1: only seek() renders (the capture command steps the frames)
     state.framesRendered += 1;
     fpsCount += 1;
@@ -110,6 +170,12 @@ async function main() {
     pagePixel: view.pagePixel,
     panelPixel: view.panelPixel,
     viewports: () => view.viewports().map((v) => ({ panel: v.panel.name, x: v.x, y: v.y, width: v.width, height: v.height })),
+    world: (name) => { useWorld(name); return state.world; },
+    // where a reading of the cockpit's instruments (indicator_left, indicator_right, speed, light, outline) is on the page
+    cockpitPixel: (name) => world.spot(name),
+    vehicleInfo: (id) => world.info(id),
+    // draw calls and triangles of the last frame, all panels (the benchmark's count of the work)
+    frameWork: () => ({ ...view.work }),
     seek: replay.seek,
     play: replay.play,
     pause: replay.pause,

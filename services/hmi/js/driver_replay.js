@@ -22,7 +22,7 @@ export function lastAt(times, t) {
   return lo;
 }
 
-export function createDriverReplay(state, { draw, view, say }) {
+export function createDriverReplay(state, { draw, view, say, refresh = () => {} }) {
   const marker = document.getElementById("gaze"), clock = document.getElementById("rtime");
   const run = { frames: [], times: [], gaze: [], gazeTimes: [], feedback: [], presses: [], index: -1 };
   let playing = false, lastWall = null;
@@ -58,6 +58,7 @@ export function createDriverReplay(state, { draw, view, say }) {
     if (i < 0) return null;
     if (i !== run.index) { run.index = i; draw(run.frames[i]); }
     overlay(run.times[i]);
+    refresh(); // the cockpit: the feedback the overlay found, the indicators at this time
     clock.textContent = `${state.replay.t_s.toFixed(2)} / ${end.toFixed(1)} s`;
     return run.times[i];
   }

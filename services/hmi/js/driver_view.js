@@ -10,7 +10,7 @@
 import * as THREE from "three";
 import { COLORS, SKY_COLOR } from "./state.js";
 
-const NEAR_M = 0.1, FAR_M = 600;
+const NEAR_M = 0.1, FAR_M = 900;
 
 // An ego-frame vector (a forward, b left, c up) in the scene frame, the ego at d_m with yaw_rad
 // relative to the road (point: add the ego's lateral position).
@@ -75,8 +75,10 @@ export function createDriverView(renderer, container, display, only) {
     });
   }
 
+  const work = { calls: 0, triangles: 0 };
   function render() {
     const H = window.innerHeight;
+    work.calls = work.triangles = 0;
     renderer.setScissorTest(false);
     renderer.setViewport(0, 0, window.innerWidth, H);
     renderer.setClearColor(0x000000);
@@ -87,6 +89,8 @@ export function createDriverView(renderer, container, display, only) {
       renderer.setViewport(v.x, H - v.y - v.height, v.width, v.height);
       renderer.setScissor(v.x, H - v.y - v.height, v.width, v.height);
       renderer.render(scene, cameras[i]);
+      work.calls += renderer.info.render.calls;
+      work.triangles += renderer.info.render.triangles;
     }
     renderer.setScissorTest(false);
   }
@@ -107,5 +111,14 @@ export function createDriverView(renderer, container, display, only) {
     return v ? { x: v.x + (xPx / v.panel.width_px) * v.width, y: v.y + (yPx / v.panel.height_px) * v.height } : null;
   }
 
-  return { scene, cameras, place, render, panelPixel, pagePixel, viewports: () => viewports };
+  // The CSS pixel where a scene point is drawn (the first panel shown that has it in view), or null.
+  function pointPixel(world) {
+    for (const v of viewports) {
+      const q = world.clone().project(cameras[display.panels.indexOf(v.panel)]);
+      if (Math.abs(q.x) <= 1 && Math.abs(q.y) <= 1 && q.z < 1) return { x: v.x + ((q.x + 1) / 2) * v.width, y: v.y + ((1 - q.y) / 2) * v.height, panel: v.panel.name };
+    }
+    return null;
+  }
+
+  return { scene, cameras, ground, place, render, panelPixel, pagePixel, pointPixel, work, viewports: () => viewports };
 }
