@@ -10,7 +10,7 @@
 import * as THREE from "three";
 import { COLORS, SKY_COLOR } from "./state.js";
 
-const NEAR_M = 0.1, FAR_M = 900;
+const NEAR_M = 0.3, FAR_M = 900;
 
 // An ego-frame vector (a forward, b left, c up) in the scene frame, the ego at d_m with yaw_rad
 // relative to the road (point: add the ego's lateral position).
