@@ -173,6 +173,8 @@ async function main() {
     world: (name) => { useWorld(name); return state.world; },
     // where a reading of the cockpit's instruments (indicator_left, indicator_right, speed, light, outline) is on the page
     cockpitPixel: (name) => world.spot(name),
+    // where the page draws a road point (s, d, height above the road; metres), or null
+    scenePixel: ([s, d, h]) => (state.ego ? view.pointPixel(new THREE.Vector3(-d, h, -(s - state.ego.s_m))) : null),
     vehicleInfo: (id) => world.info(id),
     // draw calls and triangles of the last frame, all panels (the benchmark's count of the work)
     frameWork: () => ({ ...view.work }),
