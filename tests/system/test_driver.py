@@ -35,8 +35,27 @@ def scene(vehicles: list[dict], ego_d_m: float = 3.5, ego_yaw_rad: float = 0.0) 
     return msg
 
 
-def is_yellow(p: tuple[int, ...]) -> bool:
-    return p[0] > 120 and p[1] > 80 and p[2] < 0.5 * p[1] and p[0] > 1.2 * p[2] + 60
+#: each type's size (length, width; sumo_nets/vtypes.add.xml, the bus a 12 m coach) and a height
+#: on the middle of its rear face (m): body, not glass, lamps or the truck's chassis gap
+TYPES = {
+    "car": (4.5, 1.8, 0.55),
+    "sports_car": (4.4, 1.9, 0.5),
+    "van": (5.5, 2.0, 0.7),
+    "truck": (16.5, 2.55, 2.0),
+    "bus": (12.0, 2.55, 1.4),
+}
+
+
+def screenshot(page, msg: dict) -> Image.Image:
+    """The page's pixels once it has drawn ``msg`` and rendered two frames since."""
+    page.evaluate("m => window.driver.show(m)", msg)
+    n = page.evaluate("window.driver.state.framesRendered")
+    page.wait_for_function(f"window.driver.state.framesRendered > {n + 2}")
+    return Image.open(io.BytesIO(page.screenshot())).convert("RGB")
+
+
+def differs(a: tuple[int, ...], b: tuple[int, ...], by: int = 12) -> bool:
+    return max(abs(x - y) for x, y in zip(a, b, strict=True)) > by
 
 
 def open_driver(browser, address: str, viewport: dict):
@@ -51,30 +70,35 @@ def open_driver(browser, address: str, viewport: dict):
 
 
 @pytest.mark.parametrize(
-    ("display", "viewport", "query", "ego_yaw"),
+    ("display", "viewport", "query", "ego_yaw", "types_seen"),
     [
-        ("paper3", VIEWPORT, "", 0.0),
-        ("paper3", {"width": 640, "height": 360}, "?panel=2", 0.05),
-        ("laptop", {"width": 640, "height": 360}, "", -0.03),
+        ("paper3", VIEWPORT, "", 0.0, 5),
+        ("paper3", {"width": 640, "height": 360}, "?panel=2", 0.05, 1),
+        ("laptop", {"width": 640, "height": 360}, "", -0.03, 3),
     ],
 )
-def test_the_view_draws_a_vehicle_where_the_display_model_projects_it(browser, tmp_path, display, viewport, query, ego_yaw) -> None:
-    """Vehicles ahead and beside, the ego slightly turned: each one's rear face, projected by the
-    Python display model, is yellow on the page's screenshot; the pixel beside the car is not."""
+def test_the_view_draws_each_vehicle_type_where_the_display_model_projects_it(
+    browser, tmp_path, display, viewport, query, ego_yaw, types_seen
+) -> None:
+    """A vehicle of each type ahead or beside, the ego slightly turned: the middle of each one's rear
+    face, projected by the Python display model, is a pixel its drawing changed (against the same
+    road without vehicles), and the road 1.5 m beside the vehicle is not."""
     model = load_display(display)
     proc, url = start_hmi("--zenoh-port", str(headless.free_port()), "--display", display, log=tmp_path / "hmi.log")
     try:
         ctx, page, errors = open_driver(browser, with_token(url + "driver" + query), viewport)
-        cars = [{"id": "a", "vtype": "sports_car", "s_m": 135.0, "d_m": 0.0}, {"id": "b", "vtype": "sports_car", "s_m": 111.0, "d_m": 6.2},
-                {"id": "c", "vtype": "sports_car", "s_m": 160.0, "d_m": 3.8}, {"id": "d", "vtype": "sports_car", "s_m": 104.0, "d_m": -1.5}]  # fmt: skip
-        page.evaluate("m => window.driver.show(m)", scene(cars, ego_yaw_rad=ego_yaw))
-        page.wait_for_function("window.driver.state.framesRendered > 3")
-        png = page.screenshot()
-        img = Image.open(io.BytesIO(png)).convert("RGB")
-        checked = 0
+        places = [("car", 135.0, 0.0), ("sports_car", 111.0, 6.2), ("van", 160.0, 3.8), ("truck", 190.0, 7.0), ("bus", 150.0, 0.0),
+                  ("car", 104.0, -1.5)]  # fmt: skip
+        cars = [{"id": f"{t}{i}", "vtype": t, "s_m": s, "d_m": d, "length_m": TYPES[t][0], "width_m": TYPES[t][1]}
+                for i, (t, s, d) in enumerate(places)]  # fmt: skip
+        empty = screenshot(page, scene([], ego_yaw_rad=ego_yaw))
+        img = screenshot(page, scene(cars, ego_yaw_rad=ego_yaw))
+        img.save(tmp_path / "view.png")
+        checked = set()
         for car in cars:
-            # the middle of its rear face (what the driver sees of it from behind), below the lamps
-            hit = model.project((car["s_m"] - 2.24, car["d_m"], 0.3), 100.0, 3.5, ego_yaw)
+            length, width, height = TYPES[car["vtype"]]
+            hit = model.project((car["s_m"] - length / 2 + 0.05, car["d_m"], height), 100.0, 3.5, ego_yaw)
+            beside = model.project((car["s_m"] - length / 2 + 0.05, car["d_m"] + width / 2 + 1.5, height), 100.0, 3.5, ego_yaw)
             if hit is None:
                 continue
             where = page.evaluate("([p, x, y]) => window.driver.pagePixel(p, x, y)", list(hit))
@@ -82,14 +106,20 @@ def test_the_view_draws_a_vehicle_where_the_display_model_projects_it(browser, t
                 continue  # that panel is in another window
             x, y = round(where["x"]), round(where["y"])
             assert 0 <= x < img.width and 0 <= y < img.height
-            assert is_yellow(img.getpixel((x, y))), f"{car['id']} at {hit} -> page ({x}, {y}): {img.getpixel((x, y))}"
+            assert differs(img.getpixel((x, y)), empty.getpixel((x, y))), f"{car['id']} at {hit} -> page ({x}, {y}): no vehicle drawn there"
+            # (unless another vehicle is farther on along that line of sight)
+            side_d = car["d_m"] + width / 2 + 1.5
+            hidden = any(o is not car and o["s_m"] > car["s_m"] and abs(o["d_m"] - side_d) < 4.0 for o in cars)
+            if beside is not None and not hidden:
+                b = page.evaluate("([p, x, y]) => window.driver.pagePixel(p, x, y)", list(beside))
+                if b is not None:
+                    bx, by = round(b["x"]), round(b["y"])
+                    assert not differs(img.getpixel((bx, by)), empty.getpixel((bx, by)), 40), f"{car['id']}: drawn 1.5 m beside itself"
             # and the page's inverse: that page pixel is the same panel pixel (the pointer as gaze uses it)
             back = page.evaluate("([x, y]) => window.driver.panelPixel(x, y)", [where["x"], where["y"]])
             assert back["panel"] == hit[0] and abs(back["x_px"] - hit[1]) < 1e-3 and abs(back["y_px"] - hit[2]) < 1e-3
-            checked += 1
-        assert checked >= 1, "no car on the panels shown"
-        # far off any car: road or sky, not yellow
-        assert not is_yellow(img.getpixel((2, 2)))
+            checked.add(car["vtype"])
+        assert len(checked) >= types_seen, f"only {checked} on the panels shown"
         ctx.close()
         assert not errors, errors
     finally:

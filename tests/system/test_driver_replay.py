@@ -87,11 +87,15 @@ def test_the_driver_view_replays_the_run_with_the_recorded_gaze_and_the_selectio
         assert note.is_visible() and "prediction injected: sports_car" in note.inner_text()
         page.evaluate("t => window.driver.seek(t)", press_t + 0.3)
         assert page.evaluate("driver.state.vehicles.sports_car.selected") is True
+        # the cockpit's instruments show the press's feedback: the light and the sports car's outline
+        cockpit = page.evaluate("driver.state.cockpit")
+        assert cockpit["light"] == "selected" and cockpit["outline"]["vtype"] == "sports_car", cockpit
         assert page.evaluate("driver.state.pressShown") is False
 
         # before the press: no selection, no note; the marker elsewhere (the gaze of that time)
         page.evaluate("t => window.driver.seek(t)", press_t - 1.0)
         assert page.evaluate("driver.state.vehicles.sports_car.selected") is False
+        assert page.evaluate("driver.state.cockpit.light") == "idle"
         assert not note.is_visible()
 
         # the GUI's timeline in another window drives the driver's seat of the same run

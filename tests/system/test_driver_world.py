@@ -1,0 +1,137 @@
+"""The driver's world view in Chromium: vehicle types told apart by their silhouettes at 150 m, the
+cockpit's instruments (speed, indicator, the button's feedback), and no GUI layer in the world.
+
+Pixels of the page's screenshots; the scenes are the driver tests' (``test_driver.scene``).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from coop_sim.apps import headless
+from coop_sim.human.display import load_display
+from tests.helpers import start_hmi, with_token
+from tests.system.test_driver import TYPES, differs, open_driver, scene, screenshot
+
+PANEL = {"width": 1920, "height": 1080}  # one of paper3's panels at its own resolution
+
+
+@pytest.fixture(scope="module")
+def hmi(tmp_path_factory):
+    proc, url = start_hmi("--zenoh-port", str(headless.free_port()), "--display", "paper3", log=tmp_path_factory.mktemp("hmi") / "hmi.log")
+    yield url
+    proc.stop()
+
+
+def mask(img, empty, box) -> set[tuple[int, int]]:
+    """The pixels within ``box`` (x0, y0, x1, y1) that differ from the empty road."""
+    x0, y0, x1, y1 = box
+    return {(x, y) for y in range(y0, y1) for x in range(x0, x1) if differs(img.getpixel((x, y)), empty.getpixel((x, y)), 14)}
+
+
+def iou(a: set, b: set) -> float:
+    return len(a & b) / max(1, len(a | b))
+
+
+def test_each_vehicle_type_is_told_apart_by_its_silhouette_at_150_m(browser, hmi, tmp_path) -> None:
+    """Each type alone 150 m ahead in the next lane on the centre panel at 1920 x 1080: its
+    silhouette (the pixels it changed) overlaps every other type's by less than it overlaps its own
+    with another paint; so it is the shape that tells them apart, not the colour."""
+    model = load_display("paper3")
+    ctx, page, errors = open_driver(browser, with_token(hmi + "driver?panel=1"), PANEL)
+    s, d = 250.0, 7.0
+    hit = model.project((s - 2.0, d, 1.5), 100.0, 3.5, 0.0)
+    assert hit is not None and hit[0] == "centre"
+    cx, cy = round(hit[1]), round(hit[2])
+    box = (cx - 60, cy - 70, cx + 60, cy + 40)
+    empty = screenshot(page, scene([]))
+    shapes: dict[str, list[set]] = {}
+    for vtype, (length, width, _) in TYPES.items():
+        for seed in ("a", "b7"):  # two ids: two paints
+            v = {"id": f"{vtype}-{seed}", "vtype": vtype, "s_m": s + length / 2 - 2.25, "d_m": d, "length_m": length, "width_m": width}
+            img = screenshot(page, scene([v]))
+            shapes.setdefault(vtype, []).append(mask(img, empty, box))
+    img.crop(box).save(tmp_path / "bus.png")
+    paints = page.evaluate("window.driver.vehicleInfo('bus-b7')")
+    assert paints["model"] == "bus"
+    for vtype, (a, b) in shapes.items():
+        assert len(a) > 150, f"{vtype}: {len(a)} pixels at 150 m"
+        assert iou(a, b) > 0.95, f"{vtype}: another paint changed its silhouette (overlap {iou(a, b):.2f})"
+    for (t1, (a1, b1)), (t2, (a2, _)) in itertools.combinations(shapes.items(), 2):
+        assert iou(a1, a2) < min(0.85, iou(a1, b1) - 0.1), f"{t1} and {t2} overlap {iou(a1, a2):.2f}: not told apart by shape"
+    ctx.close()
+    assert not errors, errors
+
+
+def green(p: tuple[int, ...]) -> bool:
+    return p[1] > 150 and p[1] > p[0] + 60 and p[1] > p[2] + 40
+
+
+def test_the_cockpit_shows_speed_indicator_and_the_buttons_feedback(browser, hmi) -> None:
+    """The head-up instruments: the speed in km/h, the indicator arrow lit in its flash's on phase
+    and dark in its off phase, and after a press the feedback light green with the selected
+    vehicle's outline and name."""
+    ctx, page, errors = open_driver(browser, with_token(hmi + "driver"), {"width": 1536, "height": 288})
+    sports = {"id": "sports_car", "vtype": "sports_car", "s_m": 160.0, "d_m": 0.0}
+
+    def at(t_s: float, **ego) -> dict:
+        msg = scene([sports])
+        msg["t_s"] = t_s
+        msg["ego"].update(ego)
+        return msg
+
+    img = screenshot(page, at(2.0, speed_mps=25.0, indicator_left=True))  # 1.5 Hz: 2.0-2.1 s is an on phase
+    shown = page.evaluate("window.driver.state.cockpit")
+    assert shown["speed_kmh"] == 90 and shown["indicator_left"] is True and shown["indicator_right"] is False
+    left, right = page.evaluate("['indicator_left', 'indicator_right'].map((n) => window.driver.cockpitPixel(n))")
+    assert left["panel"] == right["panel"] == "centre"
+    assert green(img.getpixel((round(left["x"]), round(left["y"])))), img.getpixel((round(left["x"]), round(left["y"])))
+    assert not green(img.getpixel((round(right["x"]), round(right["y"]))))
+    speed = page.evaluate("window.driver.cockpitPixel('speed')")
+    near = [img.getpixel((round(speed["x"]) + dx, round(speed["y"]) + dy)) for dx in range(-12, 13) for dy in range(-6, 7)]
+    assert sum(min(p) > 200 for p in near) > 10, "no white digits where the speed is shown"
+    img = screenshot(page, at(2.4, speed_mps=25.0, indicator_left=True))  # 2.4-2.5 s: the off phase
+    assert page.evaluate("window.driver.state.cockpit.indicator_left") is False
+    assert not green(img.getpixel((round(left["x"]), round(left["y"]))))
+    light = page.evaluate("window.driver.cockpitPixel('light')")
+    assert not green(img.getpixel((round(light["x"]), round(light["y"])))), "the light is off before any press"
+    # a press's feedback, as the WebSocket hands it to the page
+    page.evaluate(
+        "window.driver.state.feedback.push({schema: 'coop.feedback/1', t_s: 2.5, reason: 'selected', selected: 'sports_car', direction: 'left'})"
+    )
+    img = screenshot(page, at(2.6, speed_mps=26.0))
+    shown = page.evaluate("window.driver.state.cockpit")
+    assert shown["light"] == "selected" and shown["outline"]["vtype"] == "sports_car" and shown["speed_kmh"] == 94
+    assert green(img.getpixel((round(light["x"]), round(light["y"]))))
+    outline = page.evaluate("window.driver.cockpitPixel('outline')")
+    box = [img.getpixel((round(outline["x"]) + dx, round(outline["y"]) + dy)) for dx in range(-40, 41) for dy in range(-20, 12)]
+    assert sum(green(p) for p in box) > 15, "no outline of the selected vehicle"
+    img = screenshot(page, at(5.5, speed_mps=26.0))  # the feedback is shown for 2.5 s
+    assert page.evaluate("window.driver.state.cockpit.light") == "idle"
+    assert not green(img.getpixel((round(light["x"]), round(light["y"]))))
+    ctx.close()
+    assert not errors, errors
+
+
+def test_the_world_view_draws_no_gui_layer(browser, hmi, tmp_path) -> None:
+    """Prediction arrows, the selection, the plan and the ego's lane tint change nothing in the
+    driver's world (the paper shows them on the GUI screen, so a drive with layers off shows none
+    here), while today's view (?world=plain) draws them: the check can see a layer."""
+    ctx, page, errors = open_driver(browser, with_token(hmi + "driver"), {"width": 1536, "height": 288})
+    cars = [{"id": "a", "vtype": "car", "s_m": 130.0, "d_m": 0.0}, {"id": "b", "vtype": "van", "s_m": 125.0, "d_m": 7.0},
+            {"id": "c", "vtype": "sports_car", "s_m": 150.0, "d_m": 3.5}]  # fmt: skip
+    bare = scene(cars)
+    layered = scene(
+        [{**cars[0], "predicted": "left", "p_change_left": 0.9}, {**cars[1], "selected": True}, {**cars[2], "predicted": "right"}]
+    )
+    layered["plan"] = {"behaviour": "left", "sd_m": [[100.0 + 10 * k, 3.5 + 0.2 * k] for k in range(12)]}
+    for world, layers_seen in (("world", False), ("plain", True)):
+        page.evaluate("w => window.driver.world(w)", world)
+        a, b = screenshot(page, bare), screenshot(page, layered)
+        changed = sum(differs(a.getpixel((x, y)), b.getpixel((x, y)), 30) for x in range(0, a.width, 2) for y in range(0, a.height, 2))
+        b.save(tmp_path / f"{world}.png")
+        assert (changed > 50) is layers_seen, f"{world}: {changed} pixels changed by the layers"
+    ctx.close()
+    assert not errors, errors
