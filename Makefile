@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch study drive demo test test-fast test-integration test-system contracts nets lint bench screenshots eval-families eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning eval-safety eval-actors eval-obstacles docs clean
+.PHONY: help install browser run batch study drive demo test test-fast test-integration test-system contracts nets lint bench screenshots driver-screenshots eval-families eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning eval-safety eval-actors eval-obstacles docs clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -100,6 +100,9 @@ bench: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## benchmarks: loop overhead, prediction
 
 screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## HMI screenshots of the three paper scenarios -> docs/hmi/
 	$(PY) -m coop_sim.apps.screenshots --out docs/hmi
+
+driver-screenshots: $(STAMP) $(HMI_DEPS) $(CHROMIUM) ## the driver view of s1-s3 at the driver's press -> docs/hmi/driver_*.png
+	$(PY) -m coop_sim.apps.screenshots --out docs/hmi --driver
 
 # The measured docs: the runs first (a batch and the sweeps in sweeps/evaluations/, resumable, into
 # one dataset), then a reader of that dataset writes the doc's block (coop_sim.evaluation.docs).

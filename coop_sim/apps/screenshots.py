@@ -1,10 +1,12 @@
 """Screenshots of the HMI for the paper's three scenarios (``make screenshots`` -> ``docs/hmi/``).
 
 Each scenario's nominal cooperative run is simulated, replayed by the HMI service (its own process,
-``coop-sim hmi --replay``) and photographed in headless Chromium at the moment that shows the most
-layers: after the driver's press, a vehicle with a prediction arrow, and the ego's indicator lit.
+``coop-sim hmi --replay``) and photographed in headless Chromium: the GUI at the moment that shows
+the most layers (after the driver's press, a vehicle with a prediction arrow, and the ego's
+indicator lit), and with ``--driver`` the driver view from the driver's seat (the paper's three
+panels) at the moment the driver decides: the step of the press (``driver_<scenario>.png``).
 
-    python -m coop_sim.apps.screenshots --out docs/hmi [--scenarios s1_truck_overtake,...]
+    python -m coop_sim.apps.screenshots --out docs/hmi [--scenarios s1_truck_overtake,...] [--driver]
 """
 
 from __future__ import annotations
@@ -73,10 +75,39 @@ def shoot(run_dir: Path, t_s: float, out: Path, browser: Any) -> None:
         proc.wait(timeout=10)
 
 
+#: the driver view's shots: paper3's three 16:9 panels side by side
+DRIVER_VIEWPORT = {"width": 2880, "height": 540}
+
+
+def decision(replay: dict[str, Any]) -> float:
+    """The time the driver decides: the step of the first press (its feedback), else 4 s in."""
+    pressed = [f["t_s"] for f in replay["feedback"]]
+    return float(pressed[0]) if pressed else 4.0
+
+
+def shoot_driver(run_dir: Path, t_s: float, out: Path, browser: Any) -> None:
+    port = headless.free_port()
+    exe = Path(sys.executable).parent / "coop-sim"
+    proc = subprocess.Popen([str(exe), "hmi", "--replay", str(run_dir), "--port", str(port)], stdout=subprocess.DEVNULL)
+    try:
+        url = f"http://127.0.0.1:{port}/"
+        headless.wait_http(url + "api/config")
+        page = browser.new_page(viewport=DRIVER_VIEWPORT)
+        page.goto(f"{url}driver")
+        page.wait_for_function("window.driver && window.driver.state.ready && window.driver.state.replay", timeout=30_000)
+        page.evaluate("t => window.driver.seek(t)", t_s)
+        page.screenshot(path=str(out))
+        page.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="docs/hmi")
     ap.add_argument("--scenarios", default="s1_truck_overtake,s2_sports_car,s3_ramp_merge")
+    ap.add_argument("--driver", action="store_true", help="the driver view at the press instead of the GUI")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -84,9 +115,14 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.scenarios.split(","):
             run_dir = Path(tmp) / name
             write_result(run_mode(scenario.load(name), "cooperative"), run_dir)
-            t = moment(load_replay(run_dir))
-            shoot(run_dir, t, out / f"{name}.png", browser)
-            print(f"{out / (name + '.png')}: {name} cooperative (nominal) at t = {t:.1f} s", flush=True)
+            replay = load_replay(run_dir)
+            if args.driver:
+                t, png = decision(replay), out / f"driver_{name}.png"
+                shoot_driver(run_dir, t, png, browser)
+            else:
+                t, png = moment(replay), out / f"{name}.png"
+                shoot(run_dir, t, png, browser)
+            print(f"{png}: {name} cooperative (nominal) at t = {t:.1f} s", flush=True)
     return 0
 
 
