@@ -31,10 +31,10 @@ export function modelOf(vtype, length_m) {
 const PAINT = [1, 1, 1], GLASS = [0.012, 0.018, 0.026], DARK = [0.025, 0.025, 0.028], TRIM = [0.1, 0.1, 0.11];
 
 // Paints by type, drawn per vehicle by a seeded hash of its id (common German registrations'
-// colours; sports cars bright, as the paper's yellow one)
+// colours; sports cars yellow, orange or red, as the paper's and the GUI's yellow one)
 export const PAINTS = Object.freeze({
   car: [0xf0f0f0, 0x1c1c1e, 0xb9bdc2, 0x6d7176, 0x1f3350, 0x2f5d8a, 0x8e1c1c, 0xc9b48a, 0x2e4a3a, 0xe6e6e6, 0x45484c],
-  sports_car: [0xffc400, 0xd4141a, 0xff6a00, 0xffd21f, 0x2a62d6],
+  sports_car: [0xffc400, 0xd4141a, 0xff6a00, 0xffd21f, 0xff8c00],
   van: [0xf4f4f4, 0xf4f4f4, 0xeeeeee, 0xb9bdc2, 0xe8c200, 0x2f5d8a],
   truck: [0xf2f2f2, 0xb3231c, 0x23508f, 0x2f5a3a, 0xe3b300, 0xdddddd],
   bus: [0xf2f2f2, 0xf1c232, 0xe4e4e4, 0x2c6fb0, 0xc8102e],
@@ -87,12 +87,7 @@ export function finish(out) {
     const k = shade(out.nor[i], out.nor[i + 1], out.nor[i + 2]);
     out.col[i] *= k; out.col[i + 1] *= k; out.col[i + 2] *= k;
   }
-  const g = new THREE.BufferGeometry();
-  g.setAttribute("position", new THREE.Float32BufferAttribute(out.pos, 3));
-  g.setAttribute("normal", new THREE.Float32BufferAttribute(out.nor, 3));
-  g.setAttribute("color", new THREE.Float32BufferAttribute(out.col, 3));
-  g.computeBoundingSphere();
-  return g;
+  return indexed(out.pos, out.col, null);
 }
 
 export const parts = () => ({ pos: [], nor: [], col: [] });
@@ -197,18 +192,14 @@ export function buildModels() {
   return out;
 }
 
-// A wheel of radius 1 and width 1 about the x axis: an eight-sided tyre, its rims and a spoke bar
-// across them (so that it is seen to turn); 44 triangles, as 200 wheels are drawn three times.
-export function wheelGeometry() {
+// A wheel of radius 1 and width 1 about the x axis on the vehicle's `side` (-1 left, +1 right): a
+// six-sided tyre, its outer rim and a spoke bar across it (so that it is seen to turn); 20
+// triangles, as 200 wheels are drawn on every panel and software WebGL pays per vertex.
+export function wheelGeometry(side = 1) {
   const w = parts();
-  const tyre = new THREE.CylinderGeometry(1, 1, 1, 8).rotateZ(Math.PI / 2).toNonIndexed();
-  // the caps (normals along the axis) grey as rims, the tread black
-  const nor = tyre.attributes.normal.array;
-  addGeometry(w, tyre, [0.012, 0.012, 0.012]);
-  for (let i = 0; i < nor.length / 3; i++) {
-    if (Math.abs(nor[3 * i]) > 0.9) w.col.splice(w.col.length - 3 * (nor.length / 3 - i), 3, 0.3, 0.31, 0.33);
-  }
-  box(w, [-0.53, 0.53], [-0.6, 0.6], [-0.1, 0.1], [0.02, 0.02, 0.022]);
+  addGeometry(w, new THREE.CylinderGeometry(1, 1, 1, 6, 1, true).rotateZ(Math.PI / 2), [0.012, 0.012, 0.012]);
+  addGeometry(w, new THREE.CircleGeometry(0.97, 6).rotateY((side * Math.PI) / 2).translate(side * 0.5, 0, 0), [0.3, 0.31, 0.33]);
+  addGeometry(w, new THREE.PlaneGeometry(0.22, 1.3).rotateY((side * Math.PI) / 2).translate(side * 0.51, 0, 0), [0.02, 0.02, 0.022]);
   return finish(w);
 }
 
@@ -250,10 +241,10 @@ export function vehicleGeometry(model) {
   };
   add(model.body, LAMP_KINDS.body);
   if (model.trailer) add(model.trailer, LAMP_KINDS.trailer);
-  const wheel = wheelGeometry();
+  const wheels = { [-1]: wheelGeometry(-1), 1: wheelGeometry(1) };
   for (const [z, r] of axles) {
     for (const side of [-1, 1]) {
-      const g = wheel.clone().scale(WHEEL_W_M, r, r).translate(side * (w / 2 - WHEEL_W_M / 2 + 0.02), r, z);
+      const g = wheels[side].clone().scale(WHEEL_W_M, r, r).translate(side * (w / 2 - WHEEL_W_M / 2 + 0.02), r, z);
       add(g, LAMP_KINDS.wheel, r, z);
     }
   }
@@ -268,10 +259,30 @@ export function vehicleGeometry(model) {
     for (const [y, z] of [[L.rearY, L.rearZ], [L.frontY, L.frontZ]]) quad(side * (w / 2 - 0.07), y, z, 0.12, 0.14, side < 0 ? LAMP_KINDS.left : LAMP_KINDS.right);
   }
   if (L.centreBrake) quad(L.centreBrake[0], L.centreBrake[1], L.centreBrake[2], 0.45, 0.06, LAMP_KINDS.brake);
+  return indexed(pos, col, part);
+}
+
+// Vertices shared where position, colour and part agree (an index: software WebGL shades a
+// shared vertex once; a box's 36 become 24).
+function indexed(pos, col, part) {
+  const seen = new Map(), P = [], C = [], Q = [], index = [];
+  for (let i = 0; i < pos.length / 3; i++) {
+    const v = [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2], col[3 * i], col[3 * i + 1], col[3 * i + 2]];
+    v.push(...(part ? [part[3 * i], part[3 * i + 1], part[3 * i + 2]] : [0, 0, 0]));
+    const key = v.map((x) => x.toFixed(4)).join();
+    let k = seen.get(key);
+    if (k === undefined) {
+      k = P.length / 3;
+      seen.set(key, k);
+      P.push(v[0], v[1], v[2]); C.push(v[3], v[4], v[5]); Q.push(v[6], v[7], v[8]);
+    }
+    index.push(k);
+  }
   const g = new THREE.BufferGeometry();
-  g.setAttribute("position", new THREE.Float32BufferAttribute(pos, 3));
-  g.setAttribute("color", new THREE.Float32BufferAttribute(col, 3));
-  g.setAttribute("part", new THREE.Float32BufferAttribute(part, 3));
+  g.setAttribute("position", new THREE.Float32BufferAttribute(P, 3));
+  g.setAttribute("color", new THREE.Float32BufferAttribute(C, 3));
+  if (part) g.setAttribute("part", new THREE.Float32BufferAttribute(Q, 3));
+  g.setIndex(index);
   g.computeBoundingSphere();
   return g;
 }
