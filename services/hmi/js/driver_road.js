@@ -117,10 +117,13 @@ export function createDriverRoad(scene3) {
     counters.set(mesh, i + 1);
   }
   // a flat patch of the road from s0 to s1 at d (centre), `width` wide, in pieces of at most
-  // PIECE_M: software WebGL's depth across a triangle hundreds of metres long is off by metres
+  // PIECE_M, shorter near the eye (a quarter of their distance, at least 2 m): software WebGL's
+  // depth across a long triangle, or one the near plane clips, is off by up to metres (the road
+  // was drawn over the lower half of a car 12 m ahead)
   const patch = (q, s0, s1, d, width, egoS, hex = COLORS.mark) => {
-    for (let a = s0; a < s1; a += PIECE_M) {
-      const b = Math.min(s1, a + PIECE_M), za = -(a - egoS), zb = -(b - egoS), x0 = -d - width / 2, x1 = -d + width / 2;
+    for (let a = s0, b; a < s1; a = b) {
+      b = Math.min(s1, a + Math.min(PIECE_M, Math.max(2, 0.25 * Math.abs(a - egoS))));
+      const za = -(a - egoS), zb = -(b - egoS), x0 = -d - width / 2, x1 = -d + width / 2;
       q.quad([x0, za], [x1, za], [x1, zb], [x0, zb], hex);
     }
   };
@@ -244,7 +247,7 @@ export function createDriverRoad(scene3) {
         }
         for (let j = 0; j < 2; j++) {
           if (frac(k * 2 + j, `tree${tag}`) > 0.55) continue;
-          const off = 4 + 20 * frac(k * 2 + j, `off${tag}`), ds = BUCKET_M * frac(k * 2 + j, `s${tag}`), h = 5 + 7 * frac(k * 2 + j, `h${tag}`);
+          const off = 9 + 22 * frac(k * 2 + j, `off${tag}`), ds = BUCKET_M * frac(k * 2 + j, `s${tag}`), h = 5 + 7 * frac(k * 2 + j, `h${tag}`);
           const x = -(side.d(s) + side.out * off), z = -(s + ds - egoS);
           put(trees, [x, 0, z], [h, h, h], k, frac(k, "shade") < 0.5 ? 0xffffff : 0xd8e8c8);
         }
