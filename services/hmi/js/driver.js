@@ -68,7 +68,7 @@ async function main() {
       const road = createDriverRoad(group), fleet = createFleet(group, shared);
       const cockpit = createCockpit(group, state.display);
       return {
-        group, fog: new THREE.Fog(HAZE, 90, 850), sky: SKY, ground: GRASS,
+        group, fog: new THREE.Fog(HAZE, 90, 850), sky: SKY, ground: GRASS, groundLast: true,
         draw(msg) { road.draw(msg); fleet.draw(msg, state); },
         tick(t) {
           fleet.tick(t);
@@ -101,6 +101,9 @@ async function main() {
     view.scene.fog = world.fog;
     view.scene.background.setHex(world.sky);
     view.ground.material.color.setHex(world.ground);
+    // the grass drawn after everything opaque: only the pixels nothing else covers are shaded
+    // (software WebGL tests depth before shading)
+    view.ground.renderOrder = world.groundLast ? 1 : 0;
     state.world = name;
     if (lastMsg) draw(lastMsg);
   }

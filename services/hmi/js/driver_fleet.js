@@ -12,7 +12,7 @@ import { instanced } from "./three_setup.js";
 
 const MAX_VEHICLES = 256;
 export const BLINK_HZ = 1.5; // indicators flash 90 times a minute (UN ECE R48: 90 +- 30 per minute), lit half of each period
-const SHADOWS_WITHIN_M = 200; // beyond, a shadow is a line of a pixel or two
+const SHADOWS_WITHIN_M = 120; // beyond, a shadow is a line of a few pixels under the car
 const LAMP = Object.freeze({
   brakeOn: 0xff1010, brakeOff: 0x5a0d0d, indOn: 0xffa200, indOff: 0x4d3511, head: 0xfff4d6,
 });
