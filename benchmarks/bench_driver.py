@@ -1,5 +1,6 @@
 """Driver station benchmark: key press in the page -> injection applied in the controller, and the
-world view's frame rate at full resolution with 50 vehicles (headless Chromium, software WebGL).
+world view's frame rate at full resolution with 50 and 100 vehicles against today's view
+(headless Chromium, software WebGL).
 
 1. Press latency, through the real processes: ``coop-sim serve`` (the live service, wall-clock
    pace, a 0.1 s controller tick), ``coop-sim hmi --pointer-gaze`` and the driver view (/driver,
@@ -11,12 +12,14 @@ world view's frame rate at full resolution with 50 vehicles (headless Chromium, 
    (the service's wall clock when its human stage handled the press; the injection is in the plan
    of that same tick), both on this machine's clock. Targets (issue 13): median <= one controller
    tick + 20 ms, p95 <= two ticks.
-2. Frame rate: the driver view drawing 50 vehicles (the synthetic 20 Hz scenes of
-   ``bench_hmi.py``) at full resolution: one panel at 1920 x 1080 (``?panel=1``, one browser
-   window per physical panel, as a study runs it) and all three panels in one 5760 x 1080 canvas.
-   Reported (software WebGL: SwiftShader on the CPU, no target).
+2. Frame rate: the driver view drawing 50 and 100 vehicles of every type (synthetic 20 Hz scenes,
+   some braking and indicating) at full resolution: one panel at 1920 x 1080 (``?panel=1``, one
+   browser window per physical panel, as a study runs it) and all three panels in one 5760 x 1080
+   canvas; the driver's world and today's boxes (``?world=plain``) in the same page, switched in
+   alternating windows so both see the same load, printed as a ratio (issue 34: at least 0.7),
+   with each frame's draw calls and triangles (software WebGL: SwiftShader on the CPU).
 
-    python benchmarks/bench_driver.py [--presses 30] [--seconds 8]
+    python benchmarks/bench_driver.py [--presses 30] [--seconds 8] [--vehicles 50,100]
 """
 
 from __future__ import annotations
@@ -119,7 +122,15 @@ def press_latency(browser, presses: int, tick_s: float, work: Path) -> dict:
     return {"latencies_ms": latencies_ms, "reasons": reasons, "missed": missed}
 
 
-VTYPES = (("car", 4.5, 1.8), ("car", 4.5, 1.8), ("van", 5.5, 2.0), ("sports_car", 4.4, 1.9), ("truck", 16.5, 2.55), ("car", 4.5, 1.8), ("bus", 12.0, 2.55))
+VTYPES = (
+    ("car", 4.5, 1.8),
+    ("car", 4.5, 1.8),
+    ("van", 5.5, 2.0),
+    ("sports_car", 4.4, 1.9),
+    ("truck", 16.5, 2.55),
+    ("car", 4.5, 1.8),
+    ("bus", 12.0, 2.55),
+)
 
 
 def mixed_scene(n: int) -> Callable[[int, float], bytes]:
@@ -149,31 +160,47 @@ def mixed_scene(n: int) -> Callable[[int, float], bytes]:
 
 
 #: the views compared in one run: today's (boxes, ?world=plain) and the driver's world
-VIEWS = (("plain", "world=plain"), ("world", ""))
+VIEWS = ("plain", "world")
 LAYOUTS = (("one panel 1920 x 1080 (?panel=1)", "panel=1", (1920, 1080)), ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080)))
+ROUNDS = 3
 
 
 def frame_rate(browser, seconds: float, counts: tuple[int, ...]) -> list[dict]:
-    """Frames/s of each view, layout and vehicle count; the views alternate per layout, so both see
-    the same machine load."""
+    """Frames/s of each view, layout and vehicle count: one page per layout and count, the views
+    switched in it (``window.driver.world``) in ROUNDS alternating windows of ``seconds / ROUNDS``
+    each, so both see the same machine load; a view's rate is its frames over its windows' time."""
     out = []
+    frames = "[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]"
     for n in counts:
         with synthetic_hmi(f"bench-driver-fps-{n}", mixed_scene(n)) as (http, _):
             for layout, query, viewport in LAYOUTS:
-                for view, vquery in VIEWS:
-                    ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
-                    page = ctx.new_page()
-                    q = "&".join(x for x in (query, vquery, f"token={HMI_TOKEN}") if x)
-                    page.goto(f"http://127.0.0.1:{http}/driver?{q}")
-                    wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
-                    page.wait_for_timeout(3000)  # warm-up: shaders compiled
-                    a = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
-                    page.wait_for_timeout(seconds * 1000)
-                    b = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
-                    drawn = page.evaluate("window.driver.state.shown.length")
-                    dt = (b[2] - a[2]) / 1000
-                    out.append({"n": n, "layout": layout, "view": view, "fps": (b[0] - a[0]) / dt, "scenes": (b[1] - a[1]) / dt, "drawn": drawn})
-                    ctx.close()
+                ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
+                page = ctx.new_page()
+                page.goto(f"http://127.0.0.1:{http}/driver?{'&'.join(x for x in (query, f'token={HMI_TOKEN}') if x)}")
+                wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
+                for view in VIEWS:  # warm-up: each view's shaders compiled
+                    page.evaluate("v => window.driver.world(v)", view)
+                    page.wait_for_timeout(2000)
+                sums = {v: [0.0, 0.0, 0.0] for v in VIEWS}
+                for _ in range(ROUNDS):
+                    for view in VIEWS:
+                        page.evaluate("v => window.driver.world(v)", view)
+                        page.wait_for_timeout(500)
+                        a = page.evaluate(frames)
+                        page.wait_for_timeout(seconds * 1000 / ROUNDS)
+                        b = page.evaluate(frames)
+                        for k in range(3):
+                            sums[view][k] += b[k] - a[k]
+                drawn = page.evaluate("window.driver.state.shown.length")
+                for view in VIEWS:
+                    page.evaluate("v => window.driver.world(v)", view)
+                    page.wait_for_timeout(300)
+                    work = page.evaluate("window.driver.frameWork()")
+                    f, sc, ms = sums[view]
+                    out.append(
+                        {"n": n, "layout": layout, "view": view, "fps": f / (ms / 1000), "scenes": sc / (ms / 1000), "drawn": drawn, **work}
+                    )
+                ctx.close()
     return out
 
 
@@ -209,7 +236,8 @@ def main() -> int:
             plain, world = got["plain"], got["world"]
             print(
                 f"    {n} vehicles, {layout}: world {world['fps']:.1f}, plain {plain['fps']:.1f} = {world['fps'] / plain['fps']:.2f} x "
-                f"({world['drawn']} vehicles in view; {world['scenes']:.1f} and {plain['scenes']:.1f} scenes drawn/s)"
+                f"({world['drawn']} vehicles in view; {world['scenes']:.1f} and {plain['scenes']:.1f} scenes drawn/s; a frame "
+                f"{world['calls']} and {plain['calls']} draw calls, {world['triangles']} and {plain['triangles']} triangles)"
             )
     return 0
 
