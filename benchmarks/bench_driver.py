@@ -176,7 +176,7 @@ def frame_rate(browser, seconds: float, counts: tuple[int, ...]) -> list[dict]:
             for layout, query, viewport in LAYOUTS:
                 ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
                 page = ctx.new_page()
-                page.goto(f"http://127.0.0.1:{http}/driver?{'&'.join(x for x in (query, f'token={HMI_TOKEN}') if x)}")
+                page.goto(f"http://127.0.0.1:{http}/driver?{'&'.join(x for x in (query, 'render_scale=1', f'token={HMI_TOKEN}') if x)}")
                 wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
                 for view in VIEWS:  # warm-up: each view's shaders compiled
                     page.evaluate("v => window.driver.world(v)", view)

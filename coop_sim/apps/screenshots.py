@@ -93,7 +93,7 @@ def shoot_driver(run_dir: Path, t_s: float, out: Path, browser: Any) -> None:
         url = f"http://127.0.0.1:{port}/"
         headless.wait_http(url + "api/config")
         page = browser.new_page(viewport=DRIVER_VIEWPORT)
-        page.goto(f"{url}driver")
+        page.goto(f"{url}driver?render_scale=1")
         page.wait_for_function("window.driver && window.driver.state.ready && window.driver.state.replay", timeout=30_000)
         page.evaluate("t => window.driver.seek(t)", t_s)
         page.screenshot(path=str(out))

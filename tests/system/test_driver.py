@@ -58,13 +58,14 @@ def differs(a: tuple[int, ...], b: tuple[int, ...], by: int = 12) -> bool:
     return max(abs(x - y) for x, y in zip(a, b, strict=True)) > by
 
 
-def open_driver(browser, address: str, viewport: dict):
-    """The driver view at ``address`` (with the HMI's token) in a fresh browser context."""
+def open_driver(browser, address: str, viewport: dict, *, full_resolution: bool = True):
+    """The driver view at ``address`` (with the HMI's token) in a fresh browser context, rendered at
+    full resolution (``?render_scale=1``) unless told to adapt it as a live page does."""
     ctx = browser.new_context(viewport=viewport, device_scale_factor=1)
     page = ctx.new_page()
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(address)
+    page.goto(address + ("&" if "?" in address else "?") + "render_scale=1" if full_resolution else address)
     page.wait_for_function("window.driver && window.driver.state.ready", timeout=30_000)
     return ctx, page, errors
 
@@ -169,7 +170,7 @@ def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_s
         # the driver view's address as the HMI printed it, with its secret (a fresh one: no token given)
         printed = re.search(r"driver view: (http://127\.0\.0\.1:\d+/driver\?token=[\w-]+) ", hmi.wait_for_output("driver view:", 30))
         assert printed, hmi.output()
-        ctx, page, errors = open_driver(browser, printed[1], VIEWPORT)
+        ctx, page, errors = open_driver(browser, printed[1], VIEWPORT, full_resolution=False)
         pressed_at = None
         deadline_ok = wait_until(lambda: page.evaluate("window.driver.state.t_s") is not None, 90, "the first scene on the driver view")
         assert deadline_ok

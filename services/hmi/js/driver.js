@@ -24,7 +24,7 @@ import { createDriverRoad } from "./driver_road.js";
 import { createDriverView } from "./driver_view.js";
 import { authorized, NO_SECRET } from "./input.js";
 import { createRoad } from "./road.js";
-import { COLORS, SKY_COLOR } from "./state.js";
+import { COLORS, MIN_FPS, SKY_COLOR } from "./state.js";
 import { createRenderer } from "./three_setup.js";
 import { createVehicles } from "./vehicles.js";
 import * as THREE from "three";
@@ -36,6 +36,7 @@ function createDriverState() {
   };
 }
 
+const MIN_SCALE = 0.4; // the lowest render resolution, x the device pixel ratio
 const SKY = 0x9dbad6, HAZE = 0xc4d3df, GRASS = 0x5d7a48; // the world's sky, its haze at the horizon, the grass
 
 async function main() {
@@ -56,7 +57,14 @@ async function main() {
     return;
   }
   const renderer = createRenderer(state, params);
-  renderer.setPixelRatio(window.devicePixelRatio || 1);
+  // Render resolution: lowered while the frame rate is short of MIN_FPS and raised again when
+  // there is room (a stalled page also starves the pointer's gaze samples and the button's
+  // timing); ?render_scale=R fixes it at R x the device pixel ratio (tests, benchmark, capture).
+  // Page and panel pixels are CSS pixels either way: the projection does not change.
+  // A software renderer starts at half resolution (a GPU at full), so the first seconds are not lost.
+  const dpr = window.devicePixelRatio || 1, fixedScale = Number(params.get("render_scale")) || null;
+  state.renderScale = fixedScale ?? (state.softwareGl ? 0.5 : 1);
+  renderer.setPixelRatio(state.renderScale * dpr);
   const view = createDriverView(renderer, document.getElementById("view"), state.display, only);
   const shared = { unitPlane: new THREE.PlaneGeometry(1, 1).rotateX(-Math.PI / 2), unitBox: new THREE.BoxGeometry(1, 1, 1) };
   const knownTypes = new Map(); // vehicle id -> vtype, of every vehicle seen (the cockpit names the selected one)
@@ -141,7 +149,19 @@ async function main() {
     if (!still) view.render(); // ?capture=1: only seek() renders (the capture command steps the frames)
     state.framesRendered += 1;
     fpsCount += 1;
-    if (now - fpsSince >= 1000) { state.fps = (fpsCount * 1000) / (now - fpsSince); fpsCount = 0; fpsSince = now; }
+    if (now - fpsSince >= 1000) {
+      state.fps = (fpsCount * 1000) / (now - fpsSince);
+      fpsCount = 0;
+      fpsSince = now;
+      if (fixedScale === null && !still && now > 1500) adapt();
+    }
+  }
+
+  function adapt() {
+    const r = state.renderScale;
+    const next = state.fps < MIN_FPS ? Math.max(MIN_SCALE, r * Math.max(0.4, Math.sqrt(state.fps / MIN_FPS)))
+      : state.fps > 1.5 * MIN_FPS ? Math.min(1, r * 1.1) : r;
+    if (Math.abs(next - r) > 0.01) { state.renderScale = next; renderer.setPixelRatio(next * dpr); view.resize(); }
   }
 
   function connect() {

@@ -120,5 +120,5 @@ export function createDriverView(renderer, container, display, only) {
     return null;
   }
 
-  return { scene, cameras, ground, place, render, panelPixel, pagePixel, pointPixel, work, viewports: () => viewports };
+  return { scene, cameras, ground, place, render, resize, panelPixel, pagePixel, pointPixel, work, viewports: () => viewports };
 }
