@@ -64,7 +64,11 @@ function quads(parent, material, max) {
     },
     done() {
       g.setDrawRange(0, n * 6);
-      g.attributes.position.needsUpdate = g.attributes.color.needsUpdate = true;
+      for (const a of [g.attributes.position, g.attributes.color]) { // only what was written crosses to the GPU
+        a.clearUpdateRanges();
+        a.addUpdateRange(0, n * 18);
+        a.needsUpdate = true;
+      }
       mesh.visible = n > 0;
       n = 0;
     },
@@ -91,7 +95,7 @@ export function createDriverRoad(scene3) {
   // the carriageway and its marks: quads written each scene into two meshes (one draw call each),
   // the marks in front of the asphalt by a depth offset (the depth buffer may have 16 bits)
   const patches = quads(group, basic(0xffffff, { vertexColors: true, side: THREE.DoubleSide }), 2048);
-  const marks = quads(group, basic(0xffffff, { vertexColors: true, side: THREE.DoubleSide, polygonOffset: true, polygonOffsetFactor: -1, polygonOffsetUnits: -4 }), 4096);
+  const marks = quads(group, basic(0xffffff, { vertexColors: true, side: THREE.DoubleSide, polygonOffset: true, polygonOffsetFactor: -1, polygonOffsetUnits: -4 }), 2048);
   marks.mesh.position.y = 0.02;
   // every roadside box (rails, posts, delineators and their bands and reflectors, barriers, sign
   // posts) one instance of a shaded unit box, in its own colour; every tree one of a tree: two draw calls
@@ -256,6 +260,8 @@ export function createDriverRoad(scene3) {
     for (const mesh of [furniture, trees, tiles.left, tiles.right]) {
       mesh.count = counters.get(mesh) ?? 0;
       mesh.visible = mesh.count > 0;
+      mesh.instanceMatrix.clearUpdateRanges();
+      mesh.instanceMatrix.addUpdateRange(0, mesh.count * 16);
       mesh.instanceMatrix.needsUpdate = true;
       if (mesh.instanceColor) mesh.instanceColor.needsUpdate = true;
     }
