@@ -1,5 +1,6 @@
 """Driver station benchmark: key press in the page -> injection applied in the controller, and the
-world view's frame rate at full resolution with 50 vehicles (headless Chromium, software WebGL).
+world view's frame rate at full resolution with 50 and 100 vehicles against today's view
+(headless Chromium, software WebGL).
 
 1. Press latency, through the real processes: ``coop-sim serve`` (the live service, wall-clock
    pace, a 0.1 s controller tick), ``coop-sim hmi --pointer-gaze`` and the driver view (/driver,
@@ -11,30 +12,36 @@ world view's frame rate at full resolution with 50 vehicles (headless Chromium, 
    (the service's wall clock when its human stage handled the press; the injection is in the plan
    of that same tick), both on this machine's clock. Targets (issue 13): median <= one controller
    tick + 20 ms, p95 <= two ticks.
-2. Frame rate: the driver view drawing 50 vehicles (the synthetic 20 Hz scenes of
-   ``bench_hmi.py``) at full resolution: one panel at 1920 x 1080 (``?panel=1``, one browser
-   window per physical panel, as a study runs it) and all three panels in one 5760 x 1080 canvas.
-   Reported (software WebGL: SwiftShader on the CPU, no target).
+2. Frame rate: the driver view drawing 50 and 100 vehicles of every type (synthetic 20 Hz scenes,
+   some braking and indicating) at full resolution: one panel at 1920 x 1080 (``?panel=1``, one
+   browser window per physical panel, as a study runs it) and all three panels in one 5760 x 1080
+   canvas; the driver's world and today's boxes (``?world=plain``) in the same page, switched in
+   alternating windows so both see the same load, printed as a ratio (issue 34: at least 0.7),
+   with each frame's draw calls and triangles (software WebGL: SwiftShader on the CPU).
 
-    python benchmarks/bench_driver.py [--presses 30] [--seconds 8]
+    python benchmarks/bench_driver.py [--presses 30] [--seconds 8] [--vehicles 50,100]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import statistics
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from bench_hmi import HMI_ENV, HMI_TOKEN, N_VEHICLES, synthetic_hmi  # noqa: E402
+from bench_hmi import CORRIDOR, HMI_ENV, HMI_TOKEN, synthetic_hmi  # noqa: E402
 
 from coop_sim.apps import headless  # noqa: E402
+from coop_sim.hmi.scene import scene_message  # noqa: E402
 from coop_sim.human.display import load_display  # noqa: E402
 from coop_sim.scenario import loader  # noqa: E402
 
@@ -115,50 +122,123 @@ def press_latency(browser, presses: int, tick_s: float, work: Path) -> dict:
     return {"latencies_ms": latencies_ms, "reasons": reasons, "missed": missed}
 
 
-def frame_rate(browser, seconds: float) -> list[tuple[str, float, float, int]]:
+VTYPES = (
+    ("car", 4.5, 1.8),
+    ("car", 4.5, 1.8),
+    ("van", 5.5, 2.0),
+    ("sports_car", 4.4, 1.9),
+    ("truck", 16.5, 2.55),
+    ("car", 4.5, 1.8),
+    ("bus", 12.0, 2.55),
+)
+
+
+def mixed_scene(n: int) -> Callable[[int, float], bytes]:
+    """Synthetic 20 Hz scenes of ``n`` vehicles of every type (80 m behind to 300 m ahead of the
+    ego), moving relative to it, some braking and some indicating."""
+
+    def scene(seq: int, t_s: float) -> bytes:
+        ego_s = 500.0 + 30.0 * t_s
+        ego = {"s_m": ego_s, "d_m": 3.5, "yaw_rad": 0.0, "lane": 1, "speed_mps": 30.0, "accel_mps2": -0.5, "length_m": 4.8, "width_m": 1.9,
+               "indicator_left": True, "indicator_right": False, "brake_light": True, "behaviour": "left",
+               "plan_s_m": [ego_s + 15.0 * k for k in range(1, 17)], "plan_d_m": [3.5 + min(3.5, 0.5 * k) for k in range(1, 17)]}  # fmt: skip
+        rows, gap = [], 370.0 / -(-n // 3)
+        for i in range(n):
+            lane = i % 3
+            vtype, length, width = VTYPES[i % len(VTYPES)] if lane == 0 or i % len(VTYPES) not in (4, 6) else VTYPES[0]
+            rows.append({
+                "vehicle_id": f"v{i:03d}", "vtype": vtype, "s_m": ego_s - 70.0 + (i // 3) * gap + 2.0 * math.sin(0.3 * t_s + i), "d_m": 3.5 * lane,
+                "yaw_rad": 0.0, "length_m": length, "width_m": width, "speed_mps": 28.0, "brake_light": i % 4 == 0,
+                "indicator_left": i % 6 == 0, "indicator_right": i % 9 == 4, "track_confirmed": True, "injected": i == 10,
+                "p_change_left": 0.9 if i % 6 == 0 else 0.05, "p_change_right": 0.8 if i % 9 == 4 else 0.0,
+            })  # fmt: skip
+        msg = scene_message(seq=seq, t_s=t_s, scenario="bench", mode="cooperative", corridor=CORRIDOR, ego=ego, vehicles=rows,
+                            bridge_online=True, threshold=0.5)  # fmt: skip
+        return json.dumps(msg).encode()
+
+    return scene
+
+
+#: the views compared in one run: today's (boxes, ?world=plain) and the driver's world
+VIEWS = ("plain", "world")
+LAYOUTS = (("one panel 1920 x 1080 (?panel=1)", "panel=1", (1920, 1080)), ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080)))
+ROUNDS = 3
+
+
+def frame_rate(browser, seconds: float, counts: tuple[int, ...]) -> list[dict]:
+    """Frames/s of each view, layout and vehicle count: one page per layout and count, the views
+    switched in it (``window.driver.world``) in ROUNDS alternating windows of ``seconds / ROUNDS``
+    each, so both see the same machine load; a view's rate is its frames over its windows' time."""
     out = []
-    with synthetic_hmi("bench-driver-fps") as (http, _):
-        for name, query, viewport in (("one panel 1920 x 1080 (?panel=1)", "?panel=1", (1920, 1080)),
-                                      ("three panels 5760 x 1080 (one canvas)", "", (5760, 1080))):  # fmt: skip
-            ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
-            page = ctx.new_page()
-            page.goto(f"http://127.0.0.1:{http}/driver{query}{'&' if query else '?'}token={HMI_TOKEN}")
-            wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
-            page.wait_for_timeout(3000)  # warm-up: shaders compiled
-            a = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
-            page.wait_for_timeout(seconds * 1000)
-            b = page.evaluate("[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]")
-            drawn = page.evaluate("window.driver.state.shown.length")
-            dt = (b[2] - a[2]) / 1000
-            out.append((name, (b[0] - a[0]) / dt, (b[1] - a[1]) / dt, drawn))
-            ctx.close()
+    frames = "[window.driver.state.framesRendered, window.driver.state.scenesDrawn, performance.now()]"
+    for n in counts:
+        with synthetic_hmi(f"bench-driver-fps-{n}", mixed_scene(n)) as (http, _):
+            for layout, query, viewport in LAYOUTS:
+                ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
+                page = ctx.new_page()
+                page.goto(f"http://127.0.0.1:{http}/driver?{'&'.join(x for x in (query, 'render_scale=1', f'token={HMI_TOKEN}') if x)}")
+                wait_for(page, "window.driver && window.driver.state.scenesDrawn > 0", 30, "scenes on /driver")
+                for view in VIEWS:  # warm-up: each view's shaders compiled
+                    page.evaluate("v => window.driver.world(v)", view)
+                    page.wait_for_timeout(2000)
+                sums = {v: [0.0, 0.0, 0.0] for v in VIEWS}
+                for _ in range(ROUNDS):
+                    for view in VIEWS:
+                        page.evaluate("v => window.driver.world(v)", view)
+                        page.wait_for_timeout(500)
+                        a = page.evaluate(frames)
+                        page.wait_for_timeout(seconds * 1000 / ROUNDS)
+                        b = page.evaluate(frames)
+                        for k in range(3):
+                            sums[view][k] += b[k] - a[k]
+                drawn = page.evaluate("window.driver.state.shown.length")
+                for view in VIEWS:
+                    page.evaluate("v => window.driver.world(v)", view)
+                    page.wait_for_timeout(300)
+                    work = page.evaluate("window.driver.frameWork()")
+                    f, sc, ms = sums[view]
+                    out.append(
+                        {"n": n, "layout": layout, "view": view, "fps": f / (ms / 1000), "scenes": sc / (ms / 1000), "drawn": drawn, **work}
+                    )
+                ctx.close()
     return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--presses", type=int, default=30)
-    ap.add_argument("--seconds", type=float, default=8.0)
+    ap.add_argument("--presses", type=int, default=30, help="presses to time (0: none, the frame rates only)")
+    ap.add_argument("--seconds", type=float, default=8.0, help="seconds of frames per view, layout and count")
+    ap.add_argument("--vehicles", default="50,100", help="vehicle counts of the frame-rate scenes")
     args = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
     tick_s = loader.load(SCENARIO).controller_period_s
+    counts = tuple(int(x) for x in args.vehicles.split(","))
     with tempfile.TemporaryDirectory(prefix="bench-driver-") as tmp, sync_playwright() as p:
         browser = headless.launch(p)
-        lat = press_latency(browser, args.presses, tick_s, Path(tmp))
-        fps = frame_rate(browser, args.seconds)
+        lat = press_latency(browser, args.presses, tick_s, Path(tmp)) if args.presses > 0 else None
+        fps = frame_rate(browser, args.seconds, counts)
         browser.close()
-    ms = sorted(lat["latencies_ms"])
-    med, p95 = statistics.median(ms), ms[int(0.95 * (len(ms) - 1))]
     tick_ms = tick_s * 1e3
     print(f"Driver station benchmark ({SCENARIO} live, controller tick {tick_ms:g} ms; headless Chromium, SwiftShader)")
-    print(
-        f"  key press -> injection applied: median {med:.1f} ms = {med / (tick_ms + 20):.2f} x the target (one tick + 20 ms), "
-        f"p95 {p95:.1f} ms = {p95 / (2 * tick_ms):.2f} x the target (two ticks), min {ms[0]:.1f}, max {ms[-1]:.1f} ms "
-        f"(n = {len(ms)}, {lat['missed']} without feedback; outcomes {lat['reasons']})"
-    )
-    for name, f, scenes, drawn in fps:
-        print(f"  world view, {name}: {f:.1f} frames/s with {drawn} of {N_VEHICLES} vehicles in view ({scenes:.1f} scenes drawn/s)")
+    if lat is not None:
+        ms = sorted(lat["latencies_ms"])
+        med, p95 = statistics.median(ms), ms[int(0.95 * (len(ms) - 1))]
+        print(
+            f"  key press -> injection applied: median {med:.1f} ms = {med / (tick_ms + 20):.2f} x the target (one tick + 20 ms), "
+            f"p95 {p95:.1f} ms = {p95 / (2 * tick_ms):.2f} x the target (two ticks), min {ms[0]:.1f}, max {ms[-1]:.1f} ms "
+            f"(n = {len(ms)}, {lat['missed']} without feedback; outcomes {lat['reasons']})"
+        )
+    print("  world view, frames/s (full resolution; today's view is ?world=plain, measured in this run; target: world >= 0.7 x plain)")
+    for n in counts:
+        for layout, _, _ in LAYOUTS:
+            got = {r["view"]: r for r in fps if r["n"] == n and r["layout"] == layout}
+            plain, world = got["plain"], got["world"]
+            print(
+                f"    {n} vehicles, {layout}: world {world['fps']:.1f}, plain {plain['fps']:.1f} = {world['fps'] / plain['fps']:.2f} x "
+                f"({world['drawn']} vehicles in view; {world['scenes']:.1f} and {plain['scenes']:.1f} scenes drawn/s; a frame "
+                f"{world['calls']} and {plain['calls']} draw calls, {world['triangles']} and {plain['triangles']} triangles)"
+            )
     return 0
 
 
