@@ -14,15 +14,26 @@ refuses it if it is from the future or too old. A message whose mapped simulatio
 than ``tolerance_s`` from the service's clock, or whose offset is not an integer, is refused:
 counted per reason and logged (the first of each reason, then every 100th), never used.
 
-A bridge measures its offset with the two estimators below, one per kind of exchange:
-:class:`OneWayOffset` from messages stamped by their sender (the service's clock messages, a
-tracker's own time stamps: the least delayed is the nearest) and :class:`RoundTripOffset` from
-request and answer (the HMI service's pings to the driver view's page). The LSL bridge
-(``bridges/lsl.py``) and the HMI service's driver input (``hmi/driver_input.py``) use them.
+The simulation clock runs at the service's ``--speed`` x real time, not at the pace of a device
+clock: a live bridge maps its clock to the simulation's with :class:`SimClock`, a fit of the
+service's clock messages against their receipt (rate and offset), so the offset of a message is
+``SimClock.to_sim_us(t) - t`` at its own time ``t``, not one number for all. Between two clocks
+that both run at real time (a tracker's and the LSL clock, the page's and the HMI service's) an
+offset alone is the map: :class:`OneWayOffset` from messages stamped by their sender (a tracker's
+own time stamps: the least delayed is the nearest) and :class:`RoundTripOffset` from request and
+answer (the HMI service's pings to the driver view's page). The LSL bridge (``bridges/lsl.py``) and
+the HMI service's driver input (``hmi/driver_input.py``) use them.
+
+A ``coop.clock-offset/1`` message may carry ``rate`` (simulation seconds per device second) and
+``device_time_us`` (the device time at which ``offset_us`` holds): the service then maps a message
+without an offset of its own along that line, ``offset_us + (rate - 1) * (device - device_time_us)``.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
+import statistics
 import sys
 from collections import Counter, deque
 from collections.abc import Callable
@@ -42,6 +53,8 @@ class ClockMap:
         self.tolerance_us = round(tolerance_s * 1e6)
         self.offsets: dict[str, int] = {}
         """Latest offset (us) each source published on its offset key."""
+        self.rates: dict[str, tuple[float, int]] = {}
+        """... and its (rate, device time us the offset holds at), when it said."""
         self.refused: Counter[str] = Counter()
         self.mapped = 0
         self.log = log
@@ -54,8 +67,20 @@ class ClockMap:
         src, off = message.get("source"), message.get("offset_us")
         if not isinstance(src, str) or isinstance(off, bool) or not isinstance(off, int):
             return False
+        rate, at = message.get("rate", 1.0), message.get("device_time_us", 0)
+        if isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 < rate < math.inf:
+            rate = 1.0
+        if isinstance(at, bool) or not isinstance(at, int):
+            rate, at = 1.0, 0
         self.offsets[src] = off
+        self.rates[src] = (float(rate), at)
         return True
+
+    def published_offset(self, source: str, device_us: int) -> Any:
+        """The offset ``source`` published, at device time ``device_us`` (along its rate), or None."""
+        off = self.offsets.get(source)
+        rate, at = self.rates.get(source, (1.0, 0))
+        return off + round((rate - 1.0) * (device_us - at)) if isinstance(off, int) and rate != 1.0 else off
 
     def _refuse(self, kind: str, line: str) -> None:
         self.refused[kind] += 1
@@ -72,7 +97,7 @@ class ClockMap:
         device = message.get("device_time_us")
         if isinstance(device, bool) or not isinstance(device, int):
             return message  # malformed: the parser says so
-        off = message.get("clock_offset_us", self.offsets.get(str(src)))
+        off = message["clock_offset_us"] if "clock_offset_us" in message else self.published_offset(str(src), device)
         if off is None:
             # no offset in the message and none published for its source: stamped in simulation time
             # (the replay bridge, a recorded session); the human input's own clock window judges it
@@ -125,6 +150,76 @@ class OneWayOffset:
         if not self._seen or (self.stale_s is not None and now_s is not None and now_s - self._seen[-1][0] > self.stale_s):
             return None
         return max(o for _, o in self._seen)
+
+
+class SimClock:
+    """The sender's clock (the simulation's, from the service's clock messages) as a line against
+    the receiver's: ``sent = rate * received + intercept``. The simulation runs at the service's
+    ``--speed`` x real time (slower while it lags), so the rate is fitted, not taken as 1.
+
+    The rate is the median slope of the pairs of the last ``keep`` messages at least ``min_span_s``
+    apart (Theil-Sen: a few messages held up by load do not tilt it). Delay only makes a receipt
+    later, so along that slope the least delayed message of the last ``window_s`` (at least the
+    last three) places the line. The sender's clock going back (a new run) or a message more than
+    ``jump_us`` off the line (the pace was re-based after a late step) starts over. Unknown (None)
+    before two messages ``min_span_s`` apart, when the fitted rate is not positive, or when the
+    latest message is older than ``stale_s`` and three message intervals (a slow simulation sends
+    them seconds apart). ``now_s``: a monotonic clock in seconds.
+    """
+
+    def __init__(
+        self, *, keep: int = 24, window_s: float = 1.0, stale_s: float = 2.0, min_span_s: float = 0.05, jump_us: int = 1_000_000
+    ) -> None:
+        self.window_s, self.stale_s, self.jump_us = window_s, stale_s, jump_us
+        self.min_span_us = round(min_span_s * 1e6)
+        self._seen: deque[tuple[float, int, int]] = deque(maxlen=keep)
+        """(now_s, sent us, received us) of the messages kept."""
+        self._fit: tuple[float, int, int] | None = None
+        """(rate, sent us, received us): the line through the anchor (sent, received) at that rate."""
+
+    def observe(self, sent_us: int, received_us: int, now_s: float) -> None:
+        if self._seen and (sent_us < self._seen[-1][1] or self._off_line(sent_us, received_us)):
+            self._seen.clear()
+        self._seen.append((now_s, sent_us, received_us))
+        self._fit = self._refit()
+
+    def _off_line(self, sent_us: int, received_us: int) -> bool:
+        predicted = self._at(received_us)
+        return predicted is not None and abs(sent_us - predicted) > self.jump_us
+
+    def _refit(self) -> tuple[float, int, int] | None:
+        seen = list(self._seen)
+        slopes = [(b[1] - a[1]) / (b[2] - a[2]) for i, a in enumerate(seen) for b in seen[i + 1 :] if b[2] - a[2] >= self.min_span_us]
+        if not slopes:
+            return None
+        rate = statistics.median(slopes)
+        if not 0 < rate < math.inf:
+            return None
+        last_s = seen[-1][0]
+        recent = [m for k, m in enumerate(seen) if m[0] >= last_s - self.window_s or k >= len(seen) - 3]
+        _, sent, received = max(recent, key=lambda m: m[1] - rate * m[2])
+        return rate, sent, received
+
+    def _at(self, received_us: int) -> int | None:
+        if self._fit is None:
+            return None
+        rate, sent, received = self._fit
+        return sent + round(rate * (received_us - received))
+
+    def _stale(self, now_s: float | None) -> bool:
+        if now_s is None or not self._seen:
+            return not self._seen
+        times = [m[0] for m in self._seen]
+        interval = statistics.median(b - a for a, b in itertools.pairwise(times)) if len(times) > 1 else 0.0
+        return now_s - times[-1] > max(self.stale_s, 3 * interval)
+
+    def rate(self, now_s: float | None = None) -> float | None:
+        """Sender seconds per receiver second, or None (see the class)."""
+        return None if self._fit is None or self._stale(now_s) else self._fit[0]
+
+    def to_sim_us(self, received_us: int, now_s: float | None = None) -> int | None:
+        """The sender's clock (us) at the receiver's time ``received_us``, or None (see the class)."""
+        return None if self._stale(now_s) else self._at(received_us)
 
 
 class RoundTripOffset:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import random
 
-from coop_sim.human.clocks import OneWayOffset, RoundTripOffset
+import pytest
+
+from coop_sim.human.clocks import ClockMap, OneWayOffset, RoundTripOffset, SimClock
 
 TRUE_US = 4_000_000  # the sender's clock is 4 s ahead of the receiver's
 
@@ -65,3 +67,68 @@ def test_round_trip_drops_impossible_and_stale_exchanges() -> None:
     for sent, rtt in ((0, 100), (10, 5000), (20, 6000)):
         est.exchange(sent, sent, sent + rtt)
     assert est.best() is not None and est.best()[1] == 5000  # type: ignore[index]  # the 100 us one left the last two
+
+
+# ---------------------------------------------------------------------------- the simulation clock's fit
+
+
+def clock_messages(est: SimClock, *, speed: float, n: int, t0_us: int = 0, wall0_us: int = 50_000_000, seed: int = 5) -> list[int]:
+    """``n`` clock messages, one per 0.1 s step of simulation time at ``speed`` x real time, each
+    received 0.2-5 ms late (one in five 40 ms late: a loaded machine); the delays."""
+    rng = random.Random(seed)
+    delays = []
+    for i in range(n):
+        sim_us = t0_us + i * 100_000
+        wall_us = wall0_us + round(i * 100_000 / speed)
+        d = 40_000 if rng.random() < 0.2 else rng.randint(200, 5000)
+        delays.append(d)
+        est.observe(sim_us, wall_us + d, now_s=(wall_us + d) * 1e-6)
+    return delays
+
+
+@pytest.mark.parametrize("speed", [0.25, 1.0, 3.0])
+def test_sim_clock_maps_a_receivers_time_at_the_services_speed(speed: float) -> None:
+    est = SimClock()
+    clock_messages(est, speed=speed, n=30)
+    assert est.rate() == pytest.approx(speed, rel=0.02)
+    # 0.3 s of wall time after the last step began: the simulation is 0.3 * speed s further on
+    last_wall_us = 50_000_000 + round(29 * 100_000 / speed)
+    at = last_wall_us + 300_000
+    assert abs(est.to_sim_us(at, now_s=at * 1e-6) - (2_900_000 + round(300_000 * speed))) < 6000  # type: ignore[operator]
+
+
+def test_sim_clock_is_unknown_until_it_has_a_rate_and_once_the_messages_stop() -> None:
+    est = SimClock(stale_s=2.0)
+    assert est.to_sim_us(0) is None and est.rate() is None
+    est.observe(0, 10_000_000, now_s=10.0)
+    assert est.to_sim_us(10_000_000, now_s=10.0) is None, "one message gives no rate"
+    est.observe(100_000, 10_400_000, now_s=10.4)  # 0.25 x real time
+    assert est.rate(now_s=10.4) == pytest.approx(0.25)
+    assert est.to_sim_us(10_800_000, now_s=11.0) == 200_000
+    assert est.to_sim_us(10_800_000, now_s=12.5) is None, "2 s without a message"
+    slow = SimClock(stale_s=2.0)  # 0.01 x real time: a message every 10 s, not stale between them
+    slow.observe(0, 0, now_s=0.0)
+    slow.observe(100_000, 10_000_000, now_s=10.0)
+    assert slow.to_sim_us(15_000_000, now_s=15.0) == 150_000
+    assert slow.to_sim_us(45_000_000, now_s=45.0) is None
+
+
+def test_sim_clock_starts_over_on_a_new_run_and_when_the_pace_is_re_based() -> None:
+    est = SimClock()
+    clock_messages(est, speed=0.25, n=10)
+    est.observe(0, 60_000_000, now_s=60.0)  # the simulation clock went back: a new run
+    est.observe(100_000, 60_100_000, now_s=60.1)  # ... at real time
+    assert est.rate() == pytest.approx(1.0) and est.to_sim_us(60_200_000) == 200_000
+    est.observe(200_000, 63_000_000, now_s=63.0)  # the step came 2.8 s late: 2.7 s off the line
+    est.observe(300_000, 63_100_000, now_s=63.1)
+    assert est.to_sim_us(63_200_000) == 400_000
+
+
+def test_the_service_maps_a_message_without_an_offset_along_its_sources_published_rate() -> None:
+    clocks = ClockMap(tolerance_s=0.5, log=lambda line: None)
+    # the page's clock: 10 s of page time -> simulation time 2.0 s, the simulation at 0.25 x real time
+    assert clocks.note_offset({"source": "pointer", "offset_us": 2_000_000 - 10_000_000, "rate": 0.25, "device_time_us": 10_000_000})
+    m = clocks.to_sim("gaze", {"source": "pointer", "device_time_us": 12_000_000}, now_s=2.5)
+    assert m is not None and m["sim_time_us"] == 2_500_000  # 2 s of page time later: 0.5 s of simulation time
+    assert clocks.note_offset({"source": "old", "offset_us": 1_000_000})  # no rate: the offset alone, as before
+    assert clocks.to_sim("gaze", {"source": "old", "device_time_us": 1_500_000}, now_s=2.5)["sim_time_us"] == 2_500_000
