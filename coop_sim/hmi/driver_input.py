@@ -10,9 +10,10 @@ is counted (``bad_input`` in ``/api/status``) and dropped.
 Their device time is the page's clock. The offset to the simulation clock is the page's clock
 against this service's (pings over the WebSocket: :class:`coop_sim.human.clocks.RoundTripOffset`)
 plus this service's against the co-simulation service's clock messages
-(:class:`coop_sim.human.clocks.OneWayOffset`), published on ``offset/<source>``
-(``coop.clock-offset/1``) and in every message as ``clock_offset_us``. Before both are known nothing
-is published (counted as ``input_waiting_for_clock``).
+(:class:`coop_sim.human.clocks.SimClock`: the simulation runs at ``--speed`` x real time, so the
+offset depends on the message's time), in every message as ``clock_offset_us`` and, with its rate,
+on ``offset/<source>`` (``coop.clock-offset/1``). Before both are known nothing is published
+(counted as ``input_waiting_for_clock``).
 """
 
 from __future__ import annotations
@@ -27,11 +28,11 @@ from typing import Any, Protocol
 
 from coop_sim.contracts.wire import BUTTON_SCHEMA, GAZE_SCHEMA, OFFSET_SCHEMA
 from coop_sim.hmi.hub import HmiStats
-from coop_sim.human.clocks import OneWayOffset, RoundTripOffset
+from coop_sim.human.clocks import RoundTripOffset, SimClock
 from coop_sim.transport.payload import BadMessage, decode
 
 PING_SCHEMA = "coop.ping/1"
-#: A published offset is published again when it moves by more than this (us).
+#: A published offset is published again when a message's offset is more than this (us) off its line.
 OFFSET_REPUBLISH_US = 2000
 
 
@@ -51,14 +52,14 @@ def now_us() -> int:
 
 class DriverClock:
     """The driver view's clock -> simulation time: the page against this service (round trips of
-    the pings) plus this service against the simulation (one way, the clock messages of the last
-    second; taken as lost after 2 s without one)."""
+    the pings) plus this service against the simulation (its clock messages fitted at the
+    simulation's rate; taken as lost after 2 s, and three message intervals, without one)."""
 
     def __init__(self) -> None:
         self.page = RoundTripOffset(keep=8)
         """service - page clock."""
-        self.sim = OneWayOffset(window_s=1.0, stale_s=2.0)
-        """simulation - service clock."""
+        self.sim = SimClock(window_s=1.0, stale_s=2.0)
+        """simulation clock against the service's."""
 
     def pong(self, sent_us: int, page_us: int) -> None:
         self.page.exchange(sent_us, page_us, now_us())
@@ -66,10 +67,19 @@ class DriverClock:
     def clock(self, t_us: int) -> None:
         self.sim.observe(t_us, now_us(), time.monotonic())
 
-    def offset_us(self) -> int | None:
-        """simulation time - page time (us), or None before both clocks are known."""
-        page, sim = self.page.best(), self.sim.offset_us(time.monotonic())
-        return None if page is None or sim is None else page[0] + sim
+    def offset_us(self, page_us: int | None = None) -> int | None:
+        """simulation time - page time (us) at page time ``page_us`` (default: now), or None before
+        both clocks are known."""
+        page = self.page.best()
+        if page is None:
+            return None
+        at = now_us() - page[0] if page_us is None else page_us
+        sim = self.sim.to_sim_us(at + page[0], time.monotonic())
+        return None if sim is None else sim - at
+
+    def rate(self) -> float | None:
+        """Simulation seconds per page second (None: not known)."""
+        return self.sim.rate(time.monotonic())
 
 
 @dataclass(eq=False)  # one per connection: compared and hashed by identity
@@ -95,7 +105,8 @@ class DriverInput:
         self.bus: InputBus | None = None
         self.views: set[DriverView] = set()
         self.seqs: dict[str, int] = {}
-        self.offsets_sent: dict[str, int] = {}
+        self.offsets_sent: dict[str, tuple[int, float, int]] = {}
+        """Per source: the (offset us, rate, device time us) last published on its offset key."""
 
     def attach(self, bus: InputBus) -> None:
         self.bus = bus
@@ -165,15 +176,18 @@ class DriverInput:
                 "x_px": round(x, 2), "y_px": round(y, 2), "valid": m["valid"], "pointer": True}  # fmt: skip
 
     def _publish(self, topic: str, msg: dict[str, Any], source: str) -> None:
-        off = self.clock.offset_us()
-        if off is None or self.bus is None:
+        device_us = msg["device_time_us"]
+        off, rate = self.clock.offset_us(device_us), self.clock.rate()
+        if off is None or rate is None or self.bus is None:
             self.stats.input_waiting_for_clock += 1
             return
         seq = self.seqs.get(source, 0)
         self.seqs[source] = seq + 1
-        if source not in self.offsets_sent or abs(self.offsets_sent[source] - off) > OFFSET_REPUBLISH_US:
-            self.offsets_sent[source] = off
-            self.bus.publish_offset(source, offset_message(source, off, self.clock.page.best()))
+        sent = self.offsets_sent.get(source)
+        # the published line (offset at its device time, rate) against this message's offset
+        if sent is None or abs(sent[0] + (sent[1] - 1.0) * (device_us - sent[2]) - off) > OFFSET_REPUBLISH_US:
+            self.offsets_sent[source] = (off, rate, device_us)
+            self.bus.publish_offset(source, offset_message(source, off, self.clock.page.best(), rate=rate, device_time_us=device_us))
         self.bus.publish_input(topic, {**msg, "seq": seq, "source": source, "clock_offset_us": off})
         if topic == "button":
             self.stats.buttons_published += 1
@@ -181,12 +195,16 @@ class DriverInput:
             self.stats.gaze_published += 1
 
     def status(self) -> dict[str, Any]:
-        return {"driver_clock_offset_us": self.clock.offset_us()}
+        return {"driver_clock_offset_us": self.clock.offset_us(), "driver_clock_rate": self.clock.rate()}
 
 
-def offset_message(source: str, offset_us: int, page: tuple[int, int] | None) -> dict[str, Any]:
-    """The ``coop.clock-offset/1`` message of a source; ``page``: (offset, round trip) of the page's clock."""
-    return {"schema": OFFSET_SCHEMA, "source": source, "offset_us": offset_us, "rtt_us": page[1] if page else None}
+def offset_message(
+    source: str, offset_us: int, page: tuple[int, int] | None, *, rate: float = 1.0, device_time_us: int = 0
+) -> dict[str, Any]:
+    """The ``coop.clock-offset/1`` message of a source; ``page``: (offset, round trip) of the page's
+    clock; ``offset_us`` holds at ``device_time_us`` and changes at ``rate - 1`` us per us after it."""
+    return {"schema": OFFSET_SCHEMA, "source": source, "offset_us": offset_us, "rtt_us": page[1] if page else None,
+            "rate": rate, "device_time_us": device_time_us}  # fmt: skip
 
 
 def _uint(m: dict[str, Any], k: str) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import time
 from typing import Any
 
 import pytest
@@ -60,10 +61,14 @@ def driver_input(loop, pointer_gaze: bool = True) -> tuple[DriverInput, FakeBus,
     return d, bus, stats
 
 
-def clocks_known(d: DriverInput, page_behind_us: int = 3_000_000, sim_ahead_us: int = 7_000_000) -> None:
+def clocks_known(d: DriverInput, page_behind_us: int = 3_000_000, sim_ahead_us: int = 7_000_000, speed: float = 1.0) -> None:
     sent = now_us()
     d.message(d.open(lambda _: None), json.dumps({"type": "pong", "sent_us": sent, "page_us": sent - page_behind_us}))
-    d.clock.clock(now_us() + sim_ahead_us)
+    # two clock messages a step (0.1 s of simulation time) apart: at ``speed`` x real time, the
+    # simulation clock ``sim_ahead_us`` ahead of the service's now
+    t, mono, step_wall_us = now_us(), time.monotonic(), round(100_000 / speed)
+    d.clock.sim.observe(t - 100_000 + sim_ahead_us, t - step_wall_us, mono - step_wall_us * 1e-6)
+    d.clock.sim.observe(t + sim_ahead_us, t, mono)
 
 
 def test_a_driver_views_hello_declares_its_tokens_and_leaving_drops_them(loop) -> None:
@@ -95,6 +100,24 @@ def test_a_press_waits_for_both_clocks_then_goes_out_with_its_offset(loop) -> No
     assert abs(m["clock_offset_us"] - 10_000_000) < 50_000, m
     assert [name for name, _ in bus.offsets] == ["hmi-button"], "the offset once, until it moves"
     assert bus.offsets[0][1]["offset_us"] == m["clock_offset_us"] and stats.buttons_published == 2
+
+
+def test_at_a_quarter_of_real_time_a_press_maps_to_the_simulation_time_of_its_moment(loop) -> None:
+    """``serve --speed 0.25``: a second of the page's clock is 0.25 s of simulation time, so the
+    offset differs per press; the published offset carries the rate and is sent once while the
+    presses stay on its line."""
+    d, bus, _ = driver_input(loop)
+    view = d.open(lambda _: None)
+    d.message(view, json.dumps({"type": "hello", "pointer": False}))
+    clocks_known(d, page_behind_us=3_000_000, sim_ahead_us=7_000_000, speed=0.25)
+    page_now = now_us() - 3_000_000
+    sim_now = now_us() + 7_000_000  # the simulation clock at the latest clock message (just now)
+    for dt_us in (-1_000_000, 0, 1_000_000):
+        d.message(view, json.dumps({"type": "button", "input": "key Space", "device_time_us": page_now + dt_us}))
+    sims = [m["device_time_us"] + m["clock_offset_us"] for _, m in bus.inputs]
+    assert [round((t - sim_now) * 1e-3) for t in sims] == pytest.approx([-250, 0, 250], abs=20), sims
+    (name, published), = bus.offsets  # fmt: skip
+    assert published["rate"] == pytest.approx(0.25) and published["device_time_us"] == page_now - 1_000_000
 
 
 def test_pointer_gaze_only_from_a_pointer_view_on_a_known_panel(loop) -> None:
