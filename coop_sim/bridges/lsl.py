@@ -20,10 +20,12 @@ Clocks (``[time]`` of the mapping): ``stamps = "stream"``, a sample's LSL time s
 this machine's LSL clock by liblsl's clock sync (:class:`coop_sim.transport.lsl.Inlet`);
 ``receipt``, the time the bridge pulled it; ``estimated``, the stamps are the tracker's own clock
 and, as with a ``device_time`` channel (in ``device_time_unit``), its offset to the LSL clock is
-measured from the arrivals (least delay of the last 500). The offset of this machine's LSL clock to
-the simulation clock is measured from the service's clock messages (both:
-:class:`coop_sim.human.clocks.OneWayOffset`). ``device_time_us`` + ``clock_offset_us`` is the
-message's simulation time; the offset is also published on ``offset/lsl`` once a second.
+measured from the arrivals (least delay of the last 500, :class:`coop_sim.human.clocks.OneWayOffset`).
+This machine's LSL clock is mapped to the simulation clock, which runs at the service's ``--speed``
+x real time, by a fit of the service's clock messages (:class:`coop_sim.human.clocks.SimClock`).
+``device_time_us`` + ``clock_offset_us`` is the message's simulation time (the offset is the
+message's own: it depends on its time unless the speed is 1); the offset is also published on
+``offset/lsl`` once a second, with the rate and the device time it holds at.
 
 Refused, counted and logged (the first of each kind, then every 1000th), and the bridge goes on:
 a stream's samples while its host does not answer time corrections; a sample whose time stamp or
@@ -47,7 +49,7 @@ from typing import Any
 
 from coop_sim.bridges.args import bridge_bus, check_names, credentials_problem, fail, parser, seconds, stop_flag
 from coop_sim.contracts.errors import CoopSimError
-from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, OneWayOffset
+from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, OneWayOffset, SimClock
 from coop_sim.human.display import Display, load_display
 from coop_sim.human.lsl_mapping import (
     Homography,
@@ -178,8 +180,8 @@ class Bridge:
         self.surface = surface
         self.homography: Homography | None = None
         """The surface stream's latest homography (None: no surface seen in the latest frame)."""
-        # simulation clock - this machine's LSL clock, from the service's clock messages of the last second
-        self.sim = OneWayOffset(window_s=1.0, stale_s=1.0)
+        # the simulation clock against this machine's LSL clock, from the service's clock messages
+        self.sim = SimClock(window_s=1.0, stale_s=1.0)
         self.device = OneWayOffset(window_s=None, keep=500, jump_us=None)  # the tracker's clock - the LSL clock, per sample
         self.counts = {"gaze": 0, "button": 0, "waiting": 0, "unmapped": 0, "bad_time": 0, "off_clock": 0}
         self.tolerance_us = round(DEFAULT_TOLERANCE_S * 1e6)
@@ -200,10 +202,16 @@ class Bridge:
                 self.warn(f"refused a sample of stream {inlet.name!r} ({n} so far): its {what} is {seconds!r}, not a time in seconds")
         return us
 
-    def _on_clock(self, sim_us: int, device_us: int, offset_us: int) -> bool:
+    def _offset_us(self, device_us: int, local_us: int, now: float) -> int | None:
+        """``clock_offset_us`` of a message stamped ``device_us`` that is ``local_us`` on this
+        machine's LSL clock: its simulation time - ``device_us`` (None: no simulation clock yet)."""
+        sim_us = self.sim.to_sim_us(local_us, now)
+        return None if sim_us is None else sim_us - device_us
+
+    def _on_clock(self, device_us: int, offset_us: int, now: float) -> bool:
         """Whether a message at ``device_us + offset_us`` is near the simulation clock (the service
         refuses it beyond its tolerance); if not: refused here, counted, logged with the fix."""
-        late_us = round(self.local_clock() * 1e6) + sim_us - (device_us + offset_us)
+        late_us = (self.sim.to_sim_us(round(self.local_clock() * 1e6), now) or 0) - (device_us + offset_us)
         if abs(late_us) <= self.tolerance_us:
             return True
         self.counts["off_clock"] += 1
@@ -230,14 +238,14 @@ class Bridge:
                     self._gaze(self.gaze, sample, t_local_us, now)
         if self.markers is not None and self.mapping.buttons is not None:
             for sample, t_local in self.markers.pull(now):
-                if self._time_us(self.markers, "time stamp", t_local) is None:
+                if (t_marker_us := self._time_us(self.markers, "time stamp", t_local)) is None:
                     continue
-                sim_us = self.sim.offset_us(now)
-                if sim_us is None:
+                offset_us = self._offset_us(t_marker_us, t_marker_us, now)
+                if offset_us is None:
                     self.counts["waiting"] += 1
                     continue
-                msg = button_from_marker(self.mapping.buttons, sample, t_local, self.counts["button"], sim_us)
-                if msg is not None and self._on_clock(sim_us, msg["device_time_us"], sim_us):
+                msg = button_from_marker(self.mapping.buttons, sample, t_local, self.counts["button"], offset_us)
+                if msg is not None and self._on_clock(msg["device_time_us"], offset_us, now):
                     self.bus.publish("button", msg)
                     self.counts["button"] += 1
         if self.gaze is None and self.markers is not None:
@@ -258,19 +266,20 @@ class Bridge:
             if tracker_us is None:
                 return
             device_us = tracker_us
-        sim_us = self.sim.offset_us(now)
-        if sim_us is None:
+        if self.sim.rate(now) is None:
             self.counts["waiting"] += 1
             return
+        local_us = device_us
         if own_clock:
-            # the tracker's clock against the LSL clock: at the sample's LSL stamp, or (estimated,
-            # receipt) at its arrival, the least delayed of the recent ones the nearest
-            local_us = t_us if m.stamps == "stream" else round(self.local_clock() * 1e6)
-            self.device.observe(device_us, local_us, now)
-            offset_us = sim_us - (self.device.offset_us() or 0)
-        else:
-            offset_us = sim_us
-        if not self._on_clock(sim_us, device_us, offset_us):
+            # the tracker's clock against the LSL clock (both real time: an offset): at the sample's
+            # LSL stamp, or (estimated, receipt) at its arrival, the least delayed of the recent ones the nearest
+            self.device.observe(device_us, t_us if m.stamps == "stream" else round(self.local_clock() * 1e6), now)
+            local_us = device_us - (self.device.offset_us() or 0)
+        offset_us = self._offset_us(device_us, local_us, now)
+        if offset_us is None:
+            self.counts["waiting"] += 1
+            return
+        if not self._on_clock(device_us, offset_us, now):
             return
         msg = gaze_from_sample(m, sample, device_us * 1e-6, self.counts["gaze"], self.display, offset_us, self.homography)
         if msg is None:
@@ -280,7 +289,9 @@ class Bridge:
         self.counts["gaze"] += 1
         if now >= self._next_offset:
             self._next_offset = now + 1.0
-            self.bus.publish_offset(offset_us, stream=inlet.name, time_correction_s=inlet.tc)
+            self.bus.publish_offset(
+                offset_us, stream=inlet.name, time_correction_s=inlet.tc, rate=self.sim.rate(now), device_time_us=device_us
+            )
 
 
 if __name__ == "__main__":
