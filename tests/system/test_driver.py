@@ -113,13 +113,21 @@ def test_the_service_serves_the_display_and_refuses_a_bad_one(tmp_path) -> None:
 
 # ------------------------------------------------------------------ a person's path, live
 S2_SHORT = ("--set", "duration_s=12")
+#: The live service's pace, x real time: slow enough that the load cannot push the press past its moment.
+SPEED = 0.25
 
 
 def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_same_injection(browser, tmp_path) -> None:
-    """s2 live at wall-clock pace: the pointer (as gaze) follows the sports car on the driver view, the
-    space key goes down about 4 s before its cut-in. The run records the press, the selection of the
-    sports car, the injection and the ego's lane change before the cut-in; the recorded session,
-    replayed in lockstep through the replay bridge, gives the injection at the same step."""
+    """s2 live at a quarter of real time (``serve --speed 0.25``): the pointer (as gaze) follows the
+    sports car on the driver view, the space key goes down at 1.3 s of simulation time, about 4 s
+    before its cut-in. The run records the press near that time, the selection of the sports car,
+    the injection and the ego's lane change before the cut-in, and refuses none of the page's input
+    for its clock (the page's clock mapped at the service's rate); the recorded session, replayed in
+    lockstep through the replay bridge, gives the injection at the same step.
+
+    At a quarter of real time a press the load delays by 0.4 s of wall time is 0.1 s late in
+    simulation time, so a loaded machine cannot push it past its moment; every condition is on
+    simulation time."""
     from coop_sim.apps.bridge import bridged_source
     from coop_sim.cosim.runs import run_mode
     from coop_sim.scenario import loader
@@ -128,7 +136,7 @@ def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_s
     zport, session = headless.free_port(), "person"
     out = tmp_path / "live"
     serve = Process("coop-sim", "serve", "s2_sports_car", "--session", session, "--zenoh-port", str(zport), "--out", str(out),
-                    "--wait", "60", *S2_SHORT, log=tmp_path / "serve.log")  # fmt: skip
+                    "--wait", "60", "--speed", str(SPEED), *S2_SHORT, log=tmp_path / "serve.log")  # fmt: skip
     port = headless.free_port()
     hmi = Process("coop-sim", "hmi", "--port", str(port), "--session", session, "--zenoh-port", str(zport), "--pointer-gaze",
                   log=tmp_path / "hmi.log")  # fmt: skip
@@ -145,7 +153,7 @@ def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_s
         assert deadline_ok
         import time
 
-        end = time.monotonic() + 60
+        end = time.monotonic() + 3.0 / SPEED + 60  # a generous bound on the wall time the first 3 s take
         while time.monotonic() < end:
             st = page.evaluate("({t: window.driver.state.t_s, ego: window.driver.state.ego, shown: window.driver.state.shown})")
             car = next((v for v in st["shown"] if v["id"] == "sports_car"), None)
@@ -162,7 +170,7 @@ def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_s
                 break
             time.sleep(0.02)
         assert pressed_at is not None, "the scenario never reached 1.3 s on the driver view"
-        serve.wait_for_output("run 0:", 90)
+        serve.wait_for_output("run 0:", 12 / SPEED + 90)
         ctx.close()
         assert not errors, errors
     finally:
@@ -172,6 +180,9 @@ def test_a_person_looks_at_the_sports_car_and_presses_and_the_replay_gives_the_s
     ev = events_of(run)
     kinds = [e["kind"] for e in ev]
     assert "button" in kinds, serve.output()
+    assert "clock: refused" not in serve.output(), "the page's clock is mapped at the service's rate: " + serve.output()
+    press = next(e for e in ev if e["kind"] == "button")
+    assert pressed_at - 0.1 <= press["t_s"] <= pressed_at + 0.6, (press, pressed_at)
     sel = first_event(ev, "selection", "sports_car")
     inj = first_event(ev, "injection", "sports_car")
     lc = first_event(ev, "lane_change_start", "ego")
