@@ -157,18 +157,20 @@ class SimClock:
     the receiver's: ``sent = rate * received + intercept``. The simulation runs at the service's
     ``--speed`` x real time (slower while it lags), so the rate is fitted, not taken as 1.
 
-    The rate is the median slope of the pairs of the last ``keep`` messages at least ``min_span_s``
-    apart (Theil-Sen: a few messages held up by load do not tilt it). Delay only makes a receipt
-    later, so along that slope the least delayed message of the last ``window_s`` (at least the
-    last three) places the line. The sender's clock going back (a new run) or a message more than
+    Delay only makes a receipt later, so the true line lies on or above every (receipt, sent)
+    point: the rate is that of the line above all of the last ``keep`` messages nearest to them on
+    average (the upper hull's edge over their mean receipt time; Moon, Skelly and Towsley, "Estimation
+    and removal of clock skew from network delay measurements", INFOCOM 1999), so messages held up
+    by load, or taken in together from a queue, do not tilt it. Along that rate the least delayed
+    message of the last ``window_s`` (at least the last three) places the line. The sender's clock going back (a new run) or a message more than
     ``jump_us`` off the line (the pace was re-based after a late step) starts over. Unknown (None)
-    before two messages ``min_span_s`` apart, when the fitted rate is not positive, or when the
+    before messages spanning ``min_span_s``, when the fitted rate is not positive, or when the
     latest message is older than ``stale_s`` and three message intervals (a slow simulation sends
     them seconds apart). ``now_s``: a monotonic clock in seconds.
     """
 
     def __init__(
-        self, *, keep: int = 24, window_s: float = 1.0, stale_s: float = 2.0, min_span_s: float = 0.05, jump_us: int = 1_000_000
+        self, *, keep: int = 48, window_s: float = 1.0, stale_s: float = 2.0, min_span_s: float = 0.3, jump_us: int = 1_000_000
     ) -> None:
         self.window_s, self.stale_s, self.jump_us = window_s, stale_s, jump_us
         self.min_span_us = round(min_span_s * 1e6)
@@ -189,11 +191,10 @@ class SimClock:
 
     def _refit(self) -> tuple[float, int, int] | None:
         seen = list(self._seen)
-        slopes = [(b[1] - a[1]) / (b[2] - a[2]) for i, a in enumerate(seen) for b in seen[i + 1 :] if b[2] - a[2] >= self.min_span_us]
-        if not slopes:
+        if seen[-1][2] - seen[0][2] < self.min_span_us:
             return None
-        rate = statistics.median(slopes)
-        if not 0 < rate < math.inf:
+        rate = _upper_line_rate([(received, sent) for _, sent, received in seen])
+        if rate is None or not 0 < rate < math.inf:
             return None
         last_s = seen[-1][0]
         recent = [m for k, m in enumerate(seen) if m[0] >= last_s - self.window_s or k >= len(seen) - 3]
@@ -220,6 +221,26 @@ class SimClock:
     def to_sim_us(self, received_us: int, now_s: float | None = None) -> int | None:
         """The sender's clock (us) at the receiver's time ``received_us``, or None (see the class)."""
         return None if self._stale(now_s) else self._at(received_us)
+
+
+def _upper_line_rate(points: list[tuple[int, int]]) -> float | None:
+    """The slope of the line on or above every (x, y) point with the least mean distance above
+    them: the upper convex hull's edge over the points' mean x (None: fewer than two distinct x)."""
+    top: dict[int, int] = {}
+    for x, y in points:
+        top[x] = max(y, top.get(x, y))
+    hull: list[tuple[int, int]] = []
+    for p in sorted(top.items()):  # Andrew's monotone chain, upper half (exact: integers)
+        while (
+            len(hull) >= 2 and (hull[-1][0] - hull[-2][0]) * (p[1] - hull[-2][1]) - (hull[-1][1] - hull[-2][1]) * (p[0] - hull[-2][0]) >= 0
+        ):
+            hull.pop()
+        hull.append(p)
+    if len(hull) < 2:
+        return None
+    mean_x = sum(x for x, _ in points) / len(points)
+    a, b = next(((a, b) for a, b in itertools.pairwise(hull) if b[0] >= mean_x), (hull[-2], hull[-1]))
+    return (b[1] - a[1]) / (b[0] - a[0])
 
 
 class RoundTripOffset:

@@ -102,7 +102,7 @@ def test_sim_clock_is_unknown_until_it_has_a_rate_and_once_the_messages_stop() -
     assert est.to_sim_us(0) is None and est.rate() is None
     est.observe(0, 10_000_000, now_s=10.0)
     assert est.to_sim_us(10_000_000, now_s=10.0) is None, "one message gives no rate"
-    est.observe(100_000, 10_400_000, now_s=10.4)  # 0.25 x real time
+    est.observe(100_000, 10_400_000, now_s=10.4)  # 0.25 x real time: 0.4 s apart
     assert est.rate(now_s=10.4) == pytest.approx(0.25)
     assert est.to_sim_us(10_800_000, now_s=11.0) == 200_000
     assert est.to_sim_us(10_800_000, now_s=12.5) is None, "2 s without a message"
@@ -113,15 +113,28 @@ def test_sim_clock_is_unknown_until_it_has_a_rate_and_once_the_messages_stop() -
     assert slow.to_sim_us(45_000_000, now_s=45.0) is None
 
 
+def test_sim_clock_takes_messages_taken_in_together_at_their_least_delay() -> None:
+    """A loaded bridge drains its queue of clock messages at once: all stamped with one receipt time."""
+    est = SimClock()
+    rng = random.Random(9)
+    received = 0
+    for i in range(40):  # 0.5 x real time, drained in bunches of one to four
+        sent, arrives = i * 100_000, 20_000_000 + i * 200_000 + rng.randint(200, 3000)
+        if arrives > received:
+            received = arrives + rng.choice((0, 0, 150_000, 350_000, 600_000))  # the bridge's loop gets to it late
+        est.observe(sent, received, now_s=received * 1e-6)
+    assert est.rate() == pytest.approx(0.5, rel=0.02)
+
+
 def test_sim_clock_starts_over_on_a_new_run_and_when_the_pace_is_re_based() -> None:
     est = SimClock()
     clock_messages(est, speed=0.25, n=10)
-    est.observe(0, 60_000_000, now_s=60.0)  # the simulation clock went back: a new run
-    est.observe(100_000, 60_100_000, now_s=60.1)  # ... at real time
-    assert est.rate() == pytest.approx(1.0) and est.to_sim_us(60_200_000) == 200_000
-    est.observe(200_000, 63_000_000, now_s=63.0)  # the step came 2.8 s late: 2.7 s off the line
-    est.observe(300_000, 63_100_000, now_s=63.1)
-    assert est.to_sim_us(63_200_000) == 400_000
+    for k in range(4):  # the simulation clock went back: a new run, at real time
+        est.observe(k * 100_000, 60_000_000 + k * 100_000, now_s=60.0 + k * 0.1)
+    assert est.rate() == pytest.approx(1.0) and est.to_sim_us(60_400_000) == 400_000
+    for k in range(4):  # the step came 2.6 s late, 2.6 s off the line: the pace was re-based
+        est.observe(400_000 + k * 100_000, 63_000_000 + k * 100_000, now_s=63.0 + k * 0.1)
+    assert est.to_sim_us(63_400_000) == 800_000
 
 
 def test_the_service_maps_a_message_without_an_offset_along_its_sources_published_rate() -> None:

@@ -64,11 +64,11 @@ def driver_input(loop, pointer_gaze: bool = True) -> tuple[DriverInput, FakeBus,
 def clocks_known(d: DriverInput, page_behind_us: int = 3_000_000, sim_ahead_us: int = 7_000_000, speed: float = 1.0) -> None:
     sent = now_us()
     d.message(d.open(lambda _: None), json.dumps({"type": "pong", "sent_us": sent, "page_us": sent - page_behind_us}))
-    # two clock messages a step (0.1 s of simulation time) apart: at ``speed`` x real time, the
-    # simulation clock ``sim_ahead_us`` ahead of the service's now
+    # four clock messages a step (0.1 s of simulation time) apart (the fit needs 0.3 s of them): at
+    # ``speed`` x real time, the latest just now at ``sim_ahead_us`` ahead of the service's clock
     t, mono, step_wall_us = now_us(), time.monotonic(), round(100_000 / speed)
-    d.clock.sim.observe(t - 100_000 + sim_ahead_us, t - step_wall_us, mono - step_wall_us * 1e-6)
-    d.clock.sim.observe(t + sim_ahead_us, t, mono)
+    for k in (3, 2, 1, 0):
+        d.clock.sim.observe(t - k * 100_000 + sim_ahead_us, t - k * step_wall_us, mono - k * step_wall_us * 1e-6)
 
 
 def test_a_driver_views_hello_declares_its_tokens_and_leaving_drops_them(loop) -> None:
