@@ -208,10 +208,12 @@ class Bridge:
         sim_us = self.sim.to_sim_us(local_us, now)
         return None if sim_us is None else sim_us - device_us
 
-    def _on_clock(self, device_us: int, offset_us: int, now: float) -> bool:
-        """Whether a message at ``device_us + offset_us`` is near the simulation clock (the service
-        refuses it beyond its tolerance); if not: refused here, counted, logged with the fix."""
-        late_us = (self.sim.to_sim_us(round(self.local_clock() * 1e6), now) or 0) - (device_us + offset_us)
+    def _on_clock(self, device_us: int, offset_us: int, local_us: int, now: float) -> bool:
+        """Whether a message at ``device_us + offset_us`` (``local_us`` on this machine's LSL clock)
+        is near the simulation clock (the service refuses it beyond its tolerance); if not: refused
+        here, counted, logged with the fix."""
+        local_now_us = round(self.local_clock() * 1e6)
+        late_us = (self.sim.to_sim_us(local_now_us, now) or 0) - (device_us + offset_us)
         if abs(late_us) <= self.tolerance_us:
             return True
         self.counts["off_clock"] += 1
@@ -223,7 +225,8 @@ class Bridge:
                 else "check [time] and the device_time channel's unit in the mapping"
             )
             self.warn(f"refused a sample ({n} so far): it maps to {-late_us * 1e-6:+.3f} s from the simulation clock "
-                      f"(tolerance {self.tolerance_us * 1e-6:g} s); {fix}")  # fmt: skip
+                      f"({(local_us - local_now_us) * 1e-6:+.3f} s on this machine's LSL clock; tolerance {self.tolerance_us * 1e-6:g} s "
+                      f"of simulation time); {fix}")  # fmt: skip
         return False
 
     def step(self, now: float) -> None:
@@ -245,7 +248,7 @@ class Bridge:
                     self.counts["waiting"] += 1
                     continue
                 msg = button_from_marker(self.mapping.buttons, sample, t_local, self.counts["button"], offset_us)
-                if msg is not None and self._on_clock(msg["device_time_us"], offset_us, now):
+                if msg is not None and self._on_clock(msg["device_time_us"], offset_us, t_marker_us, now):
                     self.bus.publish("button", msg)
                     self.counts["button"] += 1
         if self.gaze is None and self.markers is not None:
@@ -279,7 +282,7 @@ class Bridge:
         if offset_us is None:
             self.counts["waiting"] += 1
             return
-        if not self._on_clock(device_us, offset_us, now):
+        if not self._on_clock(device_us, offset_us, local_us, now):
             return
         msg = gaze_from_sample(m, sample, device_us * 1e-6, self.counts["gaze"], self.display, offset_us, self.homography)
         if msg is None:
