@@ -46,6 +46,10 @@ def on_centre(panel: str, valid: bool) -> bool:
     return valid and panel == "centre"  # one monitor: the centre panel (where the car is at the press)
 
 
+#: The drives' pace, x real time: a quarter, so that a loaded machine's delays (a sample pushed or
+#: taken in 0.4 s late) are 0.1 s of simulation time, and the bridges map their clock at a rate not 1.
+SPEED = 0.25
+
 #: the coop_sim layout's tracker clock: 100 s ahead of the LSL clock
 AHEAD_S = 100.0
 
@@ -113,9 +117,10 @@ def bridge(tmp_path: Path, mapping: Path, session: str, port: int, name: str = "
 
 
 def drive(tmp_path: Path, layout: str, *, marker_press: bool, exe: str = "coop-sim") -> dict[str, Any]:
-    """Four seconds of s2 at wall-clock pace with the layout's outlet playing the recorded track;
-    the press at the recording's time from the test's bridge or from a marker outlet. The bridges
-    are ``exe bridge lsl`` (another venv's coop-sim: an installed wheel's)."""
+    """Four seconds of s2 at :data:`SPEED` x real time with the layout's outlet playing the recorded
+    track; the press at the recording's time from the test's bridge or from a marker outlet. The
+    bridges are ``exe bridge lsl`` (another venv's coop-sim: an installed wheel's), and map the LSL
+    clock to the simulation's at that rate."""
     from coop_sim.apps.serve import WallClockPacer
     from coop_sim.cosim.runs import run_mode
     from coop_sim.human.clocks import ClockMap
@@ -178,7 +183,7 @@ def drive(tmp_path: Path, layout: str, *, marker_press: bool, exe: str = "coop-s
         player = threading.Thread(target=play, daemon=True)
         player.start()
         sc = loader.load("s2_sports_car", overrides=["duration_s=4"])
-        result = run_mode(sc, "cooperative", source=source, observers=(WallClockPacer(1.0), Clock()))
+        result = run_mode(sc, "cooperative", source=source, observers=(WallClockPacer(SPEED), Clock()))
         sim["done"] = True
         player.join(5)
     finally:
