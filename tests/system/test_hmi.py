@@ -297,8 +297,10 @@ def one_scene() -> dict:
 
 
 def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -> None:
-    """The co-simulation service (wall clock), the replay bridge (live) and the HMI as separate
-    processes; the page sees the driver's selection of the sports car and plays the sound."""
+    """The co-simulation service (at half real time), the replay bridge (live) and the HMI as
+    separate processes; the page sees the driver's selection of the sports car and plays the sound.
+    The live bridge sends each message when the service's clock reaches it: at half real time a
+    delivery the load holds up by 0.4 s is 0.2 s late in simulation time, not past the press's moment."""
     session, zport = "test-hmi-live", headless.free_port()
     hmi, url = start_hmi("--session", session, "--zenoh-port", str(zport), log=tmp_path / "hmi.log")
     with hmi:
@@ -306,7 +308,7 @@ def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -
         page.wait_for_function("window.hmi && window.hmi.state.ready && window.hmi.state.wsConnected")
         with (
             Process("coop-sim", "bridge", "replay", str(GAZE_S2), "--session", session, "--port", str(zport), "--live", log=tmp_path / "bridge.log") as bridge,
-            Process("coop-sim", "serve", "s2_sports_car", "--session", session, "--zenoh-port", str(zport), "--set", "duration_s=12", log=tmp_path / "cosim.log") as cosim,
+            Process("coop-sim", "serve", "s2_sports_car", "--session", session, "--zenoh-port", str(zport), "--speed", "0.5", "--set", "duration_s=12", log=tmp_path / "cosim.log") as cosim,
         ):  # fmt: skip
             try:
                 page.wait_for_function("hmi.state.lastFeedback !== null", timeout=30_000)
@@ -326,7 +328,7 @@ def test_live_three_processes_selection_arrives_with_the_sound(tmp_path, page) -
             bridge.stop()  # the eye tracker goes away: the page says so, the simulation goes on
             page.wait_for_function("hmi.state.bridgeOnline === false", timeout=10_000)
             assert page.locator("#bridge").inner_text() == "eye tracker: offline"
-            assert cosim.proc.wait(timeout=30) == 0, cosim.output()
+            assert cosim.proc.wait(timeout=12 / 0.5 + 30) == 0, cosim.output()
         assert "run 0: 12.0 s" in cosim.output() and "interventions 1" in cosim.output()
 
 
