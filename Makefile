@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/coop-sim credentials make
 	@touch $(STAMP)
 
-# the HMI page's one dependency, three.js, and ESLint for `make lint`, from the npm registry (pinned in package-lock.json)
+# the HMI page's one dependency, three.js, ESLint for `make lint` and axe-core for the accessibility test, from the npm registry (pinned in package-lock.json)
 $(HMI_DEPS): services/hmi/package.json services/hmi/package-lock.json
 	@command -v npm >/dev/null || { echo "installing Debian's nodejs and npm (apt-get) for three.js"; $(APT) update -qq && $(APT) install -y -qq --no-install-recommends nodejs npm; } || \
 	  { echo "make: npm is missing and could not be installed with apt-get (root or sudo needed)" >&2; exit 1; }
