@@ -109,12 +109,7 @@ def page(browser) -> Iterator:
 
 
 #: Pages whose fix is another engineer's: strict, so the case fails once the page is fixed and the mark must go.
-KNOWN = {
-    driver: "services/hmi/driver.html (being edited elsewhere): aria-prohibited-attr on #view (aria-label on a div without a "
-    "role), region on #view and #rtime (no landmark)",
-    batch_report: "coop_sim/evaluation/templates/report.html (not this change's to edit): landmark-one-main and region "
-    "(no main landmark; every heading, paragraph, table and figure outside landmarks)",
-}
+KNOWN: dict[Opener, str] = {}  # a page with violations known, and why (none now)
 
 
 @pytest.mark.parametrize(
