@@ -10,7 +10,7 @@ import time
 import pytest
 
 from coop_sim.apps.headless import free_port
-from coop_sim.bridges.args import LINK_WARNING_S
+from coop_sim.transport.link_check import LINK_WARNING_S
 from coop_sim.transport import credentials
 from tests.helpers import REPO, Process, wait_until
 
