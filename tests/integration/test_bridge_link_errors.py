@@ -10,8 +10,8 @@ import time
 import pytest
 
 from coop_sim.apps.headless import free_port
-from coop_sim.transport.link_check import LINK_WARNING_S
 from coop_sim.transport import credentials
+from coop_sim.transport.link_check import LINK_WARNING_S
 from tests.helpers import REPO, Process, wait_until
 
 SESSION = REPO / "gaze" / "s2_sports_car.gaze.jsonl"
