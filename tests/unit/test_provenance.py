@@ -23,10 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BLOCK = re.compile(r"<!-- (\w+):begin -->")
 COMMITS = re.compile(r"\bcommits?\s+((?:`[0-9a-f]{7,40}`(?:,\s*|\s+and\s+)?)+)")
 #: Docs made before the check, whose runs must be made again (named in the issue that asked for it).
-AWAITING_REGENERATION = {
-    "ACTORS.md", "AUTOMATED_RESULTS.md", "CONDITIONING.md", "COOPERATIVE_RESULTS.md", "GAZE_SELECTION.md",
-    "PAPER_CLAIMS.md", "PREDICTION_QUALITY.md", "SAFETY_METRICS.md",
-}  # fmt: skip
+AWAITING_REGENERATION: set[str] = set()
 
 
 def generated_docs() -> list[Path]:
