@@ -148,3 +148,41 @@ def test_a_predicted_change_not_begun_is_planned_over_its_window_whoever_predict
     tick, _ = plan(pred, ego, [car])
     keep = next(r for r in tick.all if r.candidate.name == "keep")
     assert len(keep.results) == 4, "three crossing times of the left change, one branch where it keeps its lane"
+
+
+@pytest.mark.parametrize("make", [Planner, JointPlanner], ids=["longitudinal", "joint"])
+@settings(max_examples=15, deadline=None)
+@given(
+    target=st.tuples(st.floats(-10.0, 90.0), st.floats(15.0, 35.0)),
+    direction=st.sampled_from([1, -1]),
+    rest=others,
+    ego_speed=st.floats(20.0, 35.0),
+)
+def test_the_systems_own_prediction_at_p_1_and_an_injection_of_it_give_the_same_plans(make, target, direction, rest, ego_speed) -> None:
+    """Run, not edited: a vehicle swerving towards the ego's lane (6 m/s sideways) is one the
+    system's own motifs predict at P = 1 exactly; injecting the same change from that moment on
+    changes its ``injected`` flag only, and both predictions, each as the predictor made it, give
+    the same QPs and solutions."""
+    rel, speed = target
+    lane = 1 - direction  # beside the ego's lane 1, moving towards it
+    tracks = [Track("target", "car", 500.0 + rel, lane * LANE_W, speed, 0.0, 6.0 * direction, lane, *SIZE["car"], True, 5.0, 0.0)]
+    tracks += [
+        Track(f"v{k}", vt, 500.0 + r, ln * LANE_W, v, 0.0, lat, ln, *SIZE[vt], True, 5.0, 0.0) for k, (vt, r, ln, v, lat) in enumerate(rest)
+    ]
+    ego_vehicle = vehicle("ego", 500.0, 1, ego_speed)
+    predictor = Predictor(HIGHWAY, PredictionConfig())
+    own = predictor.predict(0.0, ego_vehicle, tracks)
+    side = "left" if direction > 0 else "right"
+    for alt in own.vehicles:
+        assert own.vehicles[alt]["target"].p(side) == 1.0 and not own.vehicles[alt]["target"].injected, "the system's own P = 1"
+    predictor.injections.inject("target", direction, 0.0, lane, redundant=True)
+    injected = predictor.predict(0.0, ego_vehicle, tracks)
+    assert all(injected.vehicles[alt]["target"].p(side) == 1.0 and injected.vehicles[alt]["target"].injected for alt in injected.vehicles)
+    ego = EgoState(t_s=0.0, s_m=500.0, d_m=LANE_W, v_mps=ego_speed, a_mps2=0.0, length_m=EGO_LENGTH_M, lane=1)
+    tick_injected, qps_injected = plan(injected, ego, tracks, make)
+    tick_own, qps_own = plan(own, ego, tracks, make)
+    assert qps_injected == qps_own, "the same QPs"
+    for a, b in zip(tick_injected.all, tick_own.all, strict=True):
+        assert a.candidate == b.candidate and a.expected_cost == b.expected_cost and a.ok == b.ok
+        for (_, res_a), (_, res_b) in zip(a.results, b.results, strict=True):
+            np.testing.assert_array_equal(res_a.x, res_b.x)
