@@ -24,14 +24,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_tick import bare  # the same bare SUMO stepping (this script runs from benchmarks/)
 
 from coop_sim.control.automated import AutomatedController
 from coop_sim.cosim.runs import run_mode
 from coop_sim.planning.registry import choose
 from coop_sim.results.run_files import RunResult, write_result
 from coop_sim.scenario import loader
-from coop_sim.sim.sumo import SumoBackend
-from coop_sim.sim.traffic import spawn
 
 PLANNERS = ("longitudinal", "joint")
 FAMILIES = ("s1_truck_overtake", "s2_sports_car", "s3_ramp_merge")
@@ -50,18 +49,6 @@ def plan_ms(result: RunResult) -> np.ndarray:
     """The planning time of every tick that planned (ms)."""
     ego = result.recorder.ego
     return np.array([ms for ms, status in zip(ego["plan_time_ms"], ego["plan_status"], strict=True) if status != "following" and ms])
-
-
-def bare(sc: loader.Scenario) -> float:
-    """Start SUMO, insert the same vehicles, step the same number of steps; read nothing (s)."""
-    t0 = time.perf_counter()
-    with SumoBackend() as backend:
-        corridor = backend.start(sc.network, step_length_s=sc.step_length_s, seed=sc.seed, world_range_m=sc.world_range_m)
-        background = spawn(sc, corridor, backend)
-        for _ in range(sc.steps):
-            backend.advance()
-            background.inflow()
-    return time.perf_counter() - t0
 
 
 def main() -> None:

@@ -25,7 +25,7 @@ import numpy as np
 
 from coop_sim.contracts.columns import Mode
 from coop_sim.evaluation.claims_runs import measures as claims_measures
-from coop_sim.evaluation.claims_tables import claims_table, paired_table
+from coop_sim.evaluation.claims_tables import claims_table, num, paired_table
 from coop_sim.evaluation.dataset import Dataset
 from coop_sim.evaluation.tables import median_iqr
 
@@ -134,8 +134,8 @@ def braking_table(rows: list[dict[str, Any]]) -> str:
                     continue
                 below = sorted({r["seed"] for r in rs for n in r["emergency_needs"] if n < PHYSICAL_LIMIT_MPS2})
                 n_below = sum(1 for r in rs for n in r["emergency_needs"] if n < PHYSICAL_LIMIT_MPS2)
-                needy = [r for r in rs if _num(r.get("peak_need_decel_mps2")) > 0.0]
-                ratios = [_num(r["peak_decel_mps2"]) / _num(r["peak_need_decel_mps2"]) for r in needy]
+                needy = [r for r in rs if num(r.get("peak_need_decel_mps2")) > 0.0]
+                ratios = [num(r["peak_decel_mps2"]) / num(r["peak_need_decel_mps2"]) for r in needy]
                 within = sum(1 for x in ratios if x <= PEAK_OVER_NEED)
                 out.append(
                     f"| {family} | {mode} | {planner} | {len(rs)} | {sum(1 for r in rs if r['emergency_needs'])} | "
@@ -151,11 +151,11 @@ def over_need(rows: list[dict[str, Any]], family: str = "s3_ramp_merge") -> str:
     for planner in PLANNERS:
         rs = [r for r in rows if r["family"] == family and r["mode"] == Mode.AUTOMATED and r["planner"] == planner]
         bad = [
-            (r["seed"], _num(r["peak_decel_mps2"]), _num(r["peak_need_decel_mps2"]))
+            (r["seed"], num(r["peak_decel_mps2"]), num(r["peak_need_decel_mps2"]))
             for r in sorted(rs, key=lambda r: r["seed"])
-            if _num(r.get("peak_need_decel_mps2")) > 0.0 and _num(r["peak_decel_mps2"]) > PEAK_OVER_NEED * _num(r["peak_need_decel_mps2"])
+            if num(r.get("peak_need_decel_mps2")) > 0.0 and num(r["peak_decel_mps2"]) > PEAK_OVER_NEED * num(r["peak_need_decel_mps2"])
         ]
-        none = sum(1 for r in rs if not _num(r.get("peak_need_decel_mps2")) > 0.0)
+        none = sum(1 for r in rs if not num(r.get("peak_need_decel_mps2")) > 0.0)
         listed = ", ".join(f"seed {s}: {p:.2f} against {n:.2f}" for s, p, n in bad) or "none"
         lines.append(
             f"- {family} automated, {planner}: above 1.5x the need in {len(bad)} of {len(rs) - none} runs with a need ({listed}); {none} runs without one."
@@ -167,14 +167,6 @@ def _first(t: np.ndarray, cond: np.ndarray) -> str:
     """The first time ``cond`` holds, as text ("-": never)."""
     idx = np.flatnonzero(cond)
     return f"{t[idx[0]]:.1f}" if len(idx) else "-"
-
-
-def _num(x: Any) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return math.nan
-    return v
 
 
 def gap_scene(ds: Dataset) -> str:
@@ -198,10 +190,10 @@ def gap_scene(ds: Dataset) -> str:
         off = np.abs(d - d[0])
         corridor = ds.metadata("ego", row).get("coop_sim.corridor")
         half = 0.5 * float(corridor["lane_width_m"]) if isinstance(corridor, dict) else 1.75
-        passing = _num(row.get("param_actors_passing_rel_s_m"))
+        passing = num(row.get("param_actors_passing_rel_s_m"))
         out.append(
             f"| {row['planner']} | {passing:g} | {on:.1f} | {_first(t, off >= VISIBLE_M)} | {_first(t, off >= half)} | {end:.1f} | "
-            f"{_num(row['peak_decel_mps2']):.2f} |"
+            f"{num(row['peak_decel_mps2']):.2f} |"
         )
     return "\n".join(out)
 

@@ -102,16 +102,17 @@ class JointPlanner(Planner):
         abs_t = ego.t_s + occ.times
         towards = int(np.sign(self.corridor.lane_centre_d(cand.lateral.to_lane) - ego.d_m))
         used: tuple[np.ndarray, np.ndarray] | None = None  # the bounds the profile was solved within
+        branches = self._branches(prediction, cand.lateral.behaviour, occ)  # the same in every iteration
         for iteration in range(cfg.iterations + 1):
             shaped = dataclasses.replace(cand, lateral=lateral)
-            res, branches = self._longitudinal(shaped, ego, prediction, occ, ps)
+            res, _ = self._longitudinal(shaped, ego, prediction, occ, ps, branches)
             if not res.solved:
                 return res
-            s_plans = [self._profile(r)[0][1:] for _, r in res.results]
-            v_plans = [self._profile(r)[1][1:] for _, r in res.results]
+            plans = [self._profile(r) for _, r in res.results]  # (s, v) at knots 0..N per branch
+            v_plans = [v[1:] for _, v in plans]
             lo, hi = np.full(len(abs_t), -np.inf), np.full(len(abs_t), np.inf)
-            for (_, comp, crossing), s_b, v_b in zip(branches, s_plans, v_plans, strict=True):
-                lo_b, hi_b = occ.lateral_bounds(comp, crossing, s_b, v_b, cfg.safety_slack_tolerance_m, towards)
+            for (_, comp, crossing), (s_b, _), v_b in zip(branches, plans, v_plans, strict=True):
+                lo_b, hi_b = occ.lateral_bounds(comp, crossing, s_b[1:], v_b, cfg.safety_slack_tolerance_m, towards)
                 lo, hi = np.maximum(lo, lo_b), np.minimum(hi, hi_b)
             off = violation(lateral.d_along(abs_t, self.corridor), lo, hi)
             # agreed: the profile keeps the bounds of the plan along it, and is the best within them

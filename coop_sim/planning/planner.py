@@ -232,13 +232,20 @@ class Planner:
         return self._longitudinal(cand, ego, prediction, occ, ps)[0]
 
     def _longitudinal(
-        self, cand: Candidate, ego: EgoState, prediction: Prediction, occ: Occupancy, ps: PlanningPass
+        self,
+        cand: Candidate,
+        ego: EgoState,
+        prediction: Prediction,
+        occ: Occupancy,
+        ps: PlanningPass,
+        branches: list[tuple[float, Composition, dict[str, float]]] | None = None,
     ) -> tuple[CandidateResult, list[tuple[float, Composition, dict[str, float]]]]:
-        """The candidate's contingency QP along its lateral plan: (its result, its branches)."""
+        """The candidate's contingency QP along its lateral plan: (its result, its branches;
+        ``branches``: the candidate's, when the caller has them already)."""
         cfg = self.config
         v0 = max(ego.v_mps, 0.0)
-        behaviour = cand.lateral.behaviour
-        branches = self._branches(prediction, behaviour, occ)
+        if branches is None:
+            branches = self._branches(prediction, cand.lateral.behaviour, occ)
         bounds = [occ.bounds(cand.lateral, comp, ego.t_s, crossing) for _, comp, crossing in branches]
         now = ps.now
         if now is not None:
