@@ -97,7 +97,10 @@ class HeldScenario:
 
         def feed() -> None:
             while self.serving:
-                self.path.write_text(self.text)  # blocks until a reader opens the pipe
+                try:
+                    self.path.write_text(self.text)  # blocks until a reader opens the pipe
+                except BrokenPipeError:
+                    continue  # that reader went away mid-read (the killed worker's open pipe): serve the next
 
         self.server = threading.Thread(target=feed, daemon=True)
         self.server.start()
