@@ -47,6 +47,11 @@ from coop_sim.world.types import VehicleState
 #: keeps its vehicles on the lane's centre outside lane changes, and a 3.5 m change in 3 s (the
 #: runs' ``--lanechange.duration``) moves at about 1.2 m/s, so anything slower is rounding.
 LATERAL_MOTION_MPS = 0.05
+#: The least closing speed (m/s) of a rear-end collision course: slower, the gap shrinks by less than
+#: 1 m in 10 s, which is car-following at the leader's speed (a controller's residual speed error),
+#: not a conflict; without the floor a follower settled behind its leader at 1e-4 m/s of difference
+#: had a TTC of 48 hours.
+CLOSING_MPS = 0.1
 #: How far ahead (s) the paths are searched for a side-on contact: a lane change seen now is over
 #: within 5 s (highway lane changes last 2.5-5 s: Toledo & Zohar 2007, TRR 1999); a rear-end
 #: contact is found at any time.
@@ -117,11 +122,11 @@ def _side_on_ttc(sc: _Scene, gap0: np.ndarray, hs_o: np.ndarray, hs_e: float) ->
 
 
 def _rear_end_ttc(sc: _Scene, gap0: np.ndarray, hd_e: float, ho_now: np.ndarray) -> np.ndarray:
-    """Per vehicle, the time t* = gap / closing speed at which the gap closes (at any time), where
-    the bodies on their paths overlap across then (inf otherwise)."""
+    """Per vehicle, the time t* = gap / closing speed at which the gap closes (at any time, closing at
+    :data:`CLOSING_MPS` or more), where the bodies on their paths overlap across then (inf otherwise)."""
     dv = sc.ego.speed_mps - sc.v
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_star = np.where((dv > 1e-6) & (gap0 > 0.0), gap0 / dv, np.inf)
+        t_star = np.where((dv >= CLOSING_MPS) & (gap0 > 0.0), gap0 / dv, np.inf)
     finite = np.isfinite(t_star)
     if not finite.any():
         return t_star

@@ -56,6 +56,17 @@ def test_two_cars_side_by_side_3_6_m_apart_are_no_conflict() -> None:
     assert ego_conflict(ego, [truck], LANE, {}) is None
 
 
+def test_following_at_the_leaders_speed_has_no_ttc_closing_has_one() -> None:
+    from coop_sim.results.conflicts import CLOSING_MPS
+
+    ego = vehicle("ego", 100.0, speed=22.0, d=0.0)
+    settled = ego_conflict(ego, [vehicle("van", 130.0, speed=22.0 - 1e-4, d=0.0)], LANE, {})
+    assert settled is not None and settled.leader_id == "van", "the van ahead in the ego's way is its leader"
+    assert settled.ttc_s is None, "a residual speed difference is car-following, not a collision course"
+    closing = ego_conflict(ego, [vehicle("van", 130.0, speed=22.0 - 2 * CLOSING_MPS, d=0.0)], LANE, {})
+    assert closing is not None and closing.ttc_s == pytest.approx(closing.gap_m / (2 * CLOSING_MPS))
+
+
 def test_a_car_moving_across_into_the_ego_s_lane_is_a_conflict_from_its_move_on() -> None:
     ego = vehicle("ego", 300.0, 1, 30.0, d=LANE)
     # 20 m ahead (bumpers about 15.4 m), 8 m/s slower, 1.0 m into its move towards the ego's lane
