@@ -28,6 +28,8 @@ P = (0.4, 0.6)
 STATES = [(True, True), (False, True), (True, False), (False, False)]
 #: a tracker's own clock ahead of the LSL clock (the Tobii Apps stamp with it), s
 AHEAD_S = 2.0
+#: how far a sample's simulation time may be off the time it was pushed at (s): an eighth of AHEAD_S
+SIM_TIME_TOLERANCE_S = AHEAD_S / 8
 #: the surface stream's homography: the panel fills the middle 80 % of the scene camera's image
 H = [1.25, 0.0, -0.125, 0.0, 1.25, -0.125, 0.0, 0.0, 1.0]
 
@@ -202,8 +204,11 @@ def check(layout: str, run: dict[str, Any]) -> None:
         assert not m["refused"], (layout, m)
         t_push, state = min(times, key=lambda ts: abs(ts[0] + device_ahead_s - m["device_time_us"] * 1e-6))
         assert abs(t_push + device_ahead_s - m["device_time_us"] * 1e-6) < 0.001, (layout, "no sample at its device time", m)
-        # its simulation time: within the clock estimates' error (the clock messages' least delay), never the 2 s
-        assert abs(t_push - run["base"] - m["sim_time_us"] * 1e-6) < 0.025, (layout, "simulation time off", m)
+        # its simulation time: within the clock estimates' error, never the 2 s (or 500 s) the device's
+        # clock is ahead. The error is the clock messages' least delay, a few ms on an idle machine and
+        # 42 ms measured on one with five runnable processes per core: the bound is what a load cannot
+        # reach and a missing correction cannot hide under
+        assert abs(t_push - run["base"] - m["sim_time_us"] * 1e-6) < SIM_TIME_TOLERANCE_S, (layout, "simulation time off", m)
         want = expected(layout, *state)
         assert m["valid"] == (want is not None), (layout, state, m)
         if want is not None:
