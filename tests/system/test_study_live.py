@@ -25,6 +25,9 @@ from coop_sim.human.display import load_display
 from tests.helpers import Process, start_hmi, wait_until, with_token
 from tests.system.test_driver import open_driver
 
+#: How long a page may take to show what the test waits for (ms): a deadline, never a pace; a drive
+#: on a machine with several runnable processes per core has shown its injection 20 s late
+DEADLINE_MS = 90_000
 #: Three small panels: the software-rendered view draws its frames on a loaded machine too.
 VIEWPORT = {"width": 768, "height": 144}
 
@@ -102,18 +105,20 @@ class Station:
             self.page.click("#close")
         self.page.fill("#code", code)
         self.page.click("#open")
-        self.page.wait_for_function(f"document.getElementById('who').innerText.includes('{code} (participant')", timeout=10_000)
+        self.page.wait_for_function(f"document.getElementById('who').innerText.includes('{code} (participant')", timeout=DEADLINE_MS)
         return self.page.inner_text("#who")
 
     def answer(self, drive: int, questionnaires: list[str]) -> None:
         """The participant answers what follows ``drive`` with the keys (digit, Enter per item)."""
         self.page.wait_for_function(ROW.format(drive, "done"), timeout=120_000)
         for q in questionnaires:
-            self.participant.wait_for_function(f"document.querySelector('h1')?.innerText === '{TITLES[q]}'", timeout=10_000)
+            self.participant.wait_for_function(f"document.querySelector('h1')?.innerText === '{TITLES[q]}'", timeout=DEADLINE_MS)
             for position in ANSWERS[q]:
                 self.participant.keyboard.press(str(position))
                 self.participant.keyboard.press("Enter")
-        wait_until(lambda: self.participant.evaluate("!document.getElementById('item-1')"), 10, f"drive {drive}'s answers taken")
+        wait_until(
+            lambda: self.participant.evaluate("!document.getElementById('item-1')"), DEADLINE_MS / 1000, f"drive {drive}'s answers taken"
+        )
 
     def crash(self) -> None:
         """SIGKILL, as a power cut or a crash would: no chance to write anything more."""
@@ -139,13 +144,13 @@ def test_a_four_participant_study_at_the_driver_station(browser, tmp_path: Path)
             for n, row in enumerate(modes, 1):
                 if code == "P03" and n == 2:  # killed mid-drive, resumed by the same command, repeated
                     station.page.click("#start")
-                    station.page.wait_for_function(ROW.format(2, "running"), timeout=10_000)
+                    station.page.wait_for_function(ROW.format(2, "running"), timeout=DEADLINE_MS)
                     # the drive is under way on the driver view (the last drive ended at 12 s)
                     driver.wait_for_function("window.driver.state.t_s > 1 && window.driver.state.t_s < 11", timeout=60_000)
                     station.crash()
                     station.console = station.start()
                     station.open(code)
-                    station.page.wait_for_function(ROW.format(2, "interrupted"), timeout=10_000)
+                    station.page.wait_for_function(ROW.format(2, "interrupted"), timeout=DEADLINE_MS)
                     station.page.click("#drives tr[data-drive='2'] button")  # repeat
                 else:
                     station.page.click("#start")
@@ -153,7 +158,7 @@ def test_a_four_participant_study_at_the_driver_station(browser, tmp_path: Path)
                     presses[code] = point_at_the_sports_car_and_press(driver, model)
                     # live, from the service's LSL markers: the injection on the console while the drive runs
                     station.page.wait_for_function("document.getElementById('feedback').innerText.includes('injection sports_car')",
-                                                   timeout=20_000)  # fmt: skip
+                                                   timeout=DEADLINE_MS)  # fmt: skip
                 station.answer(n, ["comfort", "van_der_laan"])
             assert f"{code} (participant {CODES.index(code) + 1}" in who, who
         ctx.close()
