@@ -21,13 +21,14 @@ PARTICIPANTS = 4
 TABLES = ("summary", "ego", "vehicles", "events", "responses", "drives", "participants")
 
 
-def small_study(folder: Path, variants: str = "[0, 1]") -> Path:
-    """s2 in both modes with two variants, a practice drive, a drive item and a block questionnaire."""
+def small_study(folder: Path, variants: str = "[0, 1]", drive_set: str = "[]") -> Path:
+    """s2 in both modes with two variants, a practice drive, a drive item and a block questionnaire
+    (``drive_set``: the drives' scenario overrides, e.g. a shorter drive)."""
     f = folder / "small.toml"
     f.write_text(
         f'name = "small"\ntitle = "a small study"\nquestionnaire_dir = "{REPO / "studies" / "questionnaires"}"\nseed = 5\n'
         '[factors]\nmode = ["automated", "cooperative"]\n'
-        f'[drives]\nscenarios = ["s2_sports_car"]\nvariants = {variants}\n'
+        f'[drives]\nscenarios = ["s2_sports_car"]\nvariants = {variants}\nset = {drive_set}\n'
         '[practice]\nscenario = "s2_sports_car"\nmode = "cooperative"\n'
         '[questionnaires]\nafter_drive = ["comfort"]\nafter_block = ["van_der_laan"]\n'
     )

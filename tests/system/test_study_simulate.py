@@ -1,6 +1,7 @@
-"""``coop-sim study simulate`` with 24 virtual participants on the local pool and on a two-node Ray
-cluster of this machine: the same study dataset (timing columns aside), and a report with its
-power table on either."""
+"""``coop-sim study simulate`` with 4 virtual participants (two in each order group) on the local
+pool and on a two-node Ray cluster of this machine: the same study dataset (timing columns aside),
+and a report with its power table on either. The drives are 12 s long (the sports car's cut-in is
+over by then): the test compares the engines, not the drives, and must hold on a loaded machine."""
 
 from __future__ import annotations
 
@@ -19,6 +20,8 @@ from tests.system import test_ray_batch
 
 cluster = test_ray_batch.cluster  # the two-node Ray cluster fixture
 
+#: Two participants in each order group of the two-condition Williams square.
+PARTICIPANTS = 4
 #: Measured on the wall clock: not results (the drives' own time stamps included).
 TIMING = {*TIMING_COLUMNS, "started_at"}
 
@@ -35,16 +38,16 @@ def study_dataset(out: Path) -> dict[str, list[str]]:
 
 
 def test_the_ray_engine_gives_the_local_pools_study_dataset(cluster, tmp_path: Path) -> None:
-    study = small_study(tmp_path, variants="[0]")
-    local = simulate(study, tmp_path / "local", "--jobs", "2", participants=24)
+    study = small_study(tmp_path, variants="[0]", drive_set='["duration_s=12"]')
+    local = simulate(study, tmp_path / "local", "--jobs", "2", participants=PARTICIPANTS)
     assert local.returncode == 0, local.stdout + local.stderr
-    on_ray = simulate(study, tmp_path / "ray", "--engine", "ray", "--address", cluster.address, participants=24)
+    on_ray = simulate(study, tmp_path / "ray", "--engine", "ray", "--address", cluster.address, participants=PARTICIPANTS)
     assert on_ray.returncode == 0, on_ray.stdout + on_ray.stderr
-    # one automated run for all; each participant's cooperative drives (practice and variant 0: one
-    # scenario) its own run, as each virtual participant's timing is its own
-    assert "25 runs to do, 0 already done, Ray tasks on" in on_ray.stdout
+    # one automated run for all; each participant's cooperative drives (the practice, and variant 0
+    # shortened) their own runs, as each virtual participant's timing is its own
+    assert f"{2 * PARTICIPANTS + 1} runs to do, 0 already done, Ray tasks on" in on_ray.stdout
     a, b = study_dataset(tmp_path / "local"), study_dataset(tmp_path / "ray")
-    assert sorted(a) == sorted(b) and len(a) == 24 * (
+    assert sorted(a) == sorted(b) and len(a) == PARTICIPANTS * (
         3 * 4 + 2 + 1 + 1
     )  # per participant: 3 drives x 4 run tables, 2 answered drives, drives, participants
     assert [k for k in a if a[k] != b[k]] == []
@@ -53,4 +56,4 @@ def test_the_ray_engine_gives_the_local_pools_study_dataset(cluster, tmp_path: P
     page = (tmp_path / "ray" / "report" / "index.html").read_text()
     assert "participants needed" in page and "SYNTHETIC DATA" in page
     power = page[page.index("<h2>Power</h2>") : page.index("<h2>Provenance</h2>")]
-    assert re.search(r"<tr><td>peak braking[^<]*</td><td>24</td>", power), power
+    assert re.search(rf"<tr><td>peak braking[^<]*</td><td>{PARTICIPANTS}</td>", power), power
