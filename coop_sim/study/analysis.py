@@ -193,7 +193,9 @@ def per_participant(data: Data, value: Any) -> dict[str, dict[str, float]]:
         v = value(key)
         if v is not None:
             acc[key[0]][d["condition"]].append(v)
-    return {p: {c: sum(vs) / len(vs) for c, vs in cs.items()} for p, cs in acc.items()}
+    # math.fsum: the exactly rounded sum, so the same values in another order give the same mean
+    # (layers that change no trajectory give identical cells, and their contrasts exactly zero)
+    return {p: {c: math.fsum(vs) / len(vs) for c, vs in cs.items()} for p, cs in acc.items()}
 
 
 def with_holm(cs: list[Comparison]) -> list[Comparison]:
@@ -213,7 +215,7 @@ def compare(data: Data, value: Any, measure: str, label: str, unit: str) -> list
         have = [cs for cs in table.values() if all(c in cs for c, _ in k.weights)]
         if not have:
             continue
-        d = [sum(w * cs[c] for c, w in k.weights) for cs in have]
+        d = [math.fsum(w * cs[c] for c, w in k.weights) for cs in have]
         plus = [c for c, w in k.weights if w > 0]
         minus = [c for c, w in k.weights if w < 0]
         means = (

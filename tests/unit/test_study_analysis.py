@@ -124,3 +124,26 @@ def test_the_comfort_hypothesis_reads_the_construct_not_a_file_name(tmp_path: Pa
         '[drives]\nscenarios = ["s2_sports_car"]\n[questionnaires]\nafter_drive = ["wohlbefinden"]\n'
     )
     assert analysis.comfort_scale(loader.load(f)) == ("wohlbefinden", "comfort")
+
+
+def test_a_factor_that_changes_nothing_is_not_tested_on_rounding_noise(tmp_path: Path) -> None:
+    """Three drives per condition whose values are the same with layers on and off, in another
+    order (the layers change no trajectory): the layers contrast is exactly zero, so it has no
+    test, not a t of float rounding."""
+    s = study(tmp_path)
+    rng = np.random.default_rng(11)
+    drives, summaries = {}, {}
+    for p in range(6):
+        coop = [float(rng.normal(0.6, 0.2)), 1e-3, 0.7]
+        for c_i, c in enumerate(s.conditions):
+            values = [0.1, 0.2, 0.3] if c.mode == "automated" else coop
+            for rep, v in enumerate(values if c.layers == "on" else values[::-1]):
+                key = (f"P{p:02d}", 3 * c_i + rep + 1)
+                drives[key] = {"condition": c.label, "mode": c.mode, "layers": c.layers, "scenario": "s2", "seed": p, "repetition": rep}
+                summaries[key] = {"rms_jerk_mps3": v}
+    people = {k[0]: {"order_group": 0, "order": "", "style": None} for k in drives}
+    data = analysis.Data(s, drives, summaries, {}, {}, people, {}, True)
+    rows = analysis.compare(data, lambda k: analysis.drive_value(data, k, "rms_jerk_mps3"), "rms_jerk_mps3", "RMS jerk", "")
+    layers = next(r for r in rows if r.effect == "layers")
+    assert set(layers.difference.differences) == {0.0} and layers.test is None
+    assert next(r for r in rows if r.effect == "mode").test is not None
