@@ -16,7 +16,7 @@ from typing import Any
 
 from coop_sim.results import parquet_io
 from coop_sim.results.html import render as render_page
-from coop_sim.study import analysis, dataset, declared, loader, statistics, videos
+from coop_sim.study import analysis, dataset, declared, loader, paper, statistics, videos
 from coop_sim.study.analysis import Comparison, Data
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -86,7 +86,7 @@ def paired_svg(data: Data, measure: str, label: str, unit: str) -> str:
 
 
 def _participants(data: Data, layout: dataset.StudyLayout) -> list[dict[str, Any]]:
-    rows = analysis.participant_rows(data)
+    rows = paper.participant_rows(data)
     have = videos.existing(layout, rows)
     out = []
     for p in rows:
@@ -136,7 +136,7 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
     subjective = analysis.subjective(data)
     hypothesis = [
         {"group": r.group, "pairs": r.pairs, "decel": r.decel.text("m/s²"), "comfort": r.comfort.text(), "higher": r.higher}
-        for r in analysis.hypothesis(data)
+        for r in paper.hypothesis(data)
     ]
     power = [
         {
@@ -163,10 +163,10 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
         "objective": _comparisons(objective), "subjective": _comparisons(subjective),
         "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": statistics.factorial(study),
         "not_compared": analysis.not_compared(data),
-        "comfort_scale": ".".join(analysis.comfort_scale(study) or ()),
+        "comfort_scale": ".".join(paper.comfort_scale(study) or ()),
         "families": {"objective": sum(c.test is not None for c in objective), "subjective": sum(c.test is not None for c in subjective)},
         "figures": [paired_svg(data, m, label, unit) for m, label, unit in analysis.OBJECTIVE[:4]],
-        "hypothesis": hypothesis, "barely_changed_mps": analysis.BARELY_CHANGED_MPS, "participants": _participants(data, layout),
+        "hypothesis": hypothesis, "barely_changed_mps": paper.BARELY_CHANGED_MPS, "participants": _participants(data, layout),
         "power": power, "provenance": _provenance(data, layout),
     }  # fmt: skip
 
@@ -187,7 +187,7 @@ def write_report(out: Path, press_videos: int = 0, capture: videos.Capture | Non
     if press_videos:
         if capture is None:
             raise ValueError("press videos need a capture (coop-sim study report --videos N)")
-        videos.capture_presses(layout, analysis.participant_rows(data), press_videos, capture)
+        videos.capture_presses(layout, paper.participant_rows(data), press_videos, capture)
     index = layout.root / "report" / "index.html"
     index.parent.mkdir(parents=True, exist_ok=True)
     tmp = index.with_name(".index.html.tmp")

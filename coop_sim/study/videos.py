@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from coop_sim.study import dataset
-from coop_sim.study.analysis import ParticipantRow
+from coop_sim.study.paper import ParticipantRow
 
 Capture = Callable[[Path, str, Path], Path]
 """``(dataset root, run partition, STEM.mp4) -> the file written`` (the run's first press, ``STEM-press1.mp4``)."""

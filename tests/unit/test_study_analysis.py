@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from coop_sim.study import analysis, loader
+from coop_sim.study import analysis, loader, paper
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -113,7 +113,7 @@ def test_lead_times_are_compared_only_between_conditions_with_interventions(tmp_
 
 def test_the_comfort_hypothesis_reads_the_construct_not_a_file_name(tmp_path: Path) -> None:
     s = study(tmp_path)
-    assert analysis.comfort_scale(s) == ("comfort", "comfort")
+    assert paper.comfort_scale(s) == ("comfort", "comfort")
     qdir = tmp_path / "q"
     qdir.mkdir()
     text = (REPO / "studies" / "questionnaires" / "comfort.toml").read_text().replace('name = "comfort"', 'name = "wohlbefinden"')
@@ -123,7 +123,7 @@ def test_the_comfort_hypothesis_reads_the_construct_not_a_file_name(tmp_path: Pa
         f'name = "t"\nquestionnaire_dir = "{qdir}"\n[factors]\nmode = ["automated", "cooperative"]\n'
         '[drives]\nscenarios = ["s2_sports_car"]\n[questionnaires]\nafter_drive = ["wohlbefinden"]\n'
     )
-    assert analysis.comfort_scale(loader.load(f)) == ("wohlbefinden", "comfort")
+    assert paper.comfort_scale(loader.load(f)) == ("wohlbefinden", "comfort")
 
 
 def test_a_factor_that_changes_nothing_is_not_tested_on_rounding_noise(tmp_path: Path) -> None:
