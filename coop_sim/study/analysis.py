@@ -9,12 +9,13 @@ and the interaction (the mode effect without the layers minus the mode effect wi
 participant's contrast value needs every condition the contrast names; n counts those who have it.
 Each contrast has the mean with a 95 % percentile-bootstrap interval
 (:func:`coop_sim.evaluation.tables.bootstrap_mean`) and a test (:class:`PairedTest`): the paired
-t-test as a one-sample t-test of the contrast values (``scipy.stats.ttest_1samp``; in the 2 x 2 the
-repeated-measures ANOVA's F(1, n - 1) of that effect is t squared), the effect size dz with its
-interval, the Wilcoxon signed-rank test as the nonparametric alternative, and the p-value
-Holm-adjusted across the family (the table's contrasts). A measure no participant has in every
-condition a contrast names (intervention lead time: automated drives have no interventions) is not
-compared, and the report says so.
+t-test as a one-sample t-test of the contrast values (``scipy.stats.ttest_1samp``), the effect
+size dz with its interval, the Wilcoxon signed-rank test as the nonparametric alternative, and the
+p-value Holm-adjusted across the family (the table's contrasts). The 2 x 2 also has each measure's
+repeated-measures ANOVA (:func:`anova`: statsmodels' ``AnovaRM``; its F(1, n - 1) of an effect is
+the square of that effect's contrast t). A measure no participant has in every condition a
+contrast names (intervention lead time: automated drives have no interventions) is not compared,
+and the report says so.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean
 from coop_sim.study import dataset
 from coop_sim.study.model import Study
 from coop_sim.study.questionnaires import SCORED_TYPES
-from coop_sim.study.statistics import PairedTest, contrasts, holm, paired_test
+from coop_sim.study.statistics import AnovaEffect, PairedTest, contrasts, factorial, holm, paired_test, rm_anova
 
 #: Objective measures: summary column (or a derived one), label, unit.
 OBJECTIVE = (
@@ -177,8 +178,6 @@ def per_participant(data: Data, value: Any) -> dict[str, dict[str, float]]:
 
 def with_holm(cs: list[Comparison]) -> list[Comparison]:
     """The comparisons with their p-values Holm-adjusted across them (one family)."""
-    from dataclasses import replace
-
     adjusted = holm([c.test.p if c.test is not None else math.nan for c in cs])
     return [c if c.test is None else replace(c, test=replace(c.test, p_holm=p)) for c, p in zip(cs, adjusted, strict=True)]
 
@@ -219,23 +218,68 @@ def not_compared(data: Data) -> list[str]:
     return out
 
 
-def objective(data: Data) -> list[Comparison]:
-    return with_holm([c for m, label, unit in OBJECTIVE for c in compare(data, lambda k, m=m: drive_value(data, k, m), m, label, unit)])
+@dataclass(frozen=True, slots=True)
+class Measure:
+    measure: str
+    label: str
+    unit: str
+    value: Any
+    """key -> the drive's value (None: none)."""
 
 
-def subjective(data: Data) -> list[Comparison]:
+def objective_measures(data: Data) -> list[Measure]:
+    return [Measure(m, label, unit, lambda k, m=m: drive_value(data, k, m)) for m, label, unit in OBJECTIVE]
+
+
+def subjective_measures(data: Data) -> list[Measure]:
+    """Every score of every questionnaire of the study, labelled with which way is better."""
     out = []
     for q in data.study.questionnaires:
         better = "higher is better" if q.sign > 0 else "higher is worse"
         for sub in q.scales:
-            value = lambda k, q=q.name, s=sub: subscale_value(data, k, q, s)  # noqa: E731
-            out += compare(data, value, f"{q.name}.{sub}", f"{q.title}: {sub} ({better})", "")
-    return with_holm(out)
+            out.append(
+                Measure(f"{q.name}.{sub}", f"{q.title}: {sub} ({better})", "", lambda k, q=q.name, s=sub: subscale_value(data, k, q, s))
+            )
+    return out
 
 
-def anova(comparisons: list[Comparison]) -> list[Comparison]:
-    """The rows of the 2 x 2 repeated-measures ANOVA: each measure's main effects and interaction."""
-    return [c for c in comparisons if c.effect and c.test is not None]
+def comparisons(data: Data, measures: list[Measure]) -> list[Comparison]:
+    """Every contrast of every measure, Holm-adjusted across them (one family)."""
+    return with_holm([c for m in measures for c in compare(data, m.value, m.measure, m.label, m.unit)])
+
+
+def objective(data: Data) -> list[Comparison]:
+    return comparisons(data, objective_measures(data))
+
+
+def subjective(data: Data) -> list[Comparison]:
+    return comparisons(data, subjective_measures(data))
+
+
+@dataclass(frozen=True, slots=True)
+class AnovaRow:
+    measure: str
+    label: str
+    anova: AnovaEffect
+
+
+def anova(data: Data, measures: list[Measure], tested: list[Comparison]) -> list[AnovaRow]:
+    """The 2 x 2 repeated-measures ANOVA of each measure (statsmodels' ``AnovaRM`` of the
+    participants' cell means, the participants with every cell), its main effects and interaction
+    Holm-adjusted across the table (one family). An effect whose contrast has no spread (every
+    participant's is the same, e.g. layers that change no trajectory) is not tested and left out,
+    as its contrast in ``tested`` is. None outside a 2 x 2."""
+    if not factorial(data.study):
+        return []
+    has_test = {(c.measure, c.effect) for c in tested if c.effect and c.test is not None}
+    label_of = {c.label: (c.mode, c.layers) for c in data.study.conditions}
+    rows = []
+    for m in measures:
+        table = per_participant(data, m.value)
+        cells = {p: {label_of[c]: v for c, v in cs.items()} for p, cs in table.items()}
+        rows += [AnovaRow(m.measure, m.label, e) for e in rm_anova(cells) if (m.measure, e.effect) in has_test]
+    adjusted = holm([r.anova.p for r in rows])
+    return [replace(r, anova=replace(r.anova, p_holm=p)) for r, p in zip(rows, adjusted, strict=True)]
 
 
 def power(comparisons: list[Comparison]) -> list[PowerRow]:

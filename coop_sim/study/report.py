@@ -40,11 +40,19 @@ def _p(p: float) -> str:
 def _test(c: Comparison) -> dict[str, str]:
     t = c.test
     if t is None:
-        return {"t": "-", "p": "-", "p_holm": "-", "dz": "-", "wilcoxon": "-", "f": "-", "eta": "-"}
+        return {"t": "-", "p": "-", "p_holm": "-", "dz": "-", "wilcoxon": "-"}
     return {
         "t": f"t({t.df}) = {t.t:.2f}", "p": _p(t.p), "p_holm": _p(t.p_holm), "dz": f"{t.dz:.2f} [{t.dz_low:.2f}, {t.dz_high:.2f}]",
-        "wilcoxon": _p(t.wilcoxon_p), "f": f"F(1, {t.df}) = {t.f:.2f}", "eta": f"{t.partial_eta2:.2f}",
+        "wilcoxon": _p(t.wilcoxon_p),
     }  # fmt: skip
+
+
+def _anova(rows: list[analysis.AnovaRow]) -> list[dict[str, Any]]:
+    return [
+        {"label": r.label, "effect": r.anova.effect, "f": f"F({r.anova.df_num:g}, {r.anova.df_den:g}) = {r.anova.f:.2f}",
+         "p": _p(r.anova.p), "p_holm": _p(r.anova.p_holm), "eta": f"{r.anova.partial_eta2:.2f}", "n": r.anova.n}
+        for r in rows
+    ]  # fmt: skip
 
 
 def _comparisons(cs: list[Comparison]) -> list[dict[str, Any]]:
@@ -132,8 +140,9 @@ def load(layout: dataset.StudyLayout) -> Data:
 def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
     """What the template shows, formatted."""
     study = data.study
-    objective = analysis.objective(data)
-    subjective = analysis.subjective(data)
+    measures = {"objective": analysis.objective_measures(data), "subjective": analysis.subjective_measures(data)}
+    objective = analysis.comparisons(data, measures["objective"])
+    subjective = analysis.comparisons(data, measures["subjective"])
     hypothesis = [
         {"group": r.group, "pairs": r.pairs, "decel": r.decel.text("m/s²"), "comfort": r.comfort.text(), "higher": r.higher}
         for r in paper.hypothesis(data)
@@ -161,7 +170,8 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
         "study": study, "synthetic": data.synthetic, "declared": hypotheses, "stages": _comparisons(declared.stage_changes(data)),
         "left_out": left_out, "synthetic_note": SYNTHETIC_NOTE, "questionnaires": study.questionnaires,
         "objective": _comparisons(objective), "subjective": _comparisons(subjective),
-        "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": statistics.factorial(study),
+        "anova_objective": _anova(analysis.anova(data, measures["objective"], objective)),
+        "anova_subjective": _anova(analysis.anova(data, measures["subjective"], subjective)), "factorial": statistics.factorial(study),
         "not_compared": analysis.not_compared(data),
         "comfort_scale": ".".join(paper.comfort_scale(study) or ()),
         "families": {"objective": sum(c.test is not None for c in objective), "subjective": sum(c.test is not None for c in subjective)},

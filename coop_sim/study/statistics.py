@@ -1,16 +1,22 @@
-"""The within-subject statistics of a study report: the contrasts a design calls for and the tests
-of one contrast's per-participant values (scipy.stats), with Holm's adjustment across a family.
+"""The within-subject statistics of a study report: the contrasts a design calls for, the tests
+of one contrast's per-participant values (scipy.stats), Holm's adjustment across a family, and the
+2 x 2's repeated-measures ANOVA (statsmodels' ``AnovaRM``).
 
 With one factor, each condition minus the reference (the study's first); with the 2 x 2 of mode x
 layers, the two main effects (each level's mean over the other factor's levels), the interaction
 (the mode effect without the layers minus the mode effect with them) and the simple effects of
-mode. Each effect of the 2 x 2 has one degree of freedom, so the repeated-measures ANOVA's
-F(1, n - 1) of it is the square of its contrast's paired t (:attr:`PairedTest.f`).
+mode. Each effect of the 2 x 2 has one degree of freedom, so the ANOVA's F(1, n - 1) of it is the
+square of its contrast's paired t (the tests check that the two agree).
+
+This module is the study's one adapter of scipy, statsmodels and pandas (``AnovaRM`` takes a
+DataFrame); statsmodels and pandas are imported where they are used, so the commands that never
+analyse do not load them.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -49,14 +55,29 @@ class PairedTest:
     p_holm: float = math.nan
     """Holm-adjusted across the family (the contrasts of one table)."""
 
-    @property
-    def f(self) -> float:
-        """The repeated-measures ANOVA's F(1, df) of a one-degree-of-freedom effect: t squared."""
-        return self.t**2
+
+#: The 2 x 2's effects as the report names them, by statsmodels' ``AnovaRM`` row names.
+ANOVA_EFFECTS = {"mode": "mode", "layers": "layers", "mode:layers": "mode x layers"}
+
+
+@dataclass(frozen=True, slots=True)
+class AnovaEffect:
+    """One effect of a repeated-measures ANOVA (statsmodels' ``AnovaRM``)."""
+
+    effect: str
+    """``mode``, ``layers`` or ``mode x layers``."""
+    f: float
+    df_num: float
+    df_den: float
+    p: float
+    n: int
+    """Participants with a value in every cell (``AnovaRM`` needs a balanced design)."""
+    p_holm: float = math.nan
 
     @property
     def partial_eta2(self) -> float:
-        return self.f / (self.f + self.df) if self.df > 0 else math.nan
+        """SS_effect / (SS_effect + SS_error) = F df1 / (F df1 + df2)."""
+        return self.f * self.df_num / (self.f * self.df_num + self.df_den)
 
 
 def factorial(study: Study) -> bool:
@@ -97,6 +118,29 @@ def paired_test(d: Iterable[float], alternative: str = "two-sided") -> PairedTes
     except ValueError:  # every value zero
         w = math.nan
     return PairedTest(float(res.statistic), n - 1, float(res.pvalue), dz, dz - Z_95 * se, dz + Z_95 * se, w)
+
+
+def rm_anova(cells: dict[str, dict[tuple[str, str], float]]) -> list[AnovaEffect]:
+    """The mode x layers repeated-measures ANOVA of participant -> (mode, layers) -> their mean in
+    that cell (``statsmodels.stats.anova.AnovaRM``), of the participants with every cell; no rows
+    for fewer than two such participants."""
+    import pandas as pd
+    from statsmodels.stats.anova import AnovaRM
+
+    levels = {cell for cs in cells.values() for cell in cs}
+    full = {p: cs for p, cs in cells.items() if levels and levels <= cs.keys()}
+    if len(full) < 2:
+        return []
+    frame = pd.DataFrame([{"participant": p, "mode": m, "layers": lay, "value": v} for p, cs in full.items() for (m, lay), v in cs.items()])
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        # an effect that does not vary divides zero by zero: its row is NaN, and the report leaves
+        # it out (its contrast has no test either)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        table = AnovaRM(frame, "value", "participant", within=["mode", "layers"]).fit().anova_table
+    return [
+        AnovaEffect(ANOVA_EFFECTS[name], float(r["F Value"]), float(r["Num DF"]), float(r["Den DF"]), float(r["Pr > F"]), len(full))
+        for name, r in table.iterrows()
+    ]
 
 
 def holm(ps: list[float]) -> list[float]:

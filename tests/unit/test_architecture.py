@@ -40,6 +40,8 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
         "coop_sim.apps.sweep",
         "coop_sim.study.statistics",
     ),
+    "statsmodels": "coop_sim.study.statistics",  # the study report's ANOVA, Holm, power and mixed model
+    "pandas": "coop_sim.study.statistics",  # statsmodels' AnovaRM takes a DataFrame
     "matplotlib": "coop_sim.evaluation.figures",
     "jinja2": "coop_sim.results.html",  # the batch report's and the study report's pages
     "aiohttp": ("coop_sim.hmi.web", "coop_sim.study.console"),  # the HMI and the study console

@@ -72,14 +72,20 @@ def test_the_2x2_gives_main_effects_and_interaction_as_the_rm_anova(tmp_path: Pa
     y[:, 1, 1] += 0.4  # ... but less so without the layers
     label = {(m, lay): c.label for c in s.conditions for m, lay in [(c.mode, c.layers)]}
     peak = {label[m, lay]: list(y[:, i, j]) for i, m in enumerate(("automated", "cooperative")) for j, lay in enumerate(("on", "off"))}
-    rows = analysis.objective(data(s, peak))
+    d = data(s, peak)
+    rows = analysis.objective(d)
     peak_rows = [r for r in rows if r.measure == "peak_decel_mps2"]
     effects = {r.effect: r for r in peak_rows if r.effect}
+    table = {r.anova.effect: r.anova for r in analysis.anova(d, analysis.objective_measures(d), rows) if r.measure == "peak_decel_mps2"}
     expected = rm_anova_2x2(y)
-    assert set(effects) == set(expected)
+    assert set(effects) == set(expected) == set(table)
     for name, (f, p) in expected.items():
-        assert effects[name].test.f == pytest.approx(f, rel=1e-9) and effects[name].test.p == pytest.approx(p, rel=1e-9)
+        # statsmodels' AnovaRM, the sums of squares, and the contrast's t squared agree
+        assert table[name].f == pytest.approx(f, rel=1e-9) and table[name].p == pytest.approx(p, rel=1e-9)
+        assert (table[name].df_num, table[name].df_den, table[name].n) == (1, n - 1, n)
+        assert effects[name].test.t ** 2 == pytest.approx(f, rel=1e-9) and effects[name].test.p == pytest.approx(p, rel=1e-9)
         assert effects[name].test.df == n - 1
+        assert table[name].partial_eta2 == pytest.approx(f / (f + n - 1))
     # a simple effect is the paired t-test of its two conditions
     simple = next(r for r in peak_rows if r.contrast.startswith("simple effect of mode with layers on"))
     ref = stats.ttest_rel(y[:, 1, 0], y[:, 0, 0])
@@ -147,3 +153,5 @@ def test_a_factor_that_changes_nothing_is_not_tested_on_rounding_noise(tmp_path:
     layers = next(r for r in rows if r.effect == "layers")
     assert set(layers.difference.differences) == {0.0} and layers.test is None
     assert next(r for r in rows if r.effect == "mode").test is not None
+    measure = analysis.Measure("rms_jerk_mps3", "RMS jerk", "", lambda k: analysis.drive_value(data, k, "rms_jerk_mps3"))
+    assert [r.anova.effect for r in analysis.anova(data, [measure], rows)] == ["mode"], "nor is it in the ANOVA table"
