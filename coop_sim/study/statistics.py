@@ -1,6 +1,6 @@
 """The within-subject statistics of a study report: the contrasts a design calls for, the tests
-of one contrast's per-participant values (scipy.stats), Holm's adjustment across a family, and the
-2 x 2's repeated-measures ANOVA (statsmodels' ``AnovaRM``).
+of one contrast's per-participant values (scipy.stats), Holm's adjustment across a family
+(statsmodels' ``multipletests``), and the 2 x 2's repeated-measures ANOVA (statsmodels' ``AnovaRM``).
 
 With one factor, each condition minus the reference (the study's first); with the 2 x 2 of mode x
 layers, the two main effects (each level's mean over the other factor's levels), the interaction
@@ -144,10 +144,14 @@ def rm_anova(cells: dict[str, dict[tuple[str, str], float]]) -> list[AnovaEffect
 
 
 def holm(ps: list[float]) -> list[float]:
-    """Holm's step-down adjustment of ``ps`` (NaN left out of the family and kept NaN)."""
-    idx = sorted((i for i, p in enumerate(ps) if math.isfinite(p)), key=lambda i: ps[i])
-    m, out, running = len(idx), [math.nan] * len(ps), 0.0
-    for rank, i in enumerate(idx):
-        running = max(running, min(1.0, (m - rank) * ps[i]))
-        out[i] = running
+    """Holm's step-down adjustment of ``ps`` (``statsmodels.stats.multitest.multipletests``,
+    ``method="holm"``); a NaN (an untested contrast) is left out of the family and stays NaN."""
+    from statsmodels.stats.multitest import multipletests
+
+    tested = [i for i, p in enumerate(ps) if math.isfinite(p)]
+    out = [math.nan] * len(ps)
+    if tested:
+        adjusted = multipletests([ps[i] for i in tested], method="holm")[1]
+        for i, p in zip(tested, adjusted, strict=True):
+            out[i] = float(p)
     return out

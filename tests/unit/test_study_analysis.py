@@ -155,3 +155,18 @@ def test_a_factor_that_changes_nothing_is_not_tested_on_rounding_noise(tmp_path:
     assert next(r for r in rows if r.effect == "mode").test is not None
     measure = analysis.Measure("rms_jerk_mps3", "RMS jerk", "", lambda k: analysis.drive_value(data, k, "rms_jerk_mps3"))
     assert [r.anova.effect for r in analysis.anova(data, [measure], rows)] == ["mode"], "nor is it in the ANOVA table"
+
+
+def test_holm_leaves_untested_contrasts_out_of_the_family() -> None:
+    """statsmodels' multipletests (Holm) over the finite p-values only; the NaN of an untested
+    contrast stays NaN and does not count in the family's size."""
+    from statsmodels.stats.multitest import multipletests
+
+    from coop_sim.study.statistics import holm
+
+    ps = [0.01, float("nan"), 0.04, 0.03, 0.2]
+    got = holm(ps)
+    want = multipletests([0.01, 0.04, 0.03, 0.2], method="holm")[1]
+    assert np.isnan(got[1]) and [got[i] for i in (0, 2, 3, 4)] == pytest.approx(list(want))
+    assert got[0] == pytest.approx(0.04) and got[2] == pytest.approx(0.09) and got[3] == pytest.approx(0.09), "by hand: 4p, 3p, max(2p, .)"
+    assert holm([]) == [] and np.isnan(holm([float("nan")])[0])
