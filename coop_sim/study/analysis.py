@@ -33,7 +33,7 @@ from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean
 from coop_sim.study import dataset
 from coop_sim.study.model import Study
 from coop_sim.study.questionnaires import SCORED_TYPES
-from coop_sim.study.statistics import AnovaEffect, PairedTest, contrasts, factorial, holm, paired_test, rm_anova
+from coop_sim.study.statistics import AnovaEffect, PairedTest, contrasts, factorial, holm, paired_test, participants_needed, rm_anova
 
 #: Objective measures: summary column (or a derived one), label, unit.
 OBJECTIVE = (
@@ -44,8 +44,6 @@ OBJECTIVE = (
     ("interventions", "interventions taken", ""),
     ("lead_time_s", "intervention lead time (cut-in start minus injection)", "s"),
 )
-#: Two-sided alpha 0.05 and power 0.80 as standard normal quantiles (the power table's formula).
-Z_ALPHA, Z_POWER = 1.959964, 0.841621
 
 Key = tuple[str, int]  # (participant, drive)
 
@@ -283,10 +281,9 @@ def anova(data: Data, measures: list[Measure], tested: list[Comparison]) -> list
 
 
 def power(comparisons: list[Comparison]) -> list[PowerRow]:
-    """Participants needed to find each paired difference of this cohort's size: the paired t-test's
-    sample size by Guenther's formula n = ((z(1-a/2) + z(1-b)) / dz)^2 + z(1-a/2)^2 / 2, rounded up
-    (Guenther 1981; within one participant of the exact noncentral-t answer), dz = mean / sd of the
-    differences."""
+    """Participants needed to find each paired difference of this cohort's size with a two-sided
+    paired t-test (:func:`coop_sim.study.statistics.participants_needed`: statsmodels' power of the
+    t-test), dz = mean / sd of the differences."""
     out = []
     for c in comparisons:
         label = f"{c.label}: {c.contrast}" if c.contrast else c.label
@@ -296,6 +293,5 @@ def power(comparisons: list[Comparison]) -> list[PowerRow]:
             continue
         sd = float(d.std(ddof=1))
         dz = float(d.mean()) / sd if sd > 0 else math.nan
-        n = None if not math.isfinite(dz) or dz == 0 else max(2, math.ceil(((Z_ALPHA + Z_POWER) / abs(dz)) ** 2 + Z_ALPHA**2 / 2))
-        out.append(PowerRow(label, c.unit, int(d.size), float(d.mean()), sd, dz, n))
+        out.append(PowerRow(label, c.unit, int(d.size), float(d.mean()), sd, dz, participants_needed(dz)))
     return out

@@ -143,6 +143,37 @@ def rm_anova(cells: dict[str, dict[tuple[str, str], float]]) -> list[AnovaEffect
     ]
 
 
+#: The power table's test: a two-sided paired t-test at this alpha, for this power.
+POWER_ALPHA, POWER = 0.05, 0.80
+
+
+def participants_needed(dz: float) -> int | None:
+    """The fewest participants (at least 2) whose two-sided paired t-test has :data:`POWER` at
+    :data:`POWER_ALPHA` for an effect of size ``dz``: statsmodels' ``TTestPower`` (the noncentral t)
+    at whole numbers of participants, from its solver's answer; None when dz is 0 or undefined."""
+    from statsmodels.stats.power import TTestPower
+
+    if not math.isfinite(dz) or dz == 0:
+        return None
+    t, es = TTestPower(), abs(dz)
+
+    def power(n: int) -> float:
+        p = t.power(effect_size=es, nobs=n, alpha=POWER_ALPHA, alternative="two-sided")
+        # for a large dz scipy's noncentral t gives NaN for the lower tail, which adds nothing:
+        # the upper tail alone is then the power
+        return float(p) if math.isfinite(p) else float(t.power(effect_size=es, nobs=n, alpha=POWER_ALPHA / 2, alternative="larger"))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the solver's ConvergenceWarning near n = 2; the search below decides
+        guess = t.solve_power(effect_size=es, alpha=POWER_ALPHA, power=POWER, alternative="two-sided")
+    n = max(2, math.ceil(guess)) if math.isfinite(guess) else 2
+    while power(n) < POWER:
+        n += 1
+    while n > 2 and power(n - 1) >= POWER:
+        n -= 1
+    return n
+
+
 def holm(ps: list[float]) -> list[float]:
     """Holm's step-down adjustment of ``ps`` (``statsmodels.stats.multitest.multipletests``,
     ``method="holm"``); a NaN (an untested contrast) is left out of the family and stays NaN."""

@@ -170,3 +170,27 @@ def test_holm_leaves_untested_contrasts_out_of_the_family() -> None:
     assert np.isnan(got[1]) and [got[i] for i in (0, 2, 3, 4)] == pytest.approx(list(want))
     assert got[0] == pytest.approx(0.04) and got[2] == pytest.approx(0.09) and got[3] == pytest.approx(0.09), "by hand: 4p, 3p, max(2p, .)"
     assert holm([]) == [] and np.isnan(holm([float("nan")])[0])
+
+
+@pytest.mark.parametrize("dz", [0.2, 0.5, -0.8, 1.5, 10.5, 40.0])
+def test_participants_needed_is_the_paired_t_tests_power(dz: float) -> None:
+    """The power table's n: the fewest participants whose two-sided paired t-test at alpha 0.05
+    has 80 % power, by the noncentral t (scipy) and by statsmodels' TTestPower."""
+    from statsmodels.stats.power import TTestPower
+
+    from coop_sim.study.statistics import participants_needed
+
+    def power(n: int) -> float:  # P(|T| > t_crit) under the noncentral t of n participants
+        df, nc = n - 1, abs(dz) * np.sqrt(n)
+        crit = stats.t.ppf(0.975, df)
+        return float(np.nansum([stats.nct.sf(crit, df, nc), stats.nct.cdf(-crit, df, nc)]))  # the lower tail: NaN where it is ~0
+
+    n = participants_needed(dz)
+    assert n is not None and power(n) >= 0.8 and (n == 2 or power(n - 1) < 0.8)
+    if abs(dz) < 5:  # statsmodels' power is NaN for a large dz (scipy's lower tail), so only here
+        assert (
+            TTestPower().power(effect_size=abs(dz), nobs=n, alpha=0.05)
+            >= 0.8
+            > TTestPower().power(effect_size=abs(dz), nobs=n - 1, alpha=0.05)
+        )
+    assert participants_needed(0.0) is None and participants_needed(float("nan")) is None
