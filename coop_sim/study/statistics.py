@@ -21,12 +21,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from scipy import special, stats
 
 from coop_sim.study.model import Study
-
-#: The two-sided 95 % standard normal quantile (dz's interval).
-Z_95 = 1.959964
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +47,8 @@ class PairedTest:
     dz: float
     dz_low: float
     dz_high: float
-    """dz's 95 % interval, normal approximation: dz +- 1.96 sqrt(1/n + dz^2 / (2n))."""
+    """dz's 95 % interval: the noncentral t's, divided by sqrt(n) (the t of the mean is
+    dz sqrt(n), noncentral t with n - 1 df and noncentrality delta sqrt(n))."""
     wilcoxon_p: float
     p_holm: float = math.nan
     """Holm-adjusted across the family (the contrasts of one table)."""
@@ -112,12 +110,13 @@ def paired_test(d: Iterable[float], alternative: str = "two-sided") -> PairedTes
         return None
     res = stats.ttest_1samp(x, 0.0, alternative=alternative)
     n, dz = int(x.size), float(x.mean() / x.std(ddof=1))
-    se = math.sqrt(1.0 / n + dz**2 / (2.0 * n))
+    # the noncentralities at which the observed t is the 97.5th and the 2.5th percentile
+    low, high = (float(v) / math.sqrt(n) for v in special.nctdtrinc(n - 1, [0.975, 0.025], dz * math.sqrt(n)))
     try:
         w = float(stats.wilcoxon(x, alternative=alternative).pvalue)
     except ValueError:  # every value zero
         w = math.nan
-    return PairedTest(float(res.statistic), n - 1, float(res.pvalue), dz, dz - Z_95 * se, dz + Z_95 * se, w)
+    return PairedTest(float(res.statistic), n - 1, float(res.pvalue), dz, low, high, w)
 
 
 def rm_anova(cells: dict[str, dict[tuple[str, str], float]]) -> list[AnovaEffect]:

@@ -93,6 +93,11 @@ def test_the_2x2_gives_main_effects_and_interaction_as_the_rm_anova(tmp_path: Pa
     assert simple.test.wilcoxon_p == pytest.approx(stats.wilcoxon(y[:, 1, 0] - y[:, 0, 0]).pvalue)
     d = y[:, 1, 0] - y[:, 0, 0]
     assert simple.test.dz == pytest.approx(d.mean() / d.std(ddof=1))
+    # dz's interval: the noncentralities at which the observed t is the 97.5th and 2.5th percentile
+    t = simple.test.dz * np.sqrt(n)
+    assert stats.nct.cdf(t, n - 1, simple.test.dz_low * np.sqrt(n)) == pytest.approx(0.975)
+    assert stats.nct.cdf(t, n - 1, simple.test.dz_high * np.sqrt(n)) == pytest.approx(0.025)
+    assert simple.test.dz_low < simple.test.dz < simple.test.dz_high
     # Holm across the family of tested contrasts
     ps = [r.test.p for r in rows if r.test is not None]
     order = np.argsort(ps)
