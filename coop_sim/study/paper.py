@@ -1,6 +1,8 @@
 """The paper's questions, from a study dataset: per participant what they pressed, when and on
-whom, against how they rated (the report's participant table), and the comfort hypothesis (comfort
-rated higher in cooperative drives even where the trajectory barely changed)."""
+whom, against how they rated (the report's participant table); the comfort hypothesis (comfort
+rated higher in cooperative drives even where the trajectory barely changed); and how a drive's
+intervention (its target, timing and consequence) relates to its ratings, in linear mixed models
+with the participant as a random effect (:func:`interventions`)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,8 @@ from coop_sim.contracts.events import EventKind
 from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean
 from coop_sim.study.analysis import Data, Key, drive_value, lead_times, per_participant, subscale_value
 from coop_sim.study.model import Study
+from coop_sim.study.questionnaires import SCORED_TYPES, Questionnaire
+from coop_sim.study.statistics import MixedFit, mixed_model
 
 #: A cooperative drive whose ego speed never differs from the paired automated drive's by more than this "barely changed".
 BARELY_CHANGED_MPS = 0.5
@@ -116,23 +120,129 @@ def max_speed_difference(data: Data, a: Key, b: Key) -> float | None:
     return max(abs(va[s] - vb[s]) for s in common) if common else None
 
 
-def hypothesis(data: Data) -> list[HypothesisRow]:
-    """Comfort rated higher in cooperative drives, where the trajectory barely changed and where it
-    changed: each cooperative drive paired with the same participant's automated drive of the same
-    scenario, seed, repetition and layers."""
+def pairs(data: Data) -> list[tuple[Key, Key]]:
+    """(automated, cooperative): each cooperative drive with the same participant's automated drive
+    of the same scenario, seed, repetition and layers."""
     by_cell: dict[tuple[Any, ...], dict[str, Key]] = defaultdict(dict)
     for key, d in data.drives.items():
         by_cell[(key[0], d["scenario"], d["seed"], d["repetition"], d["layers"])][d["mode"]] = key
+    return sorted((cell["automated"], cell["cooperative"]) for cell in by_cell.values() if {"automated", "cooperative"} <= cell.keys())
+
+
+def hypothesis(data: Data) -> list[HypothesisRow]:
+    """Comfort rated higher in cooperative drives, where the trajectory barely changed and where it
+    changed: each cooperative drive against its automated pair (:func:`pairs`)."""
     groups: dict[str, list[tuple[float, float]]] = {"barely changed": [], "changed": []}
-    for cell in by_cell.values():
-        if {"automated", "cooperative"} <= cell.keys():
-            a, c = cell["automated"], cell["cooperative"]
-            dv, ca, cc = max_speed_difference(data, a, c), comfort_of(data, a), comfort_of(data, c)
-            da, dc = drive_value(data, a, "peak_decel_mps2"), drive_value(data, c, "peak_decel_mps2")
-            if dv is None or ca is None or cc is None or da is None or dc is None:
-                continue
-            groups["barely changed" if dv <= BARELY_CHANGED_MPS else "changed"].append((dc - da, cc - ca))
+    for a, c in pairs(data):
+        dv, ca, cc = max_speed_difference(data, a, c), comfort_of(data, a), comfort_of(data, c)
+        da, dc = drive_value(data, a, "peak_decel_mps2"), drive_value(data, c, "peak_decel_mps2")
+        if dv is None or ca is None or cc is None or da is None or dc is None:
+            continue
+        groups["barely changed" if dv <= BARELY_CHANGED_MPS else "changed"].append((dc - da, cc - ca))
     return [
         HypothesisRow(g, len(v), bootstrap_mean([x for x, _ in v]), bootstrap_mean([y for _, y in v]), sum(y > 0 for _, y in v))
         for g, v in groups.items()
     ]
+
+
+#: The predictors of the target-and-consequence model, per cooperative drive.
+ON_CUT_IN = "injected on a cut-in"
+"""1: the drive had an injection on a vehicle whose cut-in followed it; else 0."""
+OTHERWISE = "injected otherwise"
+"""1: the drive had injections, none followed by its vehicle's cut-in (another vehicle, or too late); else 0."""
+BRAKING_CHANGE = "braking change"
+"""The drive's peak braking minus its automated pair's (m/s²): the intervention's consequence."""
+LEAD_TIME = "lead time"
+"""The timing model's predictor: the first injection on a cut-in's lead time (its cut-in's start minus the injection, s)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Intervention:
+    """What a cooperative drive's driver did, and what came of it (the models' predictors)."""
+
+    key: Key
+    on_cut_in: float
+    otherwise: float
+    braking_change: float
+    lead_time_s: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class InterventionModel:
+    measure: str
+    """The rating: an after-drive questionnaire's overall score (``comfort.comfort``, ``nasa_tlx.raw_tlx``)."""
+    label: str
+    model: str
+    """``target and consequence`` (every cooperative drive with an automated pair) or ``timing``
+    (the drives with an injection on a cut-in)."""
+    formula: str
+    fit: MixedFit | None
+    why_not: str = ""
+    """Why there is no fit, or which predictor was left out as the same in every drive."""
+
+
+def drive_interventions(data: Data) -> list[Intervention]:
+    """Each cooperative drive with an automated pair and both peak brakings (practice left out)."""
+    out = []
+    for a, c in pairs(data):
+        da, dc = drive_value(data, a, "peak_decel_mps2"), drive_value(data, c, "peak_decel_mps2")
+        if da is None or dc is None:
+            continue
+        leads = lead_times(sorted(data.events.get(c, []), key=lambda e: e["t_s"]))
+        on_cut_in = [x for x in leads if x is not None]
+        out.append(
+            Intervention(c, float(bool(on_cut_in)), float(bool(leads) and not on_cut_in), dc - da, on_cut_in[0] if on_cut_in else None)
+        )
+    return out
+
+
+def overall(q: Questionnaire) -> tuple[str, ...]:
+    """A questionnaire's overall scores: the subscale of all its scored items (the raw TLX, trust),
+    else its composites (the SSQ's total), else every subscale (Van der Laan's two)."""
+    scored = {it.number for it in q.items if it.kind in SCORED_TYPES}
+    whole = tuple(n for n, items in q.subscales if set(items) == scored)
+    return whole or tuple(n for n, _, _ in q.composites) or tuple(n for n, _ in q.subscales)
+
+
+def ratings(study: Study) -> list[tuple[str, str, str]]:
+    """(measure, questionnaire, score): the overall scores (:func:`overall`) of each questionnaire
+    answered after every drive."""
+    return [(f"{name}.{score}", name, score) for name in study.after_drive for score in overall(study.questionnaire(name))]
+
+
+def interventions(data: Data) -> list[InterventionModel]:
+    """Per rating (:func:`ratings`), two linear mixed models with a random intercept per participant
+    (:func:`coop_sim.study.statistics.mixed_model`): the rating of a cooperative drive against its
+    intervention's target (:data:`ON_CUT_IN`, :data:`OTHERWISE`; neither: no injection) and its
+    consequence (:data:`BRAKING_CHANGE`); and, in the drives with an injection on a cut-in, against
+    its timing (:data:`LEAD_TIME`). A predictor that is the same in every drive is left out, and
+    the model says so."""
+    drives = drive_interventions(data)
+    out = []
+    for measure, q, score in ratings(data.study):
+        title = data.study.questionnaire(q)
+        label = f"{title.title}: {score} ({'higher is better' if title.sign > 0 else 'higher is worse'})"
+        rated = [(d, v) for d in drives if (v := subscale_value(data, d.key, q, score)) is not None]
+        timed = [(d, v) for d, v in rated if d.lead_time_s is not None]
+        for model, rows, predictors in (
+            ("target and consequence", rated, {ON_CUT_IN: lambda d: d.on_cut_in, OTHERWISE: lambda d: d.otherwise,
+                                               BRAKING_CHANGE: lambda d: d.braking_change}),
+            ("timing", timed, {LEAD_TIME: lambda d: d.lead_time_s}),
+        ):  # fmt: skip
+            x = {name: [float(f(d)) for d, _ in rows] for name, f in predictors.items()}
+            same = [name for name, v in x.items() if len(set(v)) < 2]
+            x = {name: v for name, v in x.items() if name not in same}
+            formula = f"{measure} ~ 1{''.join(f' + {n}' for n in x)} + (1 | participant)"
+            left_out = f"left out, the same in every drive: {', '.join(same)}" if same else ""
+            people = len({d.key[0] for d, _ in rows})
+            if people < 2 or not x:
+                why = f"{len(rows)} drives of {people} participant(s)"
+                why += ": a random intercept needs two or more" if people < 2 else f", and no predictor varies ({left_out})"
+                out.append(InterventionModel(measure, label, model, formula, None, why))
+                continue
+            fit = mixed_model([v for _, v in rows], x, [d.key[0] for d, _ in rows])
+            if isinstance(fit, str):
+                out.append(InterventionModel(measure, label, model, formula, None, "; ".join(t for t in (fit, left_out) if t)))
+            else:
+                out.append(InterventionModel(measure, label, model, formula, fit, left_out))
+    return out

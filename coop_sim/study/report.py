@@ -26,8 +26,8 @@ SYNTHETIC_NOTE = (
 )
 
 
-def _f(x: float | None, digits: int = 2) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+def _f(x: float | None, digits: int = 2, sign: str = "") -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:{sign}.{digits}f}"
 
 
 def _p(p: float) -> str:
@@ -64,6 +64,25 @@ def _comparisons(cs: list[Comparison]) -> list[dict[str, Any]]:
         }
         for c in cs
     ]  # fmt: skip
+
+
+def _models(models: list[paper.InterventionModel]) -> list[dict[str, Any]]:
+    out = []
+    for m in models:
+        row: dict[str, Any] = {"label": m.label, "model": m.model, "formula": m.formula, "why_not": m.why_not, "terms": [], "fit": ""}
+        if m.fit is not None:
+            row["terms"] = [
+                {"name": t.name, "estimate": f"{_f(t.estimate, 3, '+')} [{_f(t.low, 3, '+')}, {_f(t.high, 3, '+')}]", "se": _f(t.se, 3),
+                 "z": _f(t.z), "p": _p(t.p)}
+                for t in m.fit.terms
+            ]  # fmt: skip
+            notes = [] if m.fit.converged else ["did not converge"]
+            row["fit"] = (
+                f"{m.fit.n_obs} drives of {m.fit.n_groups} participants; variance between participants {m.fit.group_var:.3f}, "
+                f"residual {m.fit.residual_var:.3f}" + "".join(f"; {w}" for w in (*notes, *m.fit.warnings))
+            )
+        out.append(row)
+    return out
 
 
 def paired_svg(data: Data, measure: str, label: str, unit: str) -> str:
@@ -176,6 +195,7 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
         "comfort_scale": ".".join(paper.comfort_scale(study) or ()),
         "families": {"objective": sum(c.test is not None for c in objective), "subjective": sum(c.test is not None for c in subjective)},
         "figures": [paired_svg(data, m, label, unit) for m, label, unit in analysis.OBJECTIVE[:4]],
+        "interventions": _models(paper.interventions(data)),
         "hypothesis": hypothesis, "barely_changed_mps": paper.BARELY_CHANGED_MPS, "participants": _participants(data, layout),
         "power": power, "provenance": _provenance(data, layout),
     }  # fmt: skip

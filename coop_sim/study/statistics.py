@@ -1,6 +1,7 @@
 """The within-subject statistics of a study report: the contrasts a design calls for, the tests
 of one contrast's per-participant values (scipy.stats), Holm's adjustment across a family
-(statsmodels' ``multipletests``), and the 2 x 2's repeated-measures ANOVA (statsmodels' ``AnovaRM``).
+(statsmodels' ``multipletests``), the 2 x 2's repeated-measures ANOVA (statsmodels' ``AnovaRM``),
+the power of a paired t-test (``TTestPower``) and a linear mixed model (``MixedLM``).
 
 With one factor, each condition minus the reference (the study's first); with the 2 x 2 of mode x
 layers, the two main effects (each level's mean over the other factor's levels), the interaction
@@ -140,6 +141,65 @@ def rm_anova(cells: dict[str, dict[tuple[str, str], float]]) -> list[AnovaEffect
         AnovaEffect(ANOVA_EFFECTS[name], float(r["F Value"]), float(r["Num DF"]), float(r["Den DF"]), float(r["Pr > F"]), len(full))
         for name, r in table.iterrows()
     ]
+
+
+@dataclass(frozen=True, slots=True)
+class MixedTerm:
+    """A fixed effect of a linear mixed model: its estimate with its Wald test and 95 % interval."""
+
+    name: str
+    estimate: float
+    se: float
+    z: float
+    p: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True, slots=True)
+class MixedFit:
+    """A linear mixed model with a random intercept per group (statsmodels' ``MixedLM``, REML)."""
+
+    terms: tuple[MixedTerm, ...]
+    """The intercept, then the predictors, in their order."""
+    group_var: float
+    """The random intercept's variance (between participants)."""
+    residual_var: float
+    n_obs: int
+    n_groups: int
+    converged: bool
+    warnings: tuple[str, ...]
+    """What statsmodels warned while fitting (a variance on the boundary, no convergence)."""
+
+
+def mixed_model(y: list[float], predictors: dict[str, list[float]], groups: list[str]) -> MixedFit | str:
+    """``y ~ 1 + predictors + (1 | group)`` by ``statsmodels.regression.mixed_linear_model.MixedLM``
+    (REML), or why it cannot be fitted: fewer than two groups, no more observations than parameters
+    plus one, or predictors that are not linearly independent of each other and the intercept."""
+    import pandas as pd
+    from statsmodels.regression.mixed_linear_model import MixedLM
+
+    names = ["intercept", *predictors]
+    exog = pd.DataFrame({"intercept": np.ones(len(y)), **{k: np.asarray(v, dtype=float) for k, v in predictors.items()}})[names]
+    if len(set(groups)) < 2:
+        return f"{len(set(groups))} participant(s): a random intercept needs two or more"
+    if len(y) <= len(names) + 1:
+        return f"{len(y)} drives for {len(names)} fixed effects and two variances: too few"
+    if np.linalg.matrix_rank(exog.to_numpy()) < len(names):
+        return "the predictors are not linearly independent in these drives (one is constant, or a sum of others)"
+    with warnings.catch_warnings(record=True) as caught, np.errstate(invalid="ignore"):
+        # what statsmodels warns (a variance on the boundary, a Hessian not positive definite: its
+        # standard errors NaN) is kept with the fit, for the report to say
+        warnings.simplefilter("always")
+        fit = MixedLM(np.asarray(y, dtype=float), exog, groups=np.asarray(groups)).fit(reml=True)
+        ci = fit.conf_int(alpha=0.05)
+        terms = tuple(
+            MixedTerm(n, float(fit.fe_params[n]), float(fit.bse_fe[n]), float(fit.tvalues[n]), float(fit.pvalues[n]),
+                      float(ci.loc[n, 0]), float(ci.loc[n, 1]))
+            for n in names
+        )  # fmt: skip
+    said = tuple(dict.fromkeys(str(w.message).strip().splitlines()[0].rstrip(".") for w in caught))
+    return MixedFit(terms, float(fit.cov_re.iloc[0, 0]), float(fit.scale), len(y), len(set(groups)), bool(fit.converged), said)
 
 
 #: The power table's test: a two-sided paired t-test at this alpha, for this power.
