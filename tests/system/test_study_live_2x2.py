@@ -1,0 +1,179 @@
+"""A 2 x 2 study (mode x the GUI's layers, written here as a lab would) live through the driver
+station's real processes: the study console (live runner: each drive a ``coop-sim serve``), the
+HMI with the pointer as gaze, and in Chromium the console's page, the participant's page, the
+driver view and the GUI (``services/hmi/index.html``). P01 agrees to the consent, answers the SSQ
+before the first drive, drives the four conditions in their Williams order, and answers the SSQ
+after the last. After each drive (a block here) the break (ten minutes, longer than the test) holds the next
+drive: the console refuses to start it and the participant's page shows the break, until the
+experimenter ends it on the console, which the session records. In each layers-off drive the GUI
+draws the scenes with no plan, no prediction arrow and no selection (read from the page after every
+frame it drew); in a layers-on drive of the same scenario and variant it draws the plan and the
+sports car's prediction arrow. P02 agrees, answers the SSQ, drives once and
+withdraws; the report leaves P02 out and says so."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pyarrow.dataset as ds
+import pytest
+
+from coop_sim.apps import headless
+from tests.helpers import Process, start_hmi, with_token
+from tests.system.test_driver import open_driver
+from tests.system.test_study_console import post
+from tests.system.test_study_live import ROW, VIEWPORT, Station
+
+REPO = Path(__file__).resolve().parents[2]
+SSQ_ITEMS = 16
+#: After every drive the GUI page records each scene it drew: the drive's layers, whether it drew a
+#: plan, and how many vehicles it drew predicted, selected or with a prediction arrow.
+RECORD_JS = """() => {
+  window.drawn = [];
+  let last = null;
+  const frame = () => {
+    const s = window.hmi && window.hmi.state;
+    if (s && s.seq !== null && s.seq !== last) {
+      last = s.seq;
+      const ids = Object.keys(s.vehicles);
+      window.drawn.push({t: s.t_s, layers: s.layers, plan: s.plan !== null, vehicles: ids.length,
+        predicted: ids.filter((i) => s.vehicles[i].predicted).length, selected: ids.filter((i) => s.vehicles[i].selected).length,
+        arrows: ids.filter((i) => window.hmi.project(i, "arrow") !== null).length});
+    }
+    requestAnimationFrame(frame);
+  };
+  requestAnimationFrame(frame);
+}"""
+
+
+def study_file(folder: Path) -> Path:
+    (folder / "consent.txt").write_text("Taking part is voluntary. You may stop at any time.\n")
+    f = folder / "gui2x2.toml"
+    f.write_text(
+        f'name = "gui2x2"\nquestionnaire_dir = "{REPO / "studies" / "questionnaires"}"\norder = "williams"\n'
+        '[factors]\nmode = ["automated", "cooperative"]\nlayers = ["on", "off"]\n'
+        '[drives]\nscenarios = ["s2_sports_car"]\nset = ["duration_s=8"]\n'
+        '[session]\nconsent = "consent.txt"\nbefore = ["ssq"]\nafter = ["ssq"]\nwithdrawn = "exclude"\n'
+        '[questionnaires]\nafter_drive = ["comfort"]\n[pauses]\nafter_block_s = 600\n'
+    )
+    return f
+
+
+def table(out: Path, name: str) -> list[dict]:
+    return ds.dataset(out / name, format="parquet", partitioning="hive").to_table().to_pylist()
+
+
+def answer(station: Station, title: str, keys: list[str]) -> None:
+    """The participant answers the questionnaire titled ``title`` with the keys (a digit, Enter per item)."""
+    page = station.participant
+    page.wait_for_function(f"document.querySelector('h1')?.innerText === {json.dumps(title)}", timeout=30_000)
+    for k in keys:
+        page.keyboard.press(k)
+        page.keyboard.press("Enter")
+    page.wait_for_function(f"document.querySelector('h1')?.innerText !== {json.dumps(title)}", timeout=10_000)
+
+
+def drive(station: Station, gui, number: int) -> list[dict]:
+    """Start drive ``number``, wait until it is done, and return what the GUI drew during it."""
+    gui.evaluate("window.drawn = []")
+    station.page.click("#start")
+    station.page.wait_for_function(ROW.format(number, "done"), timeout=120_000)
+    return gui.evaluate("window.drawn")
+
+
+def hold_the_break(station: Station, number: int) -> None:
+    """After drive ``number``'s answers: the break is on both pages and refuses the next drive until
+    the experimenter ends it early."""
+    station.participant.wait_for_function("document.querySelector('h1#break')?.innerText === 'Break'", timeout=10_000)
+    station.page.wait_for_selector("#break:not([hidden])", timeout=10_000)
+    assert f"Break after drive {number}" in station.page.inner_text("#break-text")
+    status, error = post(station.page, "/api/start", {})
+    assert status == 400 and f"on a break after drive {number}" in error, error
+    station.page.click("#endbreak")
+    station.page.wait_for_selector("#break", state="hidden", timeout=10_000)
+
+
+@pytest.mark.timeout(600)  # five live drives of 8 s at wall-clock pace, then the report
+def test_a_2x2_session_with_consent_ssq_breaks_the_layers_and_a_withdrawal(browser, tmp_path: Path) -> None:
+    session, zport = "gui2x2", headless.free_port()
+    out = tmp_path / "out"
+    hmi, url = start_hmi("--session", session, "--zenoh-port", str(zport), "--pointer-gaze", log=tmp_path / "hmi.log")
+    station = None
+    seen: dict[str, list[list[dict]]] = {"on": [], "off": []}
+    try:
+        station = Station(browser, tmp_path, session, zport, study=study_file(tmp_path))
+        ctx, _driver, errors = open_driver(browser, with_token(url + "driver"), VIEWPORT)
+        gui_ctx = browser.new_context(viewport={"width": 480, "height": 270}, device_scale_factor=1)
+        gui = gui_ctx.new_page()
+        gui.goto(with_token(url))
+        gui.wait_for_function("window.hmi && window.hmi.state.ready", timeout=30_000)
+        gui.evaluate(RECORD_JS)
+
+        station.open("P01")
+        station.participant.wait_for_selector("#agree", timeout=10_000)
+        status, error = post(station.page, "/api/start", {})
+        assert status == 400 and "P01 has not answered the consent yet" in error, error
+        station.participant.click("#agree")
+        answer(station, "Simulator sickness (SSQ)", ["1"] * SSQ_ITEMS)  # before the first drive
+        conditions = [station.page.inner_text(f"#drives tr[data-drive='{n}']") for n in (1, 2, 3, 4)]
+        for n, row in enumerate(conditions, 1):
+            frames = drive(station, gui, n)
+            seen["off" if "layers_off" in row else "on"].append(frames)
+            answer(station, "Comfort", ["4"])
+            if n < 4:
+                hold_the_break(station, n)
+        answer(station, "Simulator sickness (SSQ)", ["2"] + ["1"] * (SSQ_ITEMS - 1))  # after the last
+        station.page.wait_for_function("document.getElementById('outcome').textContent.startsWith('Session complete')", timeout=10_000)
+
+        station.open("P02")
+        station.participant.wait_for_selector("#agree", timeout=10_000)
+        station.participant.click("#agree")
+        answer(station, "Simulator sickness (SSQ)", ["1"] * SSQ_ITEMS)
+        drive(station, gui, 1)
+        answer(station, "Comfort", ["6"])
+        station.page.fill("#reason", "felt unwell and asked to stop")
+        station.page.click("#withdraw")
+        station.page.wait_for_function("document.getElementById('outcome').textContent.includes('withdrawn')", timeout=10_000)
+        assert "left out of the analysis" in station.page.inner_text("#outcome")
+        station.participant.wait_for_function("document.body.innerText.includes('The session has ended')", timeout=10_000)
+        ctx.close()
+        gui_ctx.close()
+        assert not errors, errors
+    finally:
+        if station is not None:
+            station.console.stop()
+        hmi.stop()
+
+    # the GUI: every scene of a layers-off drive drawn without a layer; the layers-on drives drew the plan
+    assert len(seen["off"]) == len(seen["on"]) == 2, seen.keys()
+    for frames in seen["off"]:
+        assert len(frames) > 20 and max(f["t"] for f in frames) > 6.0, "the GUI drew the drive"
+        assert {f["layers"] for f in frames} == {"off"}
+        assert not [f for f in frames if f["plan"] or f["predicted"] or f["selected"] or f["arrows"]], "no layer drawn"
+        assert max(f["vehicles"] for f in frames) > 0, "the vehicles themselves are drawn"
+    for frames in seen["on"]:  # the same scenario and variant with the layers: the plan, and the sports car's predicted cut-in
+        assert {f["layers"] for f in frames} == {"on"} and sum(f["plan"] for f in frames) > 10, "the plan is drawn with the layers"
+        assert any(f["predicted"] and f["arrows"] for f in frames), "the prediction arrow is drawn with the layers"
+
+    # the breaks: each ended early by the experimenter, in the session file and its notes
+    p01 = json.loads((out / "sessions" / "P01.json").read_text())
+    assert [(b["after_drive"], b["planned_s"], b["ended"]) for b in p01["breaks"]] == [(n, 600, "early") for n in (1, 2, 3)]
+    assert sum("ended early by the experimenter" in n["text"] for n in p01["notes"]) == 3
+    # the dataset: consent, the SSQ before and after, the withdrawal
+    people = {p["participant"]: p for p in table(out, "participants")}
+    assert (people["P01"]["consent"], people["P01"]["status"], people["P01"]["analysed"]) == ("agreed", "complete", True)
+    assert (people["P02"]["status"], people["P02"]["status_reason"], people["P02"]["analysed"]) == (
+        "withdrawn", "felt unwell and asked to stop", False)  # fmt: skip
+    stages = {(r["participant"], r["stage"]) for r in table(out, "stage_responses") if r["questionnaire"] == "ssq"}
+    assert stages == {("P01", "before"), ("P01", "after"), ("P02", "before")}
+    drives = sorted((d["participant"], d["drive"], d["layers"], d["status"]) for d in table(out, "drives") if d["status"] == "done")
+    assert [d[:2] for d in drives] == [("P01", n) for n in (1, 2, 3, 4)] + [("P02", 1)]
+
+    report = Process("coop-sim", "study", "report", str(out), log=tmp_path / "report.log")
+    assert report.proc.wait(timeout=300) == 0, report.output()
+    report.stop()
+    page = (out / "report" / "index.html").read_text()
+    assert "Left out of the analysis (their data kept): P02 (withdrawn: felt unwell and asked to stop)" in page
+    provenance = page[page.index("<h2>Provenance</h2>") :]
+    assert "<th>participants</th><td>1</td>" in provenance and "4 finished, practice excluded" in provenance
