@@ -8,7 +8,9 @@ Two outlets (through :mod:`coop_sim.transport.lsl`, pylsl: the ``[lsl]`` extra):
   injection_released, cut_in_start, lane_change_start, ...; ``coop_sim.contracts.events``);
 - ``CoopSimEgo`` (type ``EgoState``, one sample per simulation step at 1 / step length Hz, float64):
   ``t_s``, ``x_m``, ``y_m``, ``yaw_rad``, ``s_m``, ``d_m``, ``lane``, ``speed_mps``, ``accel_mps2``
-  (channel labels and units in the stream's description).
+  (channel labels and units in the stream's description), with no samples between drives or while a
+  drive is paused: its description says ``synchronization/can_drop_samples = true`` (the XDF
+  meta-data), so pyxdf keeps the measured stamps instead of dejittering across the pauses.
 
 Time stamps are on the LSL clock. ``stamps = "measured"`` (the live service, ``coop-sim serve
 --lsl``): a step's ego sample, and the markers of the events of that step, are stamped with
@@ -53,7 +55,11 @@ class LslOutlets:
         if stamps not in STAMPS:
             raise ValueError(f"stamps {stamps!r}: give one of {', '.join(STAMPS)}")
         self.markers = lsl.outlet(MARKERS_NAME, "Markers", [("marker", "")], None, "string", f"coop-sim-{session}-events")
-        self.ego = lsl.outlet(EGO_NAME, "EgoState", EGO_CHANNELS, 1.0 / step_length_s, "double64", f"coop-sim-{session}-ego")
+        # one sample per step while a drive runs: none between drives, or while a drive is paused,
+        # or for a step shown late; its stamps are measured, so a reader must not dejitter them
+        self.ego = lsl.outlet(
+            EGO_NAME, "EgoState", EGO_CHANNELS, 1.0 / step_length_s, "double64", f"coop-sim-{session}-ego", can_drop_samples=True
+        )
         self.drive_info = dict(drive_info or {})
         self.measured = stamps == "measured"
         self.t0 = 0.0

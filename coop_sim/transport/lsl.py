@@ -164,10 +164,22 @@ class Outlet:
         self._outlet.push_sample(list(values), stamp_s)
 
 
-def outlet(name: str, kind: str, channels: Sequence[tuple[str, str]], rate_hz: float | None, fmt: str, source_id: str) -> Outlet:
+def outlet(
+    name: str,
+    kind: str,
+    channels: Sequence[tuple[str, str]],
+    rate_hz: float | None,
+    fmt: str,
+    source_id: str,
+    *,
+    can_drop_samples: bool = False,
+) -> Outlet:
     """A stream ``name`` of type ``kind`` with labelled channels (label, unit), ``rate_hz`` samples a
     second (None: irregular, as markers are), sample format ``fmt`` (:data:`FORMATS`) and a
-    ``source_id`` under which a recorder recognises it when it is made anew."""
+    ``source_id`` under which a recorder recognises it when it is made anew. ``can_drop_samples``:
+    the stream's samples may pause (the XDF meta-data's ``synchronization/can_drop_samples``), so a
+    reader keeps their stamps as measured instead of fitting a line through them (pyxdf's dejitter,
+    which would run one line across the pauses)."""
     if fmt not in FORMATS:
         raise ValueError(f"LSL sample format {fmt!r}: one of {FORMATS}")
     lib = pylsl()
@@ -179,4 +191,6 @@ def outlet(name: str, kind: str, channels: Sequence[tuple[str, str]], rate_hz: f
         ch = desc.append_child("channel")
         ch.append_child_value("label", label)
         ch.append_child_value("unit", unit)
+    if can_drop_samples:
+        info.desc().append_child("synchronization").append_child_value("can_drop_samples", "true")
     return Outlet(lib.StreamOutlet(info))

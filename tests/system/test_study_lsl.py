@@ -1,6 +1,7 @@
 """The co-simulation's LSL streams read by pylsl inlets, as LabRecorder reads them: a cooperative s2
 drive's markers (start, press, selection, injection, cut-in, the ego's lane change, end) and the
-ego's state per step, time-stamped on the LSL clock at the simulation clock."""
+ego's state per step, time-stamped on the LSL clock at the simulation clock; the ego's stream says
+its samples pause (between drives), so an XDF reader keeps their stamps."""
 
 from __future__ import annotations
 
@@ -41,6 +42,8 @@ def test_markers_and_ego_state_on_the_lsl_clock_match_the_simulation() -> None:
     outlets = LslOutlets("test-study", sc.step_length_s)
     markers_in, ego_in = inlet(MARKERS_NAME), inlet(EGO_NAME)
     assert ego_in.info().nominal_srate() == pytest.approx(1 / sc.step_length_s) and ego_in.info().channel_count() == len(EGO_CHANNELS)
+    # no samples between drives or while one is paused: a reader keeps the measured stamps (pyxdf does not dejitter them)
+    assert ego_in.info().desc().child("synchronization").child_value("can_drop_samples") == "true"
     result = run_mode(sc, "cooperative", source=driver_source(sc), observers=(outlets,))
     steps = len(result.recorder.ego["t_s"])
     events = len(result.recorder.events["t_s"])
