@@ -245,6 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="off: the HMI shows no plan, prediction arrows or selection (a study's layers factor; scenes say layers: off)",
     )  # fmt: skip
     sv.add_argument(
+        "--lsl-wait", type=float, default=0.0, metavar="S",
+        help="with --lsl: before the drive starts, wait up to S s for a recorder (LabRecorder) on both LSL streams, "
+        "so it records the drive from its first step (it finds a service's new streams some seconds after they appear)",
+    )  # fmt: skip
+    sv.add_argument(
         "--drive-info", type=drive_info, default=None, metavar="JSON",
         help="a JSON object of what identifies the drive (participant, drive, attempt, condition, ...): added to the LSL drive markers",
     )  # fmt: skip

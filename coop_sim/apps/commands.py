@@ -187,7 +187,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         args.scenario, args.mode, session=args.session, zenoh_port=args.zenoh_port, speed=args.speed, scene_hz=args.scene_hz,
         repeat=args.repeat, seed=args.seed, overrides=list(overrides), out=Path(args.out) if args.out else None, wait_s=args.wait,
         display=display_spec(args.display), zenoh_config=args.zenoh_config, clock_tolerance_s=args.clock_tolerance, lsl=args.lsl,
-        layers=args.layers, drive_info=args.drive_info,
+        layers=args.layers, drive_info=args.drive_info, lsl_wait_s=args.lsl_wait,
     )  # fmt: skip
 
 

@@ -88,6 +88,14 @@ def wait_for_peers(bus: ServiceBus, *, bridge: bool, timeout_s: float, problem_a
     print("co-simulation service: starting without them (the HMI shows what is offline)", flush=True)
 
 
+def _wait_for_recorder(outlets: Any, timeout_s: float) -> None:
+    print(f"co-simulation service: waiting up to {timeout_s:g} s for a recorder on the LSL streams", flush=True)
+    if outlets.wait_for_recorder(timeout_s):
+        print("co-simulation service: a recorder is on both LSL streams", flush=True)
+    else:
+        print("co-simulation service: starting without a recorder on both LSL streams", flush=True)
+
+
 def write_live_session(run_dir: Path, scenario: str, source: BusSource, clocks: ClockMap) -> Path:
     """The driver input the run used, in simulation time with its sources (``RUN/session.gaze.jsonl``):
     the replay bridge plays it in lockstep and gives the same presses at the same steps."""
@@ -119,11 +127,14 @@ def serve(
     lsl: bool = False,
     layers: str = "on",
     drive_info: dict[str, Any] | None = None,
+    lsl_wait_s: float = 0.0,
 ) -> int:
     """``layers``: whether the HMI shows the GUI's layers (a study's factor; ``off`` sends scenes
     without them, flagged ``layers: "off"``). ``drive_info``: what identifies the drive in a study
     (participant, drive, attempt, condition, factor levels, the study file's hash), added to the
-    ``drive_start`` and ``drive_end`` markers on LSL."""
+    ``drive_start`` and ``drive_end`` markers on LSL. ``lsl_wait_s``: with ``lsl``, after the wait
+    for the peers, wait up to this long for a recorder on both LSL streams, so it records the drive
+    from its first step."""
     from coop_sim.transport.zenoh_bus import ServiceBus as ZenohServiceBus
 
     if not 1.0 <= scene_hz <= 50.0:
@@ -135,10 +146,12 @@ def serve(
     clocks = ClockMap(clock_tolerance_s)
     pacer = WallClockPacer(speed)
     extra: tuple[Any, ...] = ()
+    recorder = None
     if lsl:  # the events and the ego's state as LSL streams (after the pacer and the publisher: stamped when a step is shown)
         from coop_sim.study.lsl_outlet import LslOutlets
 
-        extra = (LslOutlets(session, sc.step_length_s, drive_info or {}, stamps="measured"),)
+        recorder = LslOutlets(session, sc.step_length_s, drive_info or {}, stamps="measured")
+        extra = (recorder,)
     bus = ZenohServiceBus(session, zenoh_port or None, zenoh_config)  # 0: a free port (printed)
     try:  # from here on the session is closed whatever happens
         source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == Mode.COOPERATIVE else None
@@ -149,21 +162,39 @@ def serve(
             f"scenes at {scene_hz:g} Hz, layers {layers}" + (", repeating" if repeat else ""),
             flush=True,
         )
-        return _runs(bus, sc, mode, source, clocks, publisher, pacer, display=display, repeat=repeat, out=out, wait_s=wait_s, extra=extra)
+        ready = None if recorder is None or lsl_wait_s <= 0 else lambda: _wait_for_recorder(recorder, lsl_wait_s)
+        return _runs(
+            bus,
+            sc,
+            mode,
+            source,
+            clocks,
+            publisher,
+            pacer,
+            display=display,
+            repeat=repeat,
+            out=out,
+            wait_s=wait_s,
+            extra=extra,
+            ready=ready,
+        )
     finally:
         bus.close()
 
 
 def _runs(
     bus: ServiceBus, sc: Any, mode: str, source: BusSource | None, clocks: ClockMap, publisher: ScenePublisher, pacer: WallClockPacer,
-    *, display: Display | None, repeat: bool, out: Path | None, wait_s: float, extra: tuple[Any, ...] = (),
+    *, display: Display | None, repeat: bool, out: Path | None, wait_s: float, extra: tuple[Any, ...] = (), ready: Any = None,
 ) -> int:  # fmt: skip
-    """After the wait for peers, the service's runs, one after the other (``repeat``) until Ctrl-C or SIGTERM."""
+    """After the wait for peers (and ``ready``: the wait for an LSL recorder), the service's runs, one
+    after the other (``repeat``) until Ctrl-C or SIGTERM."""
     run = 0
     try:
         if wait_s > 0:
             wait_for_peers(bus, bridge=source is not None, timeout_s=wait_s)
             bus.take_presence_changes()  # who was there at the start is not an event of the run
+        if ready is not None:
+            ready()
         while True:
             # the pacer first: a step's scene goes out when the step is due, and the LSL stamps after it are when it went out
             result = run_mode(sc, mode, source=source, observers=(pacer, publisher, *extra), display=display)

@@ -65,7 +65,11 @@ def cmd_console(args: argparse.Namespace) -> int:
     from coop_sim.study import live, loader
     from coop_sim.study.console import Console, serve_console
 
-    runner = live.RunnerConfig(kind=args.runner, session=args.session, zenoh_port=args.zenoh_port, display=args.display, lsl=args.lsl)
+    if args.lsl_wait and not args.lsl:
+        raise ValueError("--lsl-wait needs --lsl (the drives' LSL streams a recorder records)")
+    runner = live.RunnerConfig(
+        kind=args.runner, session=args.session, zenoh_port=args.zenoh_port, display=args.display, lsl=args.lsl, lsl_wait_s=args.lsl_wait
+    )
     return serve_console(Console(loader.load(args.study), Path(args.out), runner), args.port, args.participant)
 
 
@@ -141,6 +145,10 @@ def add_parser(
     k.add_argument("--zenoh-port", type=_zenoh_port, default=7447, help="live: the co-simulation's Zenoh port")
     k.add_argument("--display", default=None, help="live: the display set-up (services/displays.toml)")
     k.add_argument("--lsl", action="store_true", help="live: the drives publish their events and the ego's state on LSL (for LabRecorder)")
+    k.add_argument(
+        "--lsl-wait", type=float, default=0.0, metavar="S",
+        help="live, with --lsl: each drive waits up to S s for a recorder (LabRecorder) on its LSL streams before it starts (0: none)",
+    )  # fmt: skip
     k.set_defaults(func=cmd_console)
     r = ss.add_parser("report", help="HTML report of a study dataset (DATASET/report/index.html)")
     r.add_argument("dataset", help="a study dataset (coop-sim study simulate --out)")

@@ -42,6 +42,8 @@ class RunnerConfig:
     display: str | None = None
     lsl: bool = False
     """live: the service publishes its events and the ego's state on LSL (``coop-sim serve --lsl``)."""
+    lsl_wait_s: float = 0.0
+    """live, with ``lsl``: each drive waits up to this long for a recorder on its streams (``serve --lsl-wait``)."""
 
 
 def attempt_dir(root: Path, code: str, drive: int, attempt: int) -> Path:
@@ -59,7 +61,7 @@ def command(config: RunnerConfig, drive: Drive, out: Path, info: Mapping[str, An
     if config.kind == "headless":
         return [*cli, "run", *what]
     display = ["--display", config.display] if config.display else []
-    lsl = ["--lsl"] if config.lsl else []
+    lsl = ["--lsl", *(["--lsl-wait", f"{config.lsl_wait_s:g}"] if config.lsl_wait_s > 0 else [])] if config.lsl else []
     study = ["--layers", drive.condition.layers, "--drive-info", json.dumps(dict(info or {}), sort_keys=True)]
     return [
         *cli, "serve", *what, "--session", config.session, "--zenoh-port", str(config.zenoh_port), "--wait", "600", *display, *lsl, *study,

@@ -104,6 +104,14 @@ class LslOutlets:
         self._flush(stamp)
         self._marker({**self.drive_info, "kind": "drive_end", "reason": end_reason}, self.step_t_s, stamp)
 
+    def wait_for_recorder(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` until both streams have a consumer: a recorder such as
+        LabRecorder, which finds a service's streams some time after they appear (a new stream at
+        its next look, a known source id when it reconnects), so a drive started at once would lose
+        its first markers and samples. False if the time ran out."""
+        deadline = lsl.local_clock() + timeout_s
+        return all(o.wait_for_consumers(deadline - lsl.local_clock()) for o in (self.markers, self.ego))
+
     def close(self) -> None:
         del self.markers, self.ego
 

@@ -70,22 +70,30 @@ def test_markers_and_ego_state_on_the_lsl_clock_match_the_simulation() -> None:
 
 
 def test_the_live_service_publishes_its_drive_on_lsl_at_wall_clock_pace(tmp_path) -> None:
-    """``coop-sim serve --lsl --drive-info``: the streams appear with the service, the drive markers
-    say which drive it is, and stamps are measured when each step is shown: in order, spanning the
-    drive's simulation time at wall-clock pace, each arriving within a fraction of a second."""
+    """``coop-sim serve --lsl --lsl-wait --drive-info``: the streams appear with the service, the
+    drive waits for a recorder on both (here the test's inlets, which a recorder finds some time
+    after the streams appear), so nothing of it is lost: the markers from ``drive_start`` say which
+    drive it is, the ego's samples start at the first step, and stamps are measured when each step
+    is shown: in order, spanning the drive's simulation time at wall-clock pace, each arriving
+    within a fraction of a second."""
     from coop_sim.apps import headless
     from tests.helpers import Process
 
     session, zport = f"lsl{headless.free_port()}", headless.free_port()
     info = {"participant": "P07", "drive": 3, "attempt": 2, "condition": "automated-layers_off", "factor_layers": "off"}
     cmd = ("coop-sim", "serve", "s2_sports_car", "--mode", "automated", "--session", session, "--zenoh-port", str(zport),
-           "--set", "duration_s=4", "--wait", "3", "--lsl", "--out", str(tmp_path / "out"),
+           "--set", "duration_s=4", "--wait", "0", "--lsl", "--lsl-wait", "60", "--out", str(tmp_path / "out"),
            "--drive-info", json.dumps(info))  # fmt: skip
     with Process(*cmd, log=tmp_path / "serve.log") as serve:
-        found = pylsl.resolve_bypred(f"name='{MARKERS_NAME}' and contains(source_id, '{session}')", 1, 30.0)
-        assert found, serve.output()
-        markers = pylsl.StreamInlet(found[0], max_buflen=60)
-        markers.open_stream(timeout=10.0)
+        serve.wait_for_output("waiting up to 60 s for a recorder on the LSL streams", timeout_s=60)
+        inlets = []
+        for name in (MARKERS_NAME, EGO_NAME):
+            found = pylsl.resolve_bypred(f"name='{name}' and contains(source_id, '{session}')", 1, 30.0)
+            assert found, serve.output()
+            inlets.append(pylsl.StreamInlet(found[0], max_buflen=60))
+            inlets[-1].open_stream(timeout=10.0)
+        markers, ego = inlets
+        serve.wait_for_output("a recorder is on both LSL streams", timeout_s=30)
         got: list[tuple[dict, float, float]] = []  # (marker, stamp, arrival on the local LSL clock)
         deadline = pylsl.local_clock() + 60
         while not got or got[-1][0]["kind"] != "drive_end":
@@ -93,9 +101,11 @@ def test_the_live_service_publishes_its_drive_on_lsl_at_wall_clock_pace(tmp_path
             sample, ts = markers.pull_sample(timeout=0.5)
             if sample is not None:
                 got.append((json.loads(sample[0]), ts, pylsl.local_clock()))
+        samples, _ = pull_all(ego, 40)
         serve.wait_for_output("run 0:", timeout_s=30)
     assert got[0][0]["kind"] == "drive_start" and got[-1][0]["reason"] == "duration"
     assert {k: got[0][0][k] for k in info} == info and {k: got[-1][0][k] for k in info} == info
+    assert [round(s[0], 6) for s in samples] == [round(0.1 * k, 6) for k in range(1, 41)], "every step's ego sample, from the first"
     # measured stamps: in the order shown, and never before the step was due (t_s after the start)
     stamps = [ts for _, ts, _ in got]
     assert all(b >= a for a, b in itertools.pairwise(stamps)), stamps

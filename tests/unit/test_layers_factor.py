@@ -90,6 +90,39 @@ def test_the_live_runner_passes_the_drives_layers_and_identity(tmp_path: Path) -
         assert cmd[cmd.index("--layers") + 1] == d.condition.layers
         assert json.loads(cmd[cmd.index("--drive-info") + 1]) == {"participant": "P01", "drive": d.number}
     assert {d.condition.layers for d in drives} == {"on", "off"}
+    assert "--lsl" not in cmd and "--lsl-wait" not in cmd
+    waits = live.command(live.RunnerConfig(kind="live", lsl=True, lsl_wait_s=30), drives[0], tmp_path)
+    assert waits[waits.index("--lsl") + 1 : waits.index("--lsl") + 3] == ["--lsl-wait", "30"], "each drive waits for the recorder"
+    assert "--lsl-wait" not in live.command(live.RunnerConfig(kind="live", lsl=True), drives[0], tmp_path)
+
+
+def test_the_console_refuses_a_recorder_wait_without_lsl(capsys) -> None:
+    from coop_sim.apps.cli import build_parser
+    from coop_sim.study.commands import cmd_console
+
+    args = build_parser().parse_args(["study", "console", "mode_layers", "--out", "x", "--lsl-wait", "10"])
+    with pytest.raises(ValueError, match="--lsl-wait needs --lsl"):
+        cmd_console(args)
+
+
+def test_the_service_says_whether_a_recorder_came(capsys) -> None:
+    from coop_sim.apps.serve import _wait_for_recorder
+
+    class Outlets:
+        def __init__(self, comes: bool) -> None:
+            self.comes, self.waited = comes, None
+
+        def wait_for_recorder(self, timeout_s: float) -> bool:
+            self.waited = timeout_s
+            return self.comes
+
+    came, gone = Outlets(True), Outlets(False)
+    _wait_for_recorder(came, 20.0)
+    _wait_for_recorder(gone, 5.0)
+    out = capsys.readouterr().out
+    assert (came.waited, gone.waited) == (20.0, 5.0)
+    assert "waiting up to 20 s for a recorder on the LSL streams\nco-simulation service: a recorder is on both LSL streams" in out
+    assert "co-simulation service: starting without a recorder on both LSL streams" in out
 
 
 def test_a_headless_console_refuses_a_layers_factor_it_cannot_show(tmp_path: Path) -> None:
