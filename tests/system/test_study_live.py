@@ -77,11 +77,11 @@ def point_at_the_sports_car_and_press(page, model) -> float:
 class Station:
     """The console's process (the same command each time it is started) and its two pages."""
 
-    def __init__(self, browser, tmp_path: Path, session: str, zport: int, study: Path | None = None) -> None:
+    def __init__(self, browser, tmp_path: Path, session: str, zport: int, study: Path | None = None, *extra: str) -> None:
         self.port, self.tmp, self.starts = headless.free_port(), tmp_path, 0
         study = study or study_file(tmp_path)
         self.args = ("coop-sim", "study", "console", str(study), "--out", str(tmp_path / "out"), "--port", str(self.port),
-                     "--runner", "live", "--session", session, "--zenoh-port", str(zport), "--lsl")  # fmt: skip
+                     "--runner", "live", "--session", session, "--zenoh-port", str(zport), "--lsl", *extra)  # fmt: skip
         self.base = f"http://127.0.0.1:{self.port}"
         self.page, self.participant = browser.new_page(), browser.new_page()
         self.console = self.start()

@@ -42,6 +42,7 @@ ADAPTERS: dict[str, str | tuple[str, ...]] = {
     ),
     "statsmodels": "coop_sim.study.statistics",  # the study report's ANOVA, Holm, power and mixed model
     "pandas": "coop_sim.study.statistics",  # statsmodels' AnovaRM takes a DataFrame
+    "pyxdf": "coop_sim.study.xdf",  # a session's LabRecorder file (the dev extra's)
     "matplotlib": "coop_sim.evaluation.figures",
     "jinja2": "coop_sim.results.html",  # the batch report's and the study report's pages
     "aiohttp": ("coop_sim.hmi.web", "coop_sim.study.console"),  # the HMI and the study console

@@ -15,7 +15,9 @@ def requirements() -> list[str]:
 
 
 def test_every_dependency_is_pinned_to_one_version() -> None:
-    loose = [r for r in requirements() if not re.fullmatch(r"[A-Za-z0-9_.\-\[\]]+==[0-9][0-9A-Za-z.\-+]*", r)]
+    # an environment marker may say where a pin applies (labrecorder's wheels: CPython 3.11 and 3.12)
+    pinned = r"[A-Za-z0-9_.\-\[\]]+==[0-9][0-9A-Za-z.\-+]*(; python_version < '3\.[0-9]+')?"
+    loose = [r for r in requirements() if not re.fullmatch(pinned, r)]
     assert not loose, f"pin these like the rest (name==version): {loose}"
 
 

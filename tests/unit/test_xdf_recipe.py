@@ -2,7 +2,9 @@
 by the XDF 1.0 specification: a file header, one header, sample, clock-offset and footer chunk per
 stream): the drive is found by its markers' participant, drive and attempt, the repeated drive's
 earlier attempt is not taken, and the gaze samples inside the drive are the ones between its
-markers, joined to the dataset's row of that drive."""
+markers, joined to the dataset's row of that drive. The functions the doc shows are the module's
+(``coop_sim.study.xdf``), word for word. ``tests/system/test_study_live_2x2.py`` runs the same
+functions on a file LabRecorder recorded."""
 
 from __future__ import annotations
 
@@ -59,11 +61,17 @@ def marker(t: float, kind: str, drive: int, attempt: int) -> tuple[float, list[s
     return t, [json.dumps({**info, "kind": kind, "t_s": 0.0 if kind == "drive_start" else 20.0, "step": 0})]
 
 
-def recipe() -> str:
+def recipe(name: str = "xdf-recipe") -> str:
     doc = (REPO / "docs" / "STUDY.md").read_text()
-    found = re.search(r"<!-- xdf-recipe -->\n```python\n(.*?)```", doc, flags=re.S)
-    assert found, "docs/STUDY.md has the XDF recipe"
+    found = re.search(rf"<!-- {name} -->\n```python\n(.*?)```", doc, flags=re.S)
+    assert found, f"docs/STUDY.md has the block {name}"
     return found[1]
+
+
+def test_the_doc_shows_the_modules_functions_as_they_are() -> None:
+    code = (REPO / "coop_sim" / "study" / "xdf.py").read_text()
+    module = code[code.index("# xdf-recipe:begin\n") + len("# xdf-recipe:begin\n") : code.index("# xdf-recipe:end")]
+    assert recipe("xdf-recipe-functions").strip() == module.strip()
 
 
 def test_the_recipe_finds_the_drive_by_its_markers_and_joins_the_dataset(tmp_path: Path, capsys) -> None:
@@ -81,12 +89,11 @@ def test_the_recipe_finds_the_drive_by_its_markers_and_joins_the_dataset(tmp_pat
     layout = dataset.StudyLayout(tmp_path / "study")
     dataset.write_drives(layout, "P07", [{"drive": d, "condition": "cooperative", "status": "done", "attempts": a} for d, a in ((3, 2), (4, 1))],
                          "0" * 64)  # fmt: skip
-    code = (
-        recipe().replace('"P07.xdf"', repr(str(tmp_path / "P07.xdf"))).replace('"results/study/drives"', repr(str(layout.root / "drives")))
-    )
+    code = recipe().replace('"P07.xdf"', repr(str(tmp_path / "P07.xdf"))).replace('"results/study"', repr(str(layout.root)))
     scope: dict = {}
     exec(compile(code, "docs/STUDY.md", "exec"), scope)
-    assert scope["row"]["attempts"] == 2 and (scope["t0"], scope["t1"]) == (200.0, 230.0)
-    assert len(scope["drive_gaze"]) == 300, "30 s of 10 Hz gaze between the second attempt's markers"
-    assert np.allclose(scope["drive_gaze"], [0.5, 0.25])
+    found = scope["found"]
+    assert found.row["attempts"] == 2 and (found.t0, found.t1) == (200.0, 230.0) and found.start["attempt"] == 2
+    assert len(found.values) == len(found.stamps) == 300, "30 s of 10 Hz gaze between the second attempt's markers"
+    assert np.allclose(found.values, [0.5, 0.25]) and found.stamps.min() >= 200.0 and found.stamps.max() <= 230.0
     assert "P07 drive 3 (cooperative, attempt 2): 300 gaze samples, 30.0 s" in capsys.readouterr().out
