@@ -1,5 +1,5 @@
 """The numbers of a study report, from a study dataset: within-subject comparisons of conditions,
-per participant what they pressed and how they rated, the paper's hypothesis, the power table.
+the power table (the paper's own questions: :mod:`coop_sim.study.paper`).
 
 Every comparison is paired per participant: a participant's value in a condition is the mean over
 their finished drives in it (the practice drive left out). The contrasts follow the design
@@ -9,12 +9,13 @@ and the interaction (the mode effect without the layers minus the mode effect wi
 participant's contrast value needs every condition the contrast names; n counts those who have it.
 Each contrast has the mean with a 95 % percentile-bootstrap interval
 (:func:`coop_sim.evaluation.tables.bootstrap_mean`) and a test (:class:`PairedTest`): the paired
-t-test as a one-sample t-test of the contrast values (``scipy.stats.ttest_1samp``; in the 2 x 2 the
-repeated-measures ANOVA's F(1, n - 1) of that effect is t squared), the effect size dz with its
-interval, the Wilcoxon signed-rank test as the nonparametric alternative, and the p-value
-Holm-adjusted across the family (the table's contrasts). A measure no participant has in every
-condition a contrast names (intervention lead time: automated drives have no interventions) is not
-compared, and the report says so.
+t-test as a one-sample t-test of the contrast values (``scipy.stats.ttest_1samp``), the effect
+size dz with its interval, the Wilcoxon signed-rank test as the nonparametric alternative, and the
+p-value Holm-adjusted across the family (the table's contrasts). The 2 x 2 also has each measure's
+repeated-measures ANOVA (:func:`anova`: statsmodels' ``AnovaRM``; its F(1, n - 1) of an effect is
+the square of that effect's contrast t). A measure no participant has in every condition a
+contrast names (intervention lead time: automated drives have no interventions) is not compared,
+and the report says so.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ from coop_sim.evaluation.tables import PairedDifference, bootstrap_mean
 from coop_sim.study import dataset
 from coop_sim.study.model import Study
 from coop_sim.study.questionnaires import SCORED_TYPES
-from coop_sim.study.statistics import PairedTest, contrasts, holm, paired_test
+from coop_sim.study.statistics import AnovaEffect, PairedTest, contrasts, factorial, holm, paired_test, participants_needed, rm_anova
 
 #: Objective measures: summary column (or a derived one), label, unit.
 OBJECTIVE = (
@@ -43,10 +44,6 @@ OBJECTIVE = (
     ("interventions", "interventions taken", ""),
     ("lead_time_s", "intervention lead time (cut-in start minus injection)", "s"),
 )
-#: A cooperative drive whose ego speed never differs from the paired automated drive's by more than this "barely changed".
-BARELY_CHANGED_MPS = 0.5
-#: Two-sided alpha 0.05 and power 0.80 as standard normal quantiles (the power table's formula).
-Z_ALPHA, Z_POWER = 1.959964, 0.841621
 
 Key = tuple[str, int]  # (participant, drive)
 
@@ -78,27 +75,6 @@ class PowerRow:
     dz: float
     n_needed: int | None
     """Participants for 80 % power at alpha 0.05 (two-sided paired t-test), None when dz is 0 or undefined."""
-
-
-@dataclass(frozen=True, slots=True)
-class Press:
-    drive: int
-    scenario: str
-    t_s: float
-    vehicle: str
-    outcome: str
-    lead_time_s: float | None
-
-
-@dataclass(frozen=True, slots=True)
-class ParticipantRow:
-    code: str
-    group: int
-    order: str
-    style: str
-    presses: tuple[Press, ...]
-    ratings: tuple[tuple[str, float | None], ...]
-    """(condition, mean drive comfort) per condition."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,13 +169,13 @@ def per_participant(data: Data, value: Any) -> dict[str, dict[str, float]]:
         v = value(key)
         if v is not None:
             acc[key[0]][d["condition"]].append(v)
-    return {p: {c: sum(vs) / len(vs) for c, vs in cs.items()} for p, cs in acc.items()}
+    # math.fsum: the exactly rounded sum, so the same values in another order give the same mean
+    # (layers that change no trajectory give identical cells, and their contrasts exactly zero)
+    return {p: {c: math.fsum(vs) / len(vs) for c, vs in cs.items()} for p, cs in acc.items()}
 
 
 def with_holm(cs: list[Comparison]) -> list[Comparison]:
     """The comparisons with their p-values Holm-adjusted across them (one family)."""
-    from dataclasses import replace
-
     adjusted = holm([c.test.p if c.test is not None else math.nan for c in cs])
     return [c if c.test is None else replace(c, test=replace(c.test, p_holm=p)) for c, p in zip(cs, adjusted, strict=True)]
 
@@ -213,7 +189,7 @@ def compare(data: Data, value: Any, measure: str, label: str, unit: str) -> list
         have = [cs for cs in table.values() if all(c in cs for c, _ in k.weights)]
         if not have:
             continue
-        d = [sum(w * cs[c] for c, w in k.weights) for cs in have]
+        d = [math.fsum(w * cs[c] for c, w in k.weights) for cs in have]
         plus = [c for c, w in k.weights if w > 0]
         minus = [c for c, w in k.weights if w < 0]
         means = (
@@ -240,30 +216,74 @@ def not_compared(data: Data) -> list[str]:
     return out
 
 
-def objective(data: Data) -> list[Comparison]:
-    return with_holm([c for m, label, unit in OBJECTIVE for c in compare(data, lambda k, m=m: drive_value(data, k, m), m, label, unit)])
+@dataclass(frozen=True, slots=True)
+class Measure:
+    measure: str
+    label: str
+    unit: str
+    value: Any
+    """key -> the drive's value (None: none)."""
 
 
-def subjective(data: Data) -> list[Comparison]:
+def objective_measures(data: Data) -> list[Measure]:
+    return [Measure(m, label, unit, lambda k, m=m: drive_value(data, k, m)) for m, label, unit in OBJECTIVE]
+
+
+def subjective_measures(data: Data) -> list[Measure]:
+    """Every score of every questionnaire of the study, labelled with which way is better."""
     out = []
     for q in data.study.questionnaires:
         better = "higher is better" if q.sign > 0 else "higher is worse"
         for sub in q.scales:
-            value = lambda k, q=q.name, s=sub: subscale_value(data, k, q, s)  # noqa: E731
-            out += compare(data, value, f"{q.name}.{sub}", f"{q.title}: {sub} ({better})", "")
-    return with_holm(out)
+            out.append(
+                Measure(f"{q.name}.{sub}", f"{q.title}: {sub} ({better})", "", lambda k, q=q.name, s=sub: subscale_value(data, k, q, s))
+            )
+    return out
 
 
-def anova(comparisons: list[Comparison]) -> list[Comparison]:
-    """The rows of the 2 x 2 repeated-measures ANOVA: each measure's main effects and interaction."""
-    return [c for c in comparisons if c.effect and c.test is not None]
+def comparisons(data: Data, measures: list[Measure]) -> list[Comparison]:
+    """Every contrast of every measure, Holm-adjusted across them (one family)."""
+    return with_holm([c for m in measures for c in compare(data, m.value, m.measure, m.label, m.unit)])
+
+
+def objective(data: Data) -> list[Comparison]:
+    return comparisons(data, objective_measures(data))
+
+
+def subjective(data: Data) -> list[Comparison]:
+    return comparisons(data, subjective_measures(data))
+
+
+@dataclass(frozen=True, slots=True)
+class AnovaRow:
+    measure: str
+    label: str
+    anova: AnovaEffect
+
+
+def anova(data: Data, measures: list[Measure], tested: list[Comparison]) -> list[AnovaRow]:
+    """The 2 x 2 repeated-measures ANOVA of each measure (statsmodels' ``AnovaRM`` of the
+    participants' cell means, the participants with every cell), its main effects and interaction
+    Holm-adjusted across the table (one family). An effect whose contrast has no spread (every
+    participant's is the same, e.g. layers that change no trajectory) is not tested and left out,
+    as its contrast in ``tested`` is. None outside a 2 x 2."""
+    if not factorial(data.study):
+        return []
+    has_test = {(c.measure, c.effect) for c in tested if c.effect and c.test is not None}
+    label_of = {c.label: (c.mode, c.layers) for c in data.study.conditions}
+    rows = []
+    for m in measures:
+        table = per_participant(data, m.value)
+        cells = {p: {label_of[c]: v for c, v in cs.items()} for p, cs in table.items()}
+        rows += [AnovaRow(m.measure, m.label, e) for e in rm_anova(cells) if (m.measure, e.effect) in has_test]
+    adjusted = holm([r.anova.p for r in rows])
+    return [replace(r, anova=replace(r.anova, p_holm=p)) for r, p in zip(rows, adjusted, strict=True)]
 
 
 def power(comparisons: list[Comparison]) -> list[PowerRow]:
-    """Participants needed to find each paired difference of this cohort's size: the paired t-test's
-    sample size by Guenther's formula n = ((z(1-a/2) + z(1-b)) / dz)^2 + z(1-a/2)^2 / 2, rounded up
-    (Guenther 1981; within one participant of the exact noncentral-t answer), dz = mean / sd of the
-    differences."""
+    """Participants needed to find each paired difference of this cohort's size with a two-sided
+    paired t-test (:func:`coop_sim.study.statistics.participants_needed`: statsmodels' power of the
+    t-test), dz = mean / sd of the differences."""
     out = []
     for c in comparisons:
         label = f"{c.label}: {c.contrast}" if c.contrast else c.label
@@ -273,106 +293,5 @@ def power(comparisons: list[Comparison]) -> list[PowerRow]:
             continue
         sd = float(d.std(ddof=1))
         dz = float(d.mean()) / sd if sd > 0 else math.nan
-        n = None if not math.isfinite(dz) or dz == 0 else max(2, math.ceil(((Z_ALPHA + Z_POWER) / abs(dz)) ** 2 + Z_ALPHA**2 / 2))
-        out.append(PowerRow(label, c.unit, int(d.size), float(d.mean()), sd, dz, n))
+        out.append(PowerRow(label, c.unit, int(d.size), float(d.mean()), sd, dz, participants_needed(dz)))
     return out
-
-
-def presses(data: Data, key: Key) -> list[Press]:
-    """Each button press of a drive: when, on whom (the selected vehicle), what came of it."""
-    events = sorted(data.events.get(key, []), key=lambda e: e["t_s"])
-    leads = iter(lead_times(events))
-    lead_of = {id(e): next(leads) for e in events if e["kind"] == EventKind.INJECTION}
-    out = []
-    for i, e in enumerate(events):
-        if e["kind"] != EventKind.BUTTON:
-            continue
-        after = [x for x in events[i + 1 :] if x["kind"] in (EventKind.SELECTION, EventKind.SELECTION_REJECTED, EventKind.INJECTION)]
-        sel = next((x for x in after if x["kind"] in (EventKind.SELECTION, EventKind.SELECTION_REJECTED)), None)
-        vehicle = str(sel["vehicle_id"]) if sel is not None and sel["kind"] == EventKind.SELECTION else ""
-        inj = (
-            next((x for x in after if x["kind"] == EventKind.INJECTION and x["vehicle_id"] == vehicle and x["t_s"] - e["t_s"] < 1.0), None)
-            if vehicle
-            else None
-        )
-        outcome = (
-            "injected"
-            if inj is not None
-            else f"not selected ({sel['reason']})"
-            if sel is not None and not vehicle
-            else "selected, no injection"
-        )
-        out.append(
-            Press(
-                key[1], data.drives[key]["scenario"], float(e["t_s"]), vehicle, outcome, lead_of.get(id(inj)) if inj is not None else None
-            )
-        )
-    return out
-
-
-def comfort_scale(study: Study) -> tuple[str, str] | None:
-    """(questionnaire, score) of the comfort the paper's hypothesis is about: the first after-drive
-    questionnaire whose ``construct`` is ``comfort``, whatever it is named (its first scale)."""
-    for name in (*study.after_drive, *(q.name for q in study.questionnaires)):
-        q = study.questionnaire(name)
-        if q.construct == "comfort":
-            return q.name, q.scales[0]
-    return None
-
-
-def comfort_of(data: Data, key: Key) -> float | None:
-    """The drive's comfort rating (see :func:`comfort_scale`), towards the better pole; None if the study asks none."""
-    scale = comfort_scale(data.study)
-    if scale is None:
-        return None
-    v = subscale_value(data, key, *scale)
-    return None if v is None else data.study.questionnaire(scale[0]).sign * v
-
-
-def participant_rows(data: Data) -> list[ParticipantRow]:
-    comfort = per_participant(data, lambda k: comfort_of(data, k))
-    out = []
-    for code, p in sorted(data.participants.items()):
-        keys = sorted(k for k in data.drives if k[0] == code)
-        pressed = tuple(x for k in keys for x in presses(data, k))
-        ratings = tuple((c.label, comfort.get(code, {}).get(c.label)) for c in data.study.conditions)
-        out.append(ParticipantRow(code, int(p["order_group"]), str(p["order"]), str(p.get("style") or ""), pressed, ratings))
-    return out
-
-
-@dataclass(frozen=True, slots=True)
-class HypothesisRow:
-    group: str
-    pairs: int
-    decel: PairedDifference
-    comfort: PairedDifference
-    higher: int
-    """Pairs in which the cooperative drive was rated more comfortable."""
-
-
-def max_speed_difference(data: Data, a: Key, b: Key) -> float | None:
-    va, vb = data.speeds.get(a, {}), data.speeds.get(b, {})
-    common = va.keys() & vb.keys()
-    return max(abs(va[s] - vb[s]) for s in common) if common else None
-
-
-def hypothesis(data: Data) -> list[HypothesisRow]:
-    """Comfort rated higher in cooperative drives, where the trajectory barely changed and where it
-    changed: each cooperative drive paired with the same participant's automated drive of the same
-    scenario, seed, repetition and layers."""
-    by_cell: dict[tuple[Any, ...], dict[str, Key]] = defaultdict(dict)
-    for key, d in data.drives.items():
-        by_cell[(key[0], d["scenario"], d["seed"], d["repetition"], d["layers"])][d["mode"]] = key
-    groups: dict[str, list[tuple[float, float]]] = {"barely changed": [], "changed": []}
-    for cell in by_cell.values():
-        if {"automated", "cooperative"} <= cell.keys():
-            a, c = cell["automated"], cell["cooperative"]
-            dv, ca, cc = max_speed_difference(data, a, c), comfort_of(data, a), comfort_of(data, c)
-            da, dc = drive_value(data, a, "peak_decel_mps2"), drive_value(data, c, "peak_decel_mps2")
-            if dv is None or ca is None or cc is None or da is None or dc is None:
-                continue
-            groups["barely changed" if dv <= BARELY_CHANGED_MPS else "changed"].append((dc - da, cc - ca))
-    return [
-        HypothesisRow(g, len(v), bootstrap_mean([x for x, _ in v]), bootstrap_mean([y for _, y in v]), sum(y > 0 for _, y in v))
-        for g, v in groups.items()
-    ]

@@ -16,7 +16,7 @@ from typing import Any
 
 from coop_sim.results import parquet_io
 from coop_sim.results.html import render as render_page
-from coop_sim.study import analysis, dataset, declared, loader, statistics, videos
+from coop_sim.study import analysis, dataset, declared, loader, paper, statistics, videos
 from coop_sim.study.analysis import Comparison, Data
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -26,8 +26,8 @@ SYNTHETIC_NOTE = (
 )
 
 
-def _f(x: float | None, digits: int = 2) -> str:
-    return "-" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
+def _f(x: float | None, digits: int = 2, sign: str = "") -> str:
+    return "-" if x is None or not math.isfinite(x) else f"{x:{sign}.{digits}f}"
 
 
 def _p(p: float) -> str:
@@ -40,11 +40,19 @@ def _p(p: float) -> str:
 def _test(c: Comparison) -> dict[str, str]:
     t = c.test
     if t is None:
-        return {"t": "-", "p": "-", "p_holm": "-", "dz": "-", "wilcoxon": "-", "f": "-", "eta": "-"}
+        return {"t": "-", "p": "-", "p_holm": "-", "dz": "-", "wilcoxon": "-"}
     return {
         "t": f"t({t.df}) = {t.t:.2f}", "p": _p(t.p), "p_holm": _p(t.p_holm), "dz": f"{t.dz:.2f} [{t.dz_low:.2f}, {t.dz_high:.2f}]",
-        "wilcoxon": _p(t.wilcoxon_p), "f": f"F(1, {t.df}) = {t.f:.2f}", "eta": f"{t.partial_eta2:.2f}",
+        "wilcoxon": _p(t.wilcoxon_p),
     }  # fmt: skip
+
+
+def _anova(rows: list[analysis.AnovaRow]) -> list[dict[str, Any]]:
+    return [
+        {"label": r.label, "effect": r.anova.effect, "f": f"F({r.anova.df_num:g}, {r.anova.df_den:g}) = {r.anova.f:.2f}",
+         "p": _p(r.anova.p), "p_holm": _p(r.anova.p_holm), "eta": f"{r.anova.partial_eta2:.2f}", "n": r.anova.n}
+        for r in rows
+    ]  # fmt: skip
 
 
 def _comparisons(cs: list[Comparison]) -> list[dict[str, Any]]:
@@ -56,6 +64,25 @@ def _comparisons(cs: list[Comparison]) -> list[dict[str, Any]]:
         }
         for c in cs
     ]  # fmt: skip
+
+
+def _models(models: list[paper.InterventionModel]) -> list[dict[str, Any]]:
+    out = []
+    for m in models:
+        row: dict[str, Any] = {"label": m.label, "model": m.model, "formula": m.formula, "why_not": m.why_not, "terms": [], "fit": ""}
+        if m.fit is not None:
+            row["terms"] = [
+                {"name": t.name, "estimate": f"{_f(t.estimate, 3, '+')} [{_f(t.low, 3, '+')}, {_f(t.high, 3, '+')}]", "se": _f(t.se, 3),
+                 "z": _f(t.z), "p": _p(t.p)}
+                for t in m.fit.terms
+            ]  # fmt: skip
+            notes = [] if m.fit.converged else ["did not converge"]
+            row["fit"] = (
+                f"{m.fit.n_obs} drives of {m.fit.n_groups} participants; variance between participants {m.fit.group_var:.3f}, "
+                f"residual {m.fit.residual_var:.3f}" + "".join(f"; {w}" for w in (*notes, *m.fit.warnings))
+            )
+        out.append(row)
+    return out
 
 
 def paired_svg(data: Data, measure: str, label: str, unit: str) -> str:
@@ -86,7 +113,7 @@ def paired_svg(data: Data, measure: str, label: str, unit: str) -> str:
 
 
 def _participants(data: Data, layout: dataset.StudyLayout) -> list[dict[str, Any]]:
-    rows = analysis.participant_rows(data)
+    rows = paper.participant_rows(data)
     have = videos.existing(layout, rows)
     out = []
     for p in rows:
@@ -132,11 +159,12 @@ def load(layout: dataset.StudyLayout) -> Data:
 def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
     """What the template shows, formatted."""
     study = data.study
-    objective = analysis.objective(data)
-    subjective = analysis.subjective(data)
+    measures = {"objective": analysis.objective_measures(data), "subjective": analysis.subjective_measures(data)}
+    objective = analysis.comparisons(data, measures["objective"])
+    subjective = analysis.comparisons(data, measures["subjective"])
     hypothesis = [
         {"group": r.group, "pairs": r.pairs, "decel": r.decel.text("m/s²"), "comfort": r.comfort.text(), "higher": r.higher}
-        for r in analysis.hypothesis(data)
+        for r in paper.hypothesis(data)
     ]
     power = [
         {
@@ -161,12 +189,14 @@ def context(layout: dataset.StudyLayout, data: Data) -> dict[str, Any]:
         "study": study, "synthetic": data.synthetic, "declared": hypotheses, "stages": _comparisons(declared.stage_changes(data)),
         "left_out": left_out, "synthetic_note": SYNTHETIC_NOTE, "questionnaires": study.questionnaires,
         "objective": _comparisons(objective), "subjective": _comparisons(subjective),
-        "anova": _comparisons(analysis.anova(objective) + analysis.anova(subjective)), "factorial": statistics.factorial(study),
+        "anova_objective": _anova(analysis.anova(data, measures["objective"], objective)),
+        "anova_subjective": _anova(analysis.anova(data, measures["subjective"], subjective)), "factorial": statistics.factorial(study),
         "not_compared": analysis.not_compared(data),
-        "comfort_scale": ".".join(analysis.comfort_scale(study) or ()),
+        "comfort_scale": ".".join(paper.comfort_scale(study) or ()),
         "families": {"objective": sum(c.test is not None for c in objective), "subjective": sum(c.test is not None for c in subjective)},
         "figures": [paired_svg(data, m, label, unit) for m, label, unit in analysis.OBJECTIVE[:4]],
-        "hypothesis": hypothesis, "barely_changed_mps": analysis.BARELY_CHANGED_MPS, "participants": _participants(data, layout),
+        "interventions": _models(paper.interventions(data)),
+        "hypothesis": hypothesis, "barely_changed_mps": paper.BARELY_CHANGED_MPS, "participants": _participants(data, layout),
         "power": power, "provenance": _provenance(data, layout),
     }  # fmt: skip
 
@@ -187,7 +217,7 @@ def write_report(out: Path, press_videos: int = 0, capture: videos.Capture | Non
     if press_videos:
         if capture is None:
             raise ValueError("press videos need a capture (coop-sim study report --videos N)")
-        videos.capture_presses(layout, analysis.participant_rows(data), press_videos, capture)
+        videos.capture_presses(layout, paper.participant_rows(data), press_videos, capture)
     index = layout.root / "report" / "index.html"
     index.parent.mkdir(parents=True, exist_ok=True)
     tmp = index.with_name(".index.html.tmp")

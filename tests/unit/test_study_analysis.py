@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from coop_sim.study import analysis, loader
+from coop_sim.study import analysis, loader, paper
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -72,14 +72,20 @@ def test_the_2x2_gives_main_effects_and_interaction_as_the_rm_anova(tmp_path: Pa
     y[:, 1, 1] += 0.4  # ... but less so without the layers
     label = {(m, lay): c.label for c in s.conditions for m, lay in [(c.mode, c.layers)]}
     peak = {label[m, lay]: list(y[:, i, j]) for i, m in enumerate(("automated", "cooperative")) for j, lay in enumerate(("on", "off"))}
-    rows = analysis.objective(data(s, peak))
+    d = data(s, peak)
+    rows = analysis.objective(d)
     peak_rows = [r for r in rows if r.measure == "peak_decel_mps2"]
     effects = {r.effect: r for r in peak_rows if r.effect}
+    table = {r.anova.effect: r.anova for r in analysis.anova(d, analysis.objective_measures(d), rows) if r.measure == "peak_decel_mps2"}
     expected = rm_anova_2x2(y)
-    assert set(effects) == set(expected)
+    assert set(effects) == set(expected) == set(table)
     for name, (f, p) in expected.items():
-        assert effects[name].test.f == pytest.approx(f, rel=1e-9) and effects[name].test.p == pytest.approx(p, rel=1e-9)
+        # statsmodels' AnovaRM, the sums of squares, and the contrast's t squared agree
+        assert table[name].f == pytest.approx(f, rel=1e-9) and table[name].p == pytest.approx(p, rel=1e-9)
+        assert (table[name].df_num, table[name].df_den, table[name].n) == (1, n - 1, n)
+        assert effects[name].test.t ** 2 == pytest.approx(f, rel=1e-9) and effects[name].test.p == pytest.approx(p, rel=1e-9)
         assert effects[name].test.df == n - 1
+        assert table[name].partial_eta2 == pytest.approx(f / (f + n - 1))
     # a simple effect is the paired t-test of its two conditions
     simple = next(r for r in peak_rows if r.contrast.startswith("simple effect of mode with layers on"))
     ref = stats.ttest_rel(y[:, 1, 0], y[:, 0, 0])
@@ -87,6 +93,11 @@ def test_the_2x2_gives_main_effects_and_interaction_as_the_rm_anova(tmp_path: Pa
     assert simple.test.wilcoxon_p == pytest.approx(stats.wilcoxon(y[:, 1, 0] - y[:, 0, 0]).pvalue)
     d = y[:, 1, 0] - y[:, 0, 0]
     assert simple.test.dz == pytest.approx(d.mean() / d.std(ddof=1))
+    # dz's interval: the noncentralities at which the observed t is the 97.5th and 2.5th percentile
+    t = simple.test.dz * np.sqrt(n)
+    assert stats.nct.cdf(t, n - 1, simple.test.dz_low * np.sqrt(n)) == pytest.approx(0.975)
+    assert stats.nct.cdf(t, n - 1, simple.test.dz_high * np.sqrt(n)) == pytest.approx(0.025)
+    assert simple.test.dz_low < simple.test.dz < simple.test.dz_high
     # Holm across the family of tested contrasts
     ps = [r.test.p for r in rows if r.test is not None]
     order = np.argsort(ps)
@@ -113,7 +124,7 @@ def test_lead_times_are_compared_only_between_conditions_with_interventions(tmp_
 
 def test_the_comfort_hypothesis_reads_the_construct_not_a_file_name(tmp_path: Path) -> None:
     s = study(tmp_path)
-    assert analysis.comfort_scale(s) == ("comfort", "comfort")
+    assert paper.comfort_scale(s) == ("comfort", "comfort")
     qdir = tmp_path / "q"
     qdir.mkdir()
     text = (REPO / "studies" / "questionnaires" / "comfort.toml").read_text().replace('name = "comfort"', 'name = "wohlbefinden"')
@@ -123,4 +134,68 @@ def test_the_comfort_hypothesis_reads_the_construct_not_a_file_name(tmp_path: Pa
         f'name = "t"\nquestionnaire_dir = "{qdir}"\n[factors]\nmode = ["automated", "cooperative"]\n'
         '[drives]\nscenarios = ["s2_sports_car"]\n[questionnaires]\nafter_drive = ["wohlbefinden"]\n'
     )
-    assert analysis.comfort_scale(loader.load(f)) == ("wohlbefinden", "comfort")
+    assert paper.comfort_scale(loader.load(f)) == ("wohlbefinden", "comfort")
+
+
+def test_a_factor_that_changes_nothing_is_not_tested_on_rounding_noise(tmp_path: Path) -> None:
+    """Three drives per condition whose values are the same with layers on and off, in another
+    order (the layers change no trajectory): the layers contrast is exactly zero, so it has no
+    test, not a t of float rounding."""
+    s = study(tmp_path)
+    rng = np.random.default_rng(11)
+    drives, summaries = {}, {}
+    for p in range(6):
+        coop = [float(rng.normal(0.6, 0.2)), 1e-3, 0.7]
+        for c_i, c in enumerate(s.conditions):
+            values = [0.1, 0.2, 0.3] if c.mode == "automated" else coop
+            for rep, v in enumerate(values if c.layers == "on" else values[::-1]):
+                key = (f"P{p:02d}", 3 * c_i + rep + 1)
+                drives[key] = {"condition": c.label, "mode": c.mode, "layers": c.layers, "scenario": "s2", "seed": p, "repetition": rep}
+                summaries[key] = {"rms_jerk_mps3": v}
+    people = {k[0]: {"order_group": 0, "order": "", "style": None} for k in drives}
+    data = analysis.Data(s, drives, summaries, {}, {}, people, {}, True)
+    rows = analysis.compare(data, lambda k: analysis.drive_value(data, k, "rms_jerk_mps3"), "rms_jerk_mps3", "RMS jerk", "")
+    layers = next(r for r in rows if r.effect == "layers")
+    assert set(layers.difference.differences) == {0.0} and layers.test is None
+    assert next(r for r in rows if r.effect == "mode").test is not None
+    measure = analysis.Measure("rms_jerk_mps3", "RMS jerk", "", lambda k: analysis.drive_value(data, k, "rms_jerk_mps3"))
+    assert [r.anova.effect for r in analysis.anova(data, [measure], rows)] == ["mode"], "nor is it in the ANOVA table"
+
+
+def test_holm_leaves_untested_contrasts_out_of_the_family() -> None:
+    """statsmodels' multipletests (Holm) over the finite p-values only; the NaN of an untested
+    contrast stays NaN and does not count in the family's size."""
+    from statsmodels.stats.multitest import multipletests
+
+    from coop_sim.study.statistics import holm
+
+    ps = [0.01, float("nan"), 0.04, 0.03, 0.2]
+    got = holm(ps)
+    want = multipletests([0.01, 0.04, 0.03, 0.2], method="holm")[1]
+    assert np.isnan(got[1]) and [got[i] for i in (0, 2, 3, 4)] == pytest.approx(list(want))
+    assert got[0] == pytest.approx(0.04) and got[2] == pytest.approx(0.09) and got[3] == pytest.approx(0.09), "by hand: 4p, 3p, max(2p, .)"
+    assert holm([]) == [] and np.isnan(holm([float("nan")])[0])
+
+
+@pytest.mark.parametrize("dz", [0.2, 0.5, -0.8, 1.5, 10.5, 40.0])
+def test_participants_needed_is_the_paired_t_tests_power(dz: float) -> None:
+    """The power table's n: the fewest participants whose two-sided paired t-test at alpha 0.05
+    has 80 % power, by the noncentral t (scipy) and by statsmodels' TTestPower."""
+    from statsmodels.stats.power import TTestPower
+
+    from coop_sim.study.statistics import participants_needed
+
+    def power(n: int) -> float:  # P(|T| > t_crit) under the noncentral t of n participants
+        df, nc = n - 1, abs(dz) * np.sqrt(n)
+        crit = stats.t.ppf(0.975, df)
+        return float(np.nansum([stats.nct.sf(crit, df, nc), stats.nct.cdf(-crit, df, nc)]))  # the lower tail: NaN where it is ~0
+
+    n = participants_needed(dz)
+    assert n is not None and power(n) >= 0.8 and (n == 2 or power(n - 1) < 0.8)
+    if abs(dz) < 5:  # statsmodels' power is NaN for a large dz (scipy's lower tail), so only here
+        assert (
+            TTestPower().power(effect_size=abs(dz), nobs=n, alpha=0.05)
+            >= 0.8
+            > TTestPower().power(effect_size=abs(dz), nobs=n - 1, alpha=0.05)
+        )
+    assert participants_needed(0.0) is None and participants_needed(float("nan")) is None
