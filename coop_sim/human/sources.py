@@ -14,6 +14,7 @@ import math
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from coop_sim.contracts.errors import PeerError
 from coop_sim.human.clocks import ClockMap
 from coop_sim.human.display import Display
 from coop_sim.human.messages import parse_button, parse_gaze, sim_time_us
@@ -110,6 +111,11 @@ def _field_check(display: Display) -> Callable[[str, dict[str, Any]], None]:
 #: Live, a press is held at most this long (simulation time) for gaze of its moment or later to
 #: arrive (the button's path can be faster than the tracker's); then it goes on with what came.
 LIVE_PRESS_WAIT_S = 0.5
+#: Lockstep: how long a step waits for an online bridge to say it has published up to the clock
+#: before the run fails. A run that went on without the input of that moment would not be the run
+#: its seed names (the local pool and Ray would disagree on a loaded machine), so it is not an
+#: option to go on; long enough for a bridge process starved by a busy machine.
+LOCKSTEP_WAIT_S = 120.0
 
 
 def _sim_time_s(message: dict[str, Any]) -> float | None:
@@ -125,13 +131,20 @@ class BusSource:
 
     Every step the service publishes its clock; the bridge publishes what its device recorded up to
     that time. ``lockstep`` (batch runs, deterministic): the service then waits until the bridge
-    says it has published everything up to now. Otherwise (the live service) it takes what has
+    says it has published everything up to now (a bridge still online that has not within
+    ``sync_timeout_s`` fails the run with a :class:`PeerError`). Otherwise (the live service) it takes what has
     arrived and never waits. If the bridge disappears the run goes on without input (``automated``
     behaviour) and picks it up again when it returns. The caller owns the bus (and closes it).
     """
 
     def __init__(
-        self, bus: ServiceBus, *, lockstep: bool = True, sync_timeout_s: float = 10.0, clocks: ClockMap | None = None, record: bool = False
+        self,
+        bus: ServiceBus,
+        *,
+        lockstep: bool = True,
+        sync_timeout_s: float = LOCKSTEP_WAIT_S,
+        clocks: ClockMap | None = None,
+        record: bool = False,
     ) -> None:
         self.bus = bus
         if hasattr(bus, "check"):  # the bus checks every field before it counts a message as arrived
@@ -158,7 +171,12 @@ class BusSource:
         if self.bus.bridges_online():
             self.bus.publish_clock(t_s)
             if self.lockstep:
-                self.bus.wait_synced(t_s, self.sync_timeout_s)
+                if not self.bus.wait_synced(t_s, self.sync_timeout_s) and self.bus.bridges_online():
+                    raise PeerError(
+                        f"lockstep: the eye-tracker bridge online on the bus did not publish up to t = {t_s:.2f} s "
+                        f"(or what it announced did not arrive) within {self.sync_timeout_s:g} s; the run stops rather "
+                        "than go on without the input of that moment (a bridge process starved or hung?)"
+                    )
                 self._note_changes()
         for payload in self.bus.drain_offsets():
             try:

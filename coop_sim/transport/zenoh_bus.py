@@ -279,14 +279,15 @@ class ServiceBus(LockstepReceiver):
                 self.lockstep.overflowed(topic, n)
                 self._arrived.overflow[topic] = 0
 
-    def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float = 10.0) -> bool:
+    def wait_synced(self, t_s: float, timeout_s: float, arrival_timeout_s: float | None = None) -> bool:
         """Wait until every online bridge says it published everything up to ``t_s`` (lockstep),
         and until everything it counted in its syncs has arrived: Zenoh orders samples per key,
         not across keys, so a sync can overtake the last gaze samples published before it. What
-        does not arrive within ``arrival_timeout_s`` is written off."""
+        does not arrive within ``arrival_timeout_s`` (None: ``timeout_s``) of the sync is written off."""
         target = round(t_s * 1e6)
         deadline = time.monotonic() + timeout_s
         synced_at: float | None = None
+        arrival_s = timeout_s if arrival_timeout_s is None else arrival_timeout_s
         while True:
             self._pull()
             self._presence()
@@ -295,7 +296,7 @@ class ServiceBus(LockstepReceiver):
                 if arrived:
                     return True
                 synced_at = synced_at or time.monotonic()
-                if time.monotonic() > synced_at + arrival_timeout_s:
+                if time.monotonic() > synced_at + arrival_s:
                     self.lockstep.write_off()
                     return False
             elif time.monotonic() > deadline:

@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from coop_sim.contracts.errors import PeerError
 from coop_sim.human.messages import ButtonPress, GazeSample, button_message, gaze_message
 from coop_sim.human.replay_bridge import replay
 from coop_sim.human.session import Session
@@ -298,3 +299,13 @@ def test_in_lockstep_a_press_is_never_held() -> None:
     source = BusSource(bus, lockstep=True)
     arrive(bus, button(0, 0.25))
     assert [topic for topic, _ in source.poll(0.3)] == ["button"]
+
+
+def test_in_lockstep_an_online_bridge_that_does_not_sync_fails_the_run() -> None:
+    bus = MemoryServiceBus()
+    bus.connect_bridge("wheel")  # online, never syncs: the step cannot have the input of its moment
+    source = BusSource(bus, lockstep=True)
+    with pytest.raises(PeerError, match=r"lockstep: .* up to t = 0\.10 s"):
+        source.poll(0.1)
+    live = BusSource(bus, lockstep=False)
+    assert live.poll(0.1) == [], "live, nothing is waited for"
