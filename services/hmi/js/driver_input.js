@@ -14,10 +14,27 @@ export function pageTimeUs(t_ms = performance.now()) {
 export function createDriverInput(state, view, send) {
   const pointer = { x: null, y: null };
   const padsDown = new Map(); // gamepad index -> the buttons held at the last poll
+  let gazeOn = false, lastGazeUs = -Infinity; // pointer gaze sent; the device time of its last sample
+
+  // the pointer's sample at `t_us` (invalid while it is off the panels)
+  function sendPointer(t_us) {
+    const hit = pointer.x === null ? null : view.panelPixel(pointer.x, pointer.y);
+    state.pointerSamples += 1;
+    state.lastPointer = hit;
+    lastGazeUs = t_us;
+    send(hit ? { type: "gaze", ...hit, valid: true, device_time_us: t_us }
+      : { type: "gaze", panel: state.display.panels[0].name, x_px: 0, y_px: 0, valid: false, device_time_us: t_us });
+  }
 
   function press(input, t_ms) {
-    state.presses.push({ input, device_time_us: pageTimeUs(t_ms) });
-    send({ type: "button", input, device_time_us: pageTimeUs(t_ms) });
+    const t_us = pageTimeUs(t_ms);
+    // A tracker has a sample at every moment; the interval below has not while the page renders
+    // a slow frame (software WebGL on a loaded machine: samples 0.3 s apart, and a press with
+    // none in its last 0.2 s finds "no valid gaze"). So the pointer's sample of the press's own
+    // moment goes first, unless a later one has gone already (the stream stays in order).
+    if (gazeOn && lastGazeUs < t_us) sendPointer(t_us);
+    state.presses.push({ input, device_time_us: t_us });
+    send({ type: "button", input, device_time_us: t_us });
   }
 
   window.addEventListener("keydown", (ev) => {
@@ -41,15 +58,10 @@ export function createDriverInput(state, view, send) {
     }
   }
 
-  // the pointer as gaze, POINTER_HZ samples a second (invalid while it is off the panels)
+  // the pointer as gaze, POINTER_HZ samples a second, and one at each press
   function startPointerGaze() {
-    setInterval(() => {
-      const hit = pointer.x === null ? null : view.panelPixel(pointer.x, pointer.y);
-      state.pointerSamples += 1;
-      state.lastPointer = hit;
-      send(hit ? { type: "gaze", ...hit, valid: true, device_time_us: pageTimeUs() }
-        : { type: "gaze", panel: state.display.panels[0].name, x_px: 0, y_px: 0, valid: false, device_time_us: pageTimeUs() });
-    }, 1000 / POINTER_HZ);
+    gazeOn = true;
+    setInterval(() => sendPointer(pageTimeUs()), 1000 / POINTER_HZ);
   }
 
   return { pollGamepads, startPointerGaze, pointer };
