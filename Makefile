@@ -12,7 +12,7 @@ CHROMIUM := /usr/bin/chromium
 APT := $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive apt-get
 
 .DEFAULT_GOAL := help
-.PHONY: help install browser run batch study drive demo test test-fast test-integration test-system contracts nets lint bench screenshots driver-screenshots eval-families eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning eval-safety eval-actors eval-obstacles eval-planners docs clean
+.PHONY: help install browser run batch study drive demo test test-fast test-integration test-system contracts nets lint bench screenshots driver-screenshots eval-families eval-prediction eval-modes eval-claims eval-selection eval-cooperative eval-conditioning eval-safety eval-actors eval-obstacles eval-planners eval-false-injections docs clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F ':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -152,7 +152,12 @@ eval-obstacles: $(STAMP) ## collisions where the physics decides: the obstacle f
 	$(COOP) batch --scenarios o1_stopped_car,o2_broken_truck,o3_queue_tail --modes reactive,automated,cooperative --seeds $(EVAL_SEEDS) --jobs 2 --out $(EVAL_OUT)
 	$(READ) obstacles --dataset $(EVAL_OUT) --out docs/OBSTACLES.md
 
-docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction eval-conditioning eval-safety eval-actors eval-obstacles eval-planners ## regenerate every measured doc in docs/
+eval-false-injections: $(STAMP) ## what a wrong (and a right) injection costs where leaving the lane is not free: s2 and s2b-s2d, scripted presses by time and participants by style, 21 seeds -> docs/FALSE_INJECTIONS.md
+	$(COOP) sweep sweeps/evaluations/false_injection_cost.toml --jobs 2 --out $(EVAL_OUT)
+	$(COOP) sweep sweeps/evaluations/false_injection_cost_styles.toml --jobs 2 --out $(EVAL_OUT)
+	$(READ) false_injections --dataset $(EVAL_OUT) --out docs/FALSE_INJECTIONS.md
+
+docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction eval-conditioning eval-safety eval-actors eval-obstacles eval-planners eval-false-injections ## regenerate every measured doc in docs/
 
 eval-modes: eval-families ## outcomes per family and mode (21 variants each) -> docs/AUTOMATED_RESULTS.md
 	$(READ) modes --dataset $(EVAL_OUT) --modes reactive,automated --out docs/AUTOMATED_RESULTS.md

@@ -7,7 +7,8 @@ READER is ``modes`` (``--modes``: which modes to tabulate), ``claims``, ``condit
 ``obstacles`` (collisions in the obstacle family, avoidable or not), ``planners`` (the two
 planners side by side: claims, lateral profile, braking against the need),
 ``safety`` (a batch made with ``--sumo-output ssm``), ``styles`` (cooperative by the virtual
-participant's style) or ``selections`` (the runs' selections by distance). The runs come first, from ``coop-sim batch`` and ``coop-sim sweep`` (the Makefile's
+participant's style), ``selections`` (the runs' selections by distance) or ``false_injections``
+(what a wrong or a right injection costs where leaving the lane is not free). The runs come first, from ``coop-sim batch`` and ``coop-sim sweep`` (the Makefile's
 ``eval-*`` targets run both steps); a reader never simulates.
 
 With ``--out`` the doc gets, beside the reader's block, its provenance (block ``<block>_provenance``):
@@ -28,6 +29,7 @@ from coop_sim.evaluation import (
     actors,
     conditioning,
     driver_styles,
+    false_injection_cost,
     modes,
     need_table,
     obstacles,
@@ -53,6 +55,7 @@ READERS: dict[str, tuple[str, Callable[[Dataset, list[str]], str]]] = {
     "safety": (safety_metrics.BLOCK, lambda ds, _: safety_metrics.markdown(ds)),
     "styles": (driver_styles.BLOCK, driver_styles.markdown),
     "selections": (selection_accuracy.BLOCK_RUNS, selection_accuracy.markdown),
+    "false_injections": (false_injection_cost.BLOCK, lambda ds, _: false_injection_cost.markdown(ds)),
 }
 
 
