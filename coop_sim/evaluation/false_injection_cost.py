@@ -282,12 +282,16 @@ def reading(rows: Sequence[Row]) -> str:
             f"against {_median(b['peak'] for _, b in wrong):.2f} without"
         )
         if right:
-            gentle = [r["seed"] for r, b in right if r["peak"] - b["peak"] >= MORE_BRAKING_MPS2 and b["peak"] <= GENTLE_MPS2]
+            gentle = [
+                f"{r['seed']} at {r['group'][2]} s"
+                for r, b in right
+                if r["peak"] - b["peak"] >= MORE_BRAKING_MPS2 and b["peak"] <= GENTLE_MPS2
+            ]
             text += (
                 f"; the {RIGHT} pressed at the same times: peak braking median {_median(r['peak'] for r, _ in right):.2f} m/s^2, "
                 f"{sum(1 for r, b in right if r['peak'] - b['peak'] >= MORE_BRAKING_MPS2)} of {len(right)} braking "
                 f"{MORE_BRAKING_MPS2:g} m/s^2 or more above the run without, {len(gentle)} of them where that run braked at most "
-                f"{GENTLE_MPS2:g} m/s^2" + (f" (seeds {sorted(set(gentle))})" if gentle else "")
+                f"{GENTLE_MPS2:g} m/s^2" + (f" (seed {', '.join(gentle)})" if gentle else "")
             )
         styles = {s: pairs_of(rows, family, ("style", s)) for s in STYLES}
         if all(styles.values()):

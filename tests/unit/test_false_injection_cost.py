@@ -147,7 +147,7 @@ def test_a_row_pairs_each_seed_with_its_run_without_and_counts_the_costs() -> No
         "braking imposed on others of 1 m/s^2 or more in 1 (without: 0)",
         "a smaller least gap to others than without in 2",
         "peak braking median 1.50 m/s^2 against 0.20 without",
-        "1 of 1 braking 1 m/s^2 or more above the run without, 1 of them where that run braked at most 0.3 m/s^2 (seeds [0])",
+        "1 of 1 braking 1 m/s^2 or more above the run without, 1 of them where that run braked at most 0.3 m/s^2 (seed 0 at 1 s)",
         "style wrong_vehicle peak braking median 0.75 m/s^2, early 0.30: the right press brakes less",
     ):
         assert figure in words, (figure, words)
