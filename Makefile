@@ -152,10 +152,13 @@ eval-obstacles: $(STAMP) ## collisions where the physics decides: the obstacle f
 	$(COOP) batch --scenarios o1_stopped_car,o2_broken_truck,o3_queue_tail --modes reactive,automated,cooperative --seeds $(EVAL_SEEDS) --jobs 2 --out $(EVAL_OUT)
 	$(READ) obstacles --dataset $(EVAL_OUT) --out docs/OBSTACLES.md
 
-eval-false-injections: $(STAMP) ## what a wrong (and a right) injection costs where leaving the lane is not free: s2 and s2b-s2d, scripted presses by time and participants by style, 21 seeds -> docs/FALSE_INJECTIONS.md
-	$(COOP) sweep sweeps/evaluations/false_injection_cost.toml --jobs 2 --out $(EVAL_OUT)
-	$(COOP) sweep sweeps/evaluations/false_injection_cost_styles.toml --jobs 2 --out $(EVAL_OUT)
-	$(READ) false_injections --dataset $(EVAL_OUT) --out docs/FALSE_INJECTIONS.md
+# its own dataset, as docs/FALSE_INJECTIONS.md says: its sweeps carry their own baseline and need no eval-families run
+FALSEINJ_OUT ?= results/eval-falseinj
+
+eval-false-injections: $(STAMP) ## what a wrong (and a right) injection costs where leaving the lane is not free: s2 and s2b-s2d, scripted presses by time and participants by style, 21 seeds, into results/eval-falseinj/ -> docs/FALSE_INJECTIONS.md
+	$(COOP) sweep sweeps/evaluations/false_injection_cost.toml --jobs 2 --out $(FALSEINJ_OUT)
+	$(COOP) sweep sweeps/evaluations/false_injection_cost_styles.toml --jobs 2 --out $(FALSEINJ_OUT)
+	$(READ) false_injections --dataset $(FALSEINJ_OUT) --out docs/FALSE_INJECTIONS.md
 
 docs: eval-claims eval-selection eval-modes eval-cooperative eval-prediction eval-conditioning eval-safety eval-actors eval-obstacles eval-planners eval-false-injections ## regenerate every measured doc in docs/
 

@@ -26,9 +26,9 @@ Medians as "median [Q1, Q3]" (numpy's linear quantiles, :mod:`coop_sim.evaluatio
 "(n = k)" where fewer runs than the row's have the value. Every figure of the reading below the
 table is rendered here from the same rows (:func:`reading`).
 
-    coop-sim sweep sweeps/evaluations/false_injection_cost.toml --jobs 2 --out results/eval
-    coop-sim sweep sweeps/evaluations/false_injection_cost_styles.toml --jobs 2 --out results/eval
-    python -m coop_sim.evaluation.docs false_injections --dataset results/eval --out docs/FALSE_INJECTIONS.md
+    coop-sim sweep sweeps/evaluations/false_injection_cost.toml --jobs 2 --out results/eval-falseinj
+    coop-sim sweep sweeps/evaluations/false_injection_cost_styles.toml --jobs 2 --out results/eval-falseinj
+    python -m coop_sim.evaluation.docs false_injections --dataset results/eval-falseinj --out docs/FALSE_INJECTIONS.md
 """
 
 from __future__ import annotations
