@@ -55,8 +55,9 @@ DRIVE_OUT ?= results/drive
 study: $(STAMP) $(HMI_DEPS) ## a study session (docs/STUDY.md): the HMI (GAZE=pointer|lsl) and the experimenter console on STUDY; the dataset in results/study/
 	$(PY) services/demo.py --gaze $(GAZE) --study $(STUDY) --out $(STUDY_OUT) --session study
 
-drive: $(STAMP) $(HMI_DEPS) ## one live drive with a person, no protocol: GAZE=pointer|lsl|replay, the GUI and the driver view; results in results/drive/
-	$(PY) services/demo.py --gaze $(GAZE) --out $(DRIVE_OUT) --session study
+DRIVER_LAYERS ?= off
+drive: $(STAMP) $(HMI_DEPS) ## one live drive with a person, no protocol: GAZE=pointer|lsl|replay, the GUI and the driver view (DRIVER_LAYERS=on: the GUI's layers there too); results in results/drive/
+	$(PY) services/demo.py --gaze $(GAZE) --out $(DRIVE_OUT) --session study --driver-layers $(DRIVER_LAYERS)
 
 demo: $(STAMP) $(HMI_DEPS) ## live demo: co-simulation (s2, wall clock), replay bridge and HMI; prints the URL, Ctrl-C stops all three
 	$(PY) services/demo.py

@@ -53,9 +53,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--display", default=None)
     ap.add_argument("--study", default=None, help="a study file: the experimenter console runs its drives (needs --out)")
     ap.add_argument("--console-port", type=port_number, default=8090)
+    ap.add_argument(
+        "--driver-layers", choices=("on", "off"), default="off",
+        help="on: the driver view shows the GUI's layers too (coop-sim serve --driver-layers); a study's [drives] driver_layers decides its own",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     if args.study and (args.gaze == "replay" or not args.out):
         print("demo: --study needs a person's gaze (--gaze pointer or lsl) and the study dataset (--out)", file=sys.stderr)
+        return 2
+    if args.study and args.driver_layers == "on":
+        print("demo: with --study the study file's [drives] driver_layers says whether the driver view shows the layers", file=sys.stderr)
         return 2
     gaze = REPO / "gaze" / f"{args.scenario}.gaze.jsonl"
     if args.gaze == "replay" and not gaze.exists():
@@ -64,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     zenoh = ["--session", args.session, "--zenoh-port", str(args.zenoh_port)]
     disp = ["--display", args.display] if args.display else []
     serve = [str(BIN / "coop-sim"), "serve", args.scenario, "--mode", "cooperative", "--wait", "600", *zenoh, *disp]
+    serve += ["--driver-layers", args.driver_layers]
     serve += ["--out", args.out] if args.out else ["--repeat"]
     commands = {
         "hmi": [

@@ -245,6 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="off: the HMI shows no plan, prediction arrows or selection (a study's layers factor; scenes say layers: off)",
     )  # fmt: skip
     sv.add_argument(
+        "--driver-layers", choices=("on", "off"), default="off",
+        help="on: the driver view shows the GUI's layers over its world too (default: the GUI screen only, as in the paper; "
+        "scenes say driver_layers: on)",
+    )  # fmt: skip
+    sv.add_argument(
         "--drive-info", type=drive_info, default=None, metavar="JSON",
         help="a JSON object of what identifies the drive (participant, drive, attempt, condition, ...): added to the LSL drive markers",
     )  # fmt: skip

@@ -161,6 +161,9 @@ def check_serve_args(args: argparse.Namespace) -> None:
     """The checks of ``coop-sim serve``'s numbers, before anything is imported or opened (the
     service's own constructors check them again)."""
     from coop_sim.apps.serve import MAX_WAIT_S, SPEEDS
+    from coop_sim.hmi.scene import check_layers
+
+    check_layers(args.layers, args.driver_layers, "--")
 
     lo, hi = SPEEDS
     for name, value, ok, fix in (
@@ -187,7 +190,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         args.scenario, args.mode, session=args.session, zenoh_port=args.zenoh_port, speed=args.speed, scene_hz=args.scene_hz,
         repeat=args.repeat, seed=args.seed, overrides=list(overrides), out=Path(args.out) if args.out else None, wait_s=args.wait,
         display=display_spec(args.display), zenoh_config=args.zenoh_config, clock_tolerance_s=args.clock_tolerance, lsl=args.lsl,
-        layers=args.layers, drive_info=args.drive_info,
+        layers=args.layers, driver_layers=args.driver_layers, drive_info=args.drive_info,
     )  # fmt: skip
 
 

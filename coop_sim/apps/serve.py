@@ -14,7 +14,7 @@ from typing import Any
 
 from coop_sim.contracts.columns import Mode
 from coop_sim.cosim.runs import run_mode
-from coop_sim.hmi.scene import LAYERS, ScenePublisher
+from coop_sim.hmi.scene import ScenePublisher, check_layers
 from coop_sim.human.clocks import DEFAULT_TOLERANCE_S, ClockMap
 from coop_sim.human.display import Display
 from coop_sim.human.session import SESSION_FILE, Session, write_session
@@ -118,18 +118,19 @@ def serve(
     clock_tolerance_s: float = DEFAULT_TOLERANCE_S,
     lsl: bool = False,
     layers: str = "on",
+    driver_layers: str = "off",
     drive_info: dict[str, Any] | None = None,
 ) -> int:
     """``layers``: whether the HMI shows the GUI's layers (a study's factor; ``off`` sends scenes
-    without them, flagged ``layers: "off"``). ``drive_info``: what identifies the drive in a study
+    without them, flagged ``layers: "off"``); ``driver_layers``: whether the driver view shows them
+    too (``on``: scenes say ``driver_layers: "on"``; off by default, as in the paper). ``drive_info``: what identifies the drive in a study
     (participant, drive, attempt, condition, factor levels, the study file's hash), added to the
     ``drive_start`` and ``drive_end`` markers on LSL."""
     from coop_sim.transport.zenoh_bus import ServiceBus as ZenohServiceBus
 
     if not 1.0 <= scene_hz <= 50.0:
         raise ValueError(f"--scene-hz must be within 1-50 (got {scene_hz:g})")
-    if layers not in LAYERS:
-        raise ValueError(f"--layers {layers!r}: give one of {', '.join(LAYERS)}")
+    check_layers(layers, driver_layers, "--")
     # everything that can refuse an argument comes before the session opens
     sc = loader.load(scenario_name, seed=seed, overrides=overrides or [])
     clocks = ClockMap(clock_tolerance_s)
@@ -143,10 +144,10 @@ def serve(
     try:  # from here on the session is closed whatever happens
         source = BusSource(bus, lockstep=False, clocks=clocks, record=out is not None) if mode == Mode.COOPERATIVE else None
         online = source.online if source is not None else (lambda: None)
-        publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz, layers=layers)
+        publisher = ScenePublisher(bus.publish_scene, online, 1.0 / scene_hz, layers=layers, driver_layers=driver_layers)
         print(
             f"co-simulation service: {sc.name} [{mode}] at {speed:g}x real time, Zenoh session {session!r} on {', '.join(bus.listen)}, "
-            f"scenes at {scene_hz:g} Hz, layers {layers}" + (", repeating" if repeat else ""),
+            f"scenes at {scene_hz:g} Hz, layers {layers} (driver view {driver_layers})" + (", repeating" if repeat else ""),
             flush=True,
         )
         return _runs(bus, sc, mode, source, clocks, publisher, pacer, display=display, repeat=repeat, out=out, wait_s=wait_s, extra=extra)

@@ -10,7 +10,7 @@ A message (JSON)::
 
     {"schema": "coop.scene/1", "seq": 12, "t_s": 1.2, "published_unix_ms": 1765664000123.4,
      "scenario": "s2_sports_car", "mode": "cooperative", "bridge_online": true, "layers": "on",
-     "prediction_threshold": 0.5,
+     "driver_layers": "off", "prediction_threshold": 0.5,
      "road": {"lane_width_m": 3.5, "ego_lane": 1, "lanes": [{"lane": 0, "centre_d_m": 0.0,
               "start_s_m": .., "end_s_m": ..}, ...], "ramp_sd_m": [[s, d], ...]},
      "ego": {"s_m", "d_m", "yaw_rad", "lane", "speed_mps", "accel_mps2", "length_m", "width_m",
@@ -25,7 +25,7 @@ A message (JSON)::
 ``predicted`` is set where a lane-change probability reaches the threshold; ``selected`` marks a
 vehicle whose lane change the driver injected (still active). ``layers`` is ``"off"`` in a study's
 drive without the GUI's layers (the page then draws no plan, prediction arrow or selection, and the
-message carries none); absent means ``"on"``.
+message carries none); absent means ``"on"``. ``driver_layers = "on"``: the driver view shows them too (absent: off).
 """
 
 from __future__ import annotations
@@ -44,6 +44,16 @@ from coop_sim.world.types import ControlRecord, WorldSnapshot
 LAYERS = ("on", "off")
 VIEW_BEHIND_M = 80.0
 VIEW_AHEAD_M = 300.0
+
+
+def check_layers(layers: str, driver_layers: str, dash: str = "") -> None:
+    """Refuse levels not in :data:`LAYERS`, and the driver view's layers in a drive without any (``dash="--"``: named as options)."""
+    names = (f"{dash}layers", "--driver-layers" if dash else "driver_layers")
+    for name, v in zip(names, (layers, driver_layers), strict=True):
+        if v not in LAYERS:
+            raise ValueError(f"{name} {v!r}: give one of {', '.join(LAYERS)}")
+    if (layers, driver_layers) == ("off", "on"):
+        raise ValueError(f"{names[0]} off with {names[1]} on: a drive without the GUI's layers has none to show in the driver view")
 
 
 def _num(x: Any, default: float = 0.0) -> float:
@@ -129,15 +139,15 @@ def scene_message(
     threshold: float,
     published_unix_ms: float | None = None,
     layers: str = "on",
+    driver_layers: str = "off",
 ) -> dict[str, Any]:
     """A scene from the ego's row (``ego.parquet`` columns plus ``length_m``/``width_m``) and the
     vehicles' rows (``vehicles.parquet`` columns); only perceived vehicles in view are kept.
 
     ``layers = "off"`` (a study's drive without the GUI's layers): the message says so in its
     ``layers`` field, and carries no layer to draw either (no plan, no predicted lane change, no
-    selected vehicle), so a page that ignored the flag would still show none."""
-    if layers not in LAYERS:
-        raise ValueError(f"layers {layers!r}: give one of {', '.join(LAYERS)}")
+    selected vehicle), so a page that ignored the flag would still show none. ``driver_layers``: see the module."""
+    check_layers(layers, driver_layers)
     ego_s, ego_d = _num(ego["s_m"]), _num(ego["d_m"])
     lo, hi = ego_s - VIEW_BEHIND_M, ego_s + VIEW_AHEAD_M
     perceived = (vehicle_entry(v, threshold) for v in vehicles if v.get("track_confirmed"))
@@ -153,6 +163,7 @@ def scene_message(
         "mode": mode,
         "bridge_online": bridge_online,
         "layers": layers,
+        "driver_layers": driver_layers,
         "prediction_threshold": threshold,
         "road": road(corridor, ego_s, ego_d),
         "ego": {
@@ -237,8 +248,8 @@ def _check_scene(m: Any) -> None:
     _text(m, "scenario", "scene", optional=True)
     _text(m, "mode", "scene", optional=True)
     _flag(m, "bridge_online", "scene", optional=True)
-    if m.get("layers") not in (None, *LAYERS):
-        raise _Bad("scene.layers not on, off or absent")
+    if bad := [k for k in ("layers", "driver_layers") if m.get(k) not in (None, *LAYERS)]:
+        raise _Bad(f"scene.{bad[0]} not on, off or absent")
     ego = m.get("ego")
     if not isinstance(ego, dict):
         raise _Bad("ego missing")
@@ -330,11 +341,11 @@ class ScenePublisher:
     """
 
     def __init__(
-        self, publish: Callable[[bytes], None], bridge_online: Callable[[], bool | None], period_s: float = 0.1, layers: str = "on"
-    ) -> None:
-        if layers not in LAYERS:
-            raise ValueError(f"--layers {layers!r}: give one of {', '.join(LAYERS)}")
-        self.layers = layers
+        self, publish: Callable[[bytes], None], bridge_online: Callable[[], bool | None], period_s: float = 0.1,
+        layers: str = "on", driver_layers: str = "off",
+    ) -> None:  # fmt: skip
+        check_layers(layers, driver_layers, "--")
+        self.layers, self.driver_layers = layers, driver_layers
         self.publish = publish
         self.bridge_online = bridge_online
         self.period_s = period_s
@@ -383,6 +394,7 @@ class ScenePublisher:
         self.seq += 1
         msg = scene_message(
             seq=self.seq, t_s=snapshot.t_s, scenario=self._scenario, mode=self._mode, corridor=self._corridor,
-            ego=ego_row, vehicles=rows, bridge_online=self.bridge_online(), threshold=self._threshold, layers=self.layers,
+            ego=ego_row, vehicles=rows, bridge_online=self.bridge_online(), threshold=self._threshold,
+            layers=self.layers, driver_layers=self.driver_layers,
         )  # fmt: skip
         self.publish(json.dumps(msg).encode())

@@ -31,6 +31,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(
         f"conditions: {', '.join(c.label for c in study.conditions)}; order {study.order}" + (f" ({groups} order groups)" if groups else "")
     )
+    where = "on the GUI screen and in the driver view" if study.driver_layers == "on" else "on the GUI screen only"
+    print(f"the GUI's layers, where a drive's layers are on: {where} ([drives] driver_layers = {study.driver_layers!r})")
     plan = study.session
     stages = [
         f"consent ({plan.consent_file})" if plan.consent else "no consent stage",

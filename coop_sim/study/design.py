@@ -70,6 +70,8 @@ class Drive:
     pause_after_s: float
     overrides: tuple[str, ...] = ()
     """The study's scenario overrides: its ``[planner]`` (every drive's) and ``[drives] set`` (not the practice drive's)."""
+    driver_layers: str = "off"
+    """The study's ``[drives] driver_layers``: whether the driver view shows the GUI's layers too."""
 
 
 def _scenario_order(study: Study, participant: int, block: int) -> list[str]:
@@ -88,7 +90,7 @@ def schedule(study: Study, participant: int) -> list[Drive]:
             Drive(
                 number=0, block=0, condition=Condition(mode=p.mode, label="practice"), scenario=p.scenario, seed=p.seed,
                 repetition=1, practice=True, questionnaires=p.questionnaires, pause_after_s=study.pause_after_drive_s,
-                overrides=study.planner,
+                overrides=study.planner, driver_layers=study.driver_layers,
             )
         )  # fmt: skip
     seeds = (participant,) if study.variants == "per_participant" else study.variants
@@ -107,7 +109,7 @@ def schedule(study: Study, participant: int) -> list[Drive]:
                     number=number, block=block, condition=study.conditions[index], scenario=scenario, seed=seed, repetition=rep,
                     practice=False, questionnaires=study.after_drive + (study.after_block if last else ()),
                     pause_after_s=study.pause_after_block_s if last else study.pause_after_drive_s,
-                    overrides=(*study.planner, *study.overrides),
+                    overrides=(*study.planner, *study.overrides), driver_layers=study.driver_layers,
                 )
             )  # fmt: skip
     return drives

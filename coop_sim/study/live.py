@@ -50,7 +50,8 @@ def attempt_dir(root: Path, code: str, drive: int, attempt: int) -> Path:
 
 def command(config: RunnerConfig, drive: Drive, out: Path, info: Mapping[str, Any] | None = None) -> list[str]:
     """The drive's command line. Live, the drive's condition reaches the service: ``--layers`` (the
-    GUI's layers factor) and ``--drive-info`` (``info``: what identifies the drive, on its LSL
+    GUI's layers factor), ``--driver-layers`` (the study's ``[drives] driver_layers``, in a drive
+    whose layers are on) and ``--drive-info`` (``info``: what identifies the drive, on its LSL
     markers). Headless (``coop-sim run``) nobody watches a GUI, so the layers have no effect there:
     a headless console is a pilot of the protocol, not of the layers factor."""
     cli = [sys.executable, "-m", "coop_sim.apps.cli"]
@@ -60,7 +61,9 @@ def command(config: RunnerConfig, drive: Drive, out: Path, info: Mapping[str, An
         return [*cli, "run", *what]
     display = ["--display", config.display] if config.display else []
     lsl = ["--lsl"] if config.lsl else []
-    study = ["--layers", drive.condition.layers, "--drive-info", json.dumps(dict(info or {}), sort_keys=True)]
+    layers = drive.condition.layers
+    study = ["--layers", layers, "--driver-layers", drive.driver_layers if layers == "on" else "off"]
+    study += ["--drive-info", json.dumps(dict(info or {}), sort_keys=True)]
     return [
         *cli, "serve", *what, "--session", config.session, "--zenoh-port", str(config.zenoh_port), "--wait", "600", *display, *lsl, *study,
     ]  # fmt: skip

@@ -128,7 +128,7 @@ def _planner(t: Table, scenarios: tuple[str, ...]) -> tuple[str, ...]:
     return overrides
 
 
-def _drives(t: Table) -> tuple[tuple[str, ...], tuple[int, ...] | str, str, int, tuple[str, ...]]:
+def _drives(t: Table) -> tuple[tuple[str, ...], tuple[int, ...] | str, str, int, tuple[str, ...], str]:
     d = t.table("drives")
     assert d is not None
     raw = d.raw("scenarios")
@@ -149,8 +149,14 @@ def _drives(t: Table) -> tuple[tuple[str, ...], tuple[int, ...] | str, str, int,
     order = d.string("order", "fixed", choices=SCENARIO_ORDERS)
     reps = d.integer("repetitions", 1, lo=1, hi=20)
     overrides = _overrides(d, scenarios)
+    driver_layers = d.raw("driver_layers", "off")
+    if driver_layers not in LAYER_LEVELS:
+        raise d.fail(
+            "driver_layers", f'expected "on" or "off", got {driver_layers!r}',
+            'write driver_layers = "on" (the driver view shows the GUI\'s layers too) or "off" (on the GUI screen only, the default)',
+        )  # fmt: skip
     d.done()
-    return scenarios, variants, order, reps, overrides
+    return scenarios, variants, order, reps, overrides, driver_layers
 
 
 def _practice(t: Table, known_q: set[str]) -> Practice | None:
@@ -319,19 +325,25 @@ def load(name: str | Path, questionnaire_dir: Path | None = None, consent_dir: P
     practice = _practice(t, known_q)
     plan = _session(t, known_q, path.parent, consent_dir)
     used = sorted({*after_drive, *after_block, *(practice.questionnaires if practice else ()), *plan.before, *plan.after})
-    scenarios, variants, scenario_order, reps, overrides = _drives(t)
+    scenarios, variants, scenario_order, reps, overrides, driver_layers = _drives(t)
     cohort = t.table("cohort", {})
     assert cohort is not None
     styles = _levels(cohort, "styles", STYLES, list(DEFAULT_STYLES))
     cohort.done()
     qs = tuple(questionnaires.load(qdir / f"{n}.toml") for n in used)
     _check_stop_rules(t, plan, qs, set(used))
+    conditions = _conditions(t)
+    if driver_layers == "on" and all(c.layers == "off" for c in conditions):
+        raise ScenarioError(
+            f'{origin}: drives.driver_layers: "on", but no drive shows the GUI\'s layers ([factors] layers = ["off"]); '
+            'remove driver_layers, or add "on" to [factors] layers'
+        )
     study = Study(
         name=t.string("name"),
         title=t.string("title", ""),
         file=origin,
         file_sha256=hashlib.sha256(text).hexdigest(),
-        conditions=_conditions(t),
+        conditions=conditions,
         scenarios=scenarios,
         variants=variants,
         scenario_order=scenario_order,
@@ -350,6 +362,7 @@ def load(name: str | Path, questionnaire_dir: Path | None = None, consent_dir: P
         styles=styles,
         responses=_response_model(t, {q.construct for q in qs}),
         session=plan,
+        driver_layers=driver_layers,
     )
     study = replace(study, hypotheses=_hypotheses(t, study))
     t.done()

@@ -172,6 +172,9 @@ class Study:
     responses: ResponseModel
     session: SessionPlan = SessionPlan()
     hypotheses: tuple[Hypothesis, ...] = ()
+    driver_layers: str = "off"
+    """``[drives] driver_layers``: ``on``, the driver view shows the GUI's layers over its world too,
+    in every drive whose layers are on (the practice drive's too); ``off``, the GUI screen only."""
 
     def questionnaire(self, name: str) -> Questionnaire:
         for q in self.questionnaires:

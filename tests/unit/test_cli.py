@@ -99,6 +99,7 @@ BAD_LINES = [
     (["serve", "--wait", "1e300"], "serve --wait 1e+300: seconds from 0 (start at once) to 3600"),
     (["serve", "--seed", "1000000000000000000000000000000"], "to 2147483647 (SUMO's seed is a 32-bit integer)"),
     (["serve", "--seed", "2147483648"], "'2147483648': give 0 (the nominal scenario) to 2147483647"),
+    (["serve", "--layers", "off", "--driver-layers", "on"], "--layers off with --driver-layers on: a drive without the GUI's layers has none"),
     (["run", "s1_truck_overtake", "--out", "x", "--seed", "-1"], "--seed: '-1': give 0 (the nominal scenario)"),
     (["export-sumocfg", "s1_truck_overtake", "--out", "x", "--seed", "1e3"], "--seed: '1e3'"),
     (["batch", "--out", "x", "--seeds", "2147483649"], "--seeds: '2147483649': give 1 to 2147483648"),
