@@ -1,5 +1,6 @@
 """The driver's world view in Chromium: vehicle types told apart by their silhouettes at 150 m, the
-cockpit's instruments (speed, indicator, the button's feedback), and no GUI layer in the world.
+cockpit's instruments (speed, indicator, the button's feedback), and the GUI's layers only when
+the drive asks for them in the driver view.
 
 Pixels of the page's screenshots; the scenes are the driver tests' (``test_driver.scene``).
 """
@@ -115,23 +116,82 @@ def test_the_cockpit_shows_speed_indicator_and_the_buttons_feedback(browser, hmi
     assert not errors, errors
 
 
-def test_the_world_view_draws_no_gui_layer(browser, hmi, tmp_path) -> None:
-    """Prediction arrows, the selection, the plan and the ego's lane tint change nothing in the
-    driver's world (the paper shows them on the GUI screen, so a drive with layers off shows none
-    here), while today's view (?world=plain) draws them: the check can see a layer."""
+def arrow_red(p: tuple[int, ...]) -> bool:
+    """A pixel of the GUI's red (its prediction arrows, 0xff1010; the selection, 0xe01010, lit)."""
+    return p[0] > 110 and p[1] < 50 and p[2] < 50
+
+
+def plan_colour(p: tuple[int, ...]) -> bool:
+    """A pixel of the plan's arrow (0x00e0a0, three quarters over the asphalt)."""
+    return p[0] < 80 and p[1] > 140 and p[2] > 100
+
+
+def box_of(page, points: list[list[float]], pad: int = 2) -> tuple[int, int, int, int] | None:
+    """The page's box around road points [s, d, h] (None: one is not drawn on a panel)."""
+    px = [page.evaluate("p => window.driver.scenePixel(p)", p) for p in points]
+    if any(q is None for q in px):
+        return None
+    xs, ys = [q["x"] for q in px], [q["y"] for q in px]
+    return round(min(xs)) - pad, round(min(ys)) - pad, round(max(xs)) + pad + 1, round(max(ys)) + pad + 1
+
+
+def count(img, box, test) -> int:
+    x0, y0, x1, y1 = box
+    return sum(test(img.getpixel((x, y))) for y in range(max(0, y0), min(img.height, y1)) for x in range(max(0, x0), min(img.width, x1)))
+
+
+def test_the_gui_layers_are_in_the_driver_view_only_when_the_drive_asks(browser, hmi, tmp_path) -> None:
+    """A predicted cut-in (its red arrow), a selected van (its red), the plan's arrow and the ego
+    lane's tint: with the driver-view layers off (the scene without ``driver_layers``, the default,
+    or ``"off"``) the driver view's pixels are those of the same scene without any layer, and no
+    arrow-red or plan-coloured pixel is where the arrow, the van and the plan are; with them on
+    (``driver_layers: "on"``) all four appear there, so the check can see a layer. Today's view
+    (``?world=plain``) follows the same setting."""
     ctx, page, errors = open_driver(browser, with_token(hmi + "driver"), {"width": 1536, "height": 288})
     cars = [{"id": "a", "vtype": "car", "s_m": 130.0, "d_m": 0.0}, {"id": "b", "vtype": "van", "s_m": 125.0, "d_m": 7.0},
-            {"id": "c", "vtype": "sports_car", "s_m": 150.0, "d_m": 3.5}]  # fmt: skip
+            {"id": "c", "vtype": "sports_car", "s_m": 160.0, "d_m": 3.5}]  # fmt: skip
     bare = scene(cars)
     layered = scene(
         [{**cars[0], "predicted": "left", "p_change_left": 0.9}, {**cars[1], "selected": True}, {**cars[2], "predicted": "right"}]
     )
     layered["plan"] = {"behaviour": "left", "sd_m": [[100.0 + 10 * k, 3.5 + 0.2 * k] for k in range(12)]}
-    for world, layers_seen in (("world", False), ("plain", True)):
+    page.evaluate("m => window.driver.show(m)", bare)
+    # the cut-in's arrow: beside car a on its left (d 1.15-3.55 m, 0.25-1.75 m up); the van's rear; the plan 15-25 m ahead
+    places = {
+        "arrow": [[130.0, d, h] for d in (1.3, 3.4) for h in (0.4, 1.6)],
+        "van": [[125.0 - 2.75, d, h] for d in (6.4, 7.6) for h in (0.7, 1.6)],
+        "plan": [[s, 3.5 + 0.02 * (s - 100.0) + e, 0.04] for s in (115.0, 125.0) for e in (-0.3, 0.3)],
+    }
+    boxes = {k: box_of(page, v) for k, v in places.items()}
+    assert all(boxes.values()), boxes
+    tint = page.evaluate("p => window.driver.scenePixel(p)", [112.0, 2.4, 0.0])
+    tint = (round(tint["x"]), round(tint["y"]))
+    for world in ("world", "plain"):
         page.evaluate("w => window.driver.world(w)", world)
-        a, b = screenshot(page, bare), screenshot(page, layered)
-        changed = sum(differs(a.getpixel((x, y)), b.getpixel((x, y)), 30) for x in range(0, a.width, 2) for y in range(0, a.height, 2))
-        b.save(tmp_path / f"{world}.png")
-        assert (changed > 50) is layers_seen, f"{world}: {changed} pixels changed by the layers"
+        plain = screenshot(page, bare)
+        for setting in (None, "off", "on"):
+            msg = layered if setting is None else {**layered, "driver_layers": setting}
+            img = screenshot(page, msg)
+            img.save(tmp_path / f"{world}-{setting}.png")
+            assert page.evaluate("window.driver.state.layers") == ("on" if setting == "on" else "off")
+            changed = sum(
+                differs(plain.getpixel((x, y)), img.getpixel((x, y)), 30) for x in range(0, img.width) for y in range(0, img.height)
+            )
+            red = count(img, boxes["arrow"], arrow_red)
+            van = count(img, boxes["van"], arrow_red)
+            green = count(img, boxes["plan"], plan_colour)
+            tinted = differs(plain.getpixel(tint), img.getpixel(tint), 8)
+            got = f"{world}, driver_layers {setting}: {changed} pixels changed, arrow {red}, van {van}, plan {green}, tint {tinted}"
+            if setting != "on":
+                assert changed == 0 and red == 0 and van == 0 and green == 0 and not tinted, got
+            else:
+                assert changed > 300 and red > 20 and van > 10 and tinted, got
+                assert green > 10 or world == "plain", got  # the plain view never drew a plan
+    # a drive without the layers has none to show anywhere: driver_layers on changes nothing
+    page.evaluate("w => window.driver.world(w)", "world")
+    off = {**layered, "layers": "off", "driver_layers": "on", "plan": None}
+    off["vehicles"] = [{**v, "predicted": None, "selected": False} for v in off["vehicles"]]
+    screenshot(page, off)
+    assert page.evaluate("window.driver.state.layers") == "off"
     ctx.close()
     assert not errors, errors

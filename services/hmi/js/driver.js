@@ -2,9 +2,10 @@
 // uses (driver_view.js): the motorway (driver_road.js), the perceived vehicles by type
 // (driver_fleet.js, driver_models.js) and the ego's cockpit with its head-up instruments
 // (driver_cockpit.js), from the scene messages. The GUI's layers (lane tint, plan, prediction
-// arrows, the selection's red) are never drawn here: the paper shows them on the GUI screen.
+// arrows, the selection's red) are drawn over it only when the drive asks for them (a scene's
+// driver_layers: "on", driver_layers.js); by default they are the GUI screen's, as in the paper.
 // ?world=plain draws today's boxes instead (road.js, vehicles.js: the benchmark's yardstick, and a
-// fallback for a slow PC); window.driver.world(name) switches. Open /driver for all panels side by side,
+// fallback for a slow PC; the layers as the drive asks, too); window.driver.world(name) switches. Open /driver for all panels side by side,
 // /driver?panel=N for panel N alone (one browser window per physical panel, fullscreen). The GUI
 // (/, main.js) stays the second screen.
 //
@@ -19,6 +20,7 @@ import { SCHEMAS, FEEDBACK_REASONS } from "./contracts.js";
 import { createCockpit } from "./driver_cockpit.js";
 import { createFleet } from "./driver_fleet.js";
 import { createDriverInput } from "./driver_input.js";
+import { createDriverLayers, layersShown } from "./driver_layers.js";
 import { createDriverReplay } from "./driver_replay.js";
 import { createDriverRoad } from "./driver_road.js";
 import { createDriverView } from "./driver_view.js";
@@ -32,7 +34,7 @@ import * as THREE from "three";
 function createDriverState() {
   return {
     ready: false, display: null, config: null, t_s: null, scenesReceived: 0, scenesDrawn: 0, framesRendered: 0, fps: 0,
-    world: null, cockpit: null, ego: null, shown: [], wsConnected: false, presses: [], pointerSamples: 0, lastPointer: null, feedback: [], vehicles: {}, error: null,
+    world: null, cockpit: null, ego: null, shown: [], layers: "off", overlay: null, wsConnected: false, presses: [], pointerSamples: 0, lastPointer: null, feedback: [], vehicles: {}, error: null,
   };
 }
 
@@ -74,10 +76,15 @@ async function main() {
     world() {
       const group = new THREE.Group();
       const road = createDriverRoad(group), fleet = createFleet(group, shared);
-      const cockpit = createCockpit(group, state.display);
+      const cockpit = createCockpit(group, state.display), layers = createDriverLayers(group, fleet.heightOf);
       return {
         group, fog: new THREE.Fog(HAZE, 90, 850), sky: SKY, ground: GRASS, groundLast: true,
-        draw(msg) { road.draw(msg); fleet.draw(msg, state); },
+        draw(msg, on) {
+          road.draw(msg, on);
+          fleet.draw(msg, state, on);
+          layers.draw(msg, on);
+          state.overlay = { ...layers.shown };
+        },
         tick(t) {
           fleet.tick(t);
           const feedback = state.config.mode === "replay" ? state.lastFeedback : state.feedback.at(-1);
@@ -88,14 +95,20 @@ async function main() {
         info: fleet.info,
       };
     },
-    // today's view: the GUI's boxes (and its layers)
+    // today's view: the GUI's boxes (and its lane tint, prediction arrows and selection, when shown)
     plain() {
       const group = new THREE.Group();
       const road = createRoad(group, shared), vehicles = createVehicles(group, shared, { ego: false });
-      const gui = { indicatorLit: { left: false, right: false }, vehicles: {} };
+      const gui = { indicatorLit: { left: false, right: false }, vehicles: {}, layers: "off" };
       return {
         group, fog: new THREE.Fog(COLORS.grass, 250, 500), sky: SKY_COLOR, ground: COLORS.grass,
-        draw(msg) { road.draw(msg); vehicles.draw(msg, gui); state.vehicles = gui.vehicles; },
+        draw(msg, on) {
+          gui.layers = on ? "on" : "off";
+          road.draw(msg, on);
+          vehicles.draw(msg, gui);
+          state.vehicles = gui.vehicles;
+          state.overlay = null;
+        },
         tick() { state.cockpit = null; }, spot: () => null, info: () => null,
       };
     },
@@ -125,7 +138,8 @@ async function main() {
     state.mode = msg.mode;
     state.shown = msg.vehicles.map((v) => ({ id: v.id, vtype: v.vtype, s_m: v.s_m, d_m: v.d_m, length_m: v.length_m, selected: v.selected }));
     for (const v of msg.vehicles) knownTypes.set(v.id, v.vtype);
-    world.draw(msg);
+    state.layers = layersShown(msg) ? "on" : "off"; // the drive's say: the GUI's layers here too, or not (the default)
+    world.draw(msg, state.layers === "on");
     view.place(msg.ego);
     refresh();
     state.scenesDrawn += 1;

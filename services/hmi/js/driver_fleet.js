@@ -1,14 +1,16 @@
 // The vehicles of the driver's world view: each perceived vehicle as its type's model
 // (driver_models.js) in a paint drawn from its id, wheels turned by the distance it drove, lamps
 // as emissive surfaces (brake lights and indicators as SUMO signals them, headlights and daytime
-// lights on), a soft shadow under it. The GUI's layers (prediction arrows, the selection's red, the
-// ego's lane) are not drawn: the paper shows them on the GUI screen, not in the driver's world.
+// lights on), a soft shadow under it. A selected vehicle is painted the GUI's selection red only
+// when the driver view shows the GUI's layers (driver_layers.js); the paper shows them on the GUI
+// screen, not in the driver's world.
 //
 // Instanced: one draw call per model (body, trailer, wheels and lamps in one geometry, see
 // driver_models.vehicleGeometry) and one for all shadows, whatever the number of vehicles.
 import * as THREE from "three";
 import { buildModels, hash, modelOf, PAINTS, vehicleGeometry, vehicleMaterial, TYPE_SHAPES } from "./driver_models.js";
 import { instanced } from "./three_setup.js";
+import { COLORS as GUI_COLORS } from "./state.js";
 
 const MAX_VEHICLES = 256;
 export const BLINK_HZ = 1.5; // indicators flash 90 times a minute (UN ECE R48: 90 +- 30 per minute), lit half of each period
@@ -60,8 +62,9 @@ export function createFleet(scene3, shared) {
   const v3 = new THREE.Vector3(), s3 = new THREE.Vector3(), noRot = new THREE.Quaternion(), color = new THREE.Color();
   let lastT = null;
 
-  // Redraw from a scene message (positions, signals, which vehicles).
-  function draw(msg, state) {
+  // Redraw from a scene message (positions, signals, which vehicles); `layers`: the selected
+  // vehicles in the GUI's selection red (the driver view showing the GUI's layers).
+  function draw(msg, state, layers = false) {
     const egoS = msg.ego.s_m;
     const list = msg.vehicles.slice(0, MAX_VEHICLES);
     const counts = Object.fromEntries(Object.keys(models).map((k) => [k, 0]));
@@ -77,7 +80,7 @@ export function createFleet(scene3, shared) {
       scaled.makeScale(e.width_m / shape.width_m, 1, e.length_m / shape.length_m).premultiply(m4);
       const i = counts[name]++, mesh = meshes[name], attrs = mesh.geometry.attributes;
       mesh.setMatrixAt(i, scaled);
-      const paintHex = palette[h % palette.length];
+      const paintHex = layers && e.selected ? GUI_COLORS.selected : palette[h % palette.length];
       mesh.setColorAt(i, color.setHex(paintHex));
       color.setHex(PAINTS.trailer[(h >>> 8) % PAINTS.trailer.length]);
       attrs.trailerPaint.setXYZ(i, color.r, color.g, color.b);

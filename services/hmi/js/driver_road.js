@@ -6,11 +6,13 @@
 // trees and noise barriers from a seeded draw along the road: what gives speed and distance.
 //
 // Objects sit at fixed road positions s and are placed relative to the ego each scene (x = -d,
-// z = -(s - s_ego)); all are instanced, one draw call per kind. The GUI's lane tint is not drawn.
+// z = -(s - s_ego)); all are instanced, one draw call per kind. The GUI's tint of the ego's lane
+// only when the driver view shows the GUI's layers (driver_layers.js).
 import * as THREE from "three";
 import { boundarySegments } from "./road.js";
 import { box, finish, hash, parts, shadedBox, treeGeometry } from "./driver_models.js";
 import { instanced } from "./three_setup.js";
+import { COLORS as GUI_COLORS } from "./state.js";
 
 export const MARKS = Object.freeze({
   dash_m: 6, gap_m: 12, lane_w_m: 0.15, edge_w_m: 0.3, block_dash_m: 6, block_gap_m: 6, block_w_m: 0.3,
@@ -181,7 +183,8 @@ export function createDriverRoad(scene3) {
     put(signPosts, [-d, 0.85, -(km * 1000 - egoS) + 0.03], [0.08, 1.7, 0.08]);
   }
 
-  function draw(msg) {
+  // tint: the ego's lane in the GUI's tint (the driver view showing the GUI's layers)
+  function draw(msg, tint = false) {
     const r = msg.road, egoS = msg.ego.s_m, w = r.lane_width_m;
     counters.clear();
     for (const s of signs.values()) s.visible = false;
@@ -195,7 +198,7 @@ export function createDriverRoad(scene3) {
     const acc = byLane.get(-1);
     const rightEdge = -w / 2, leftEdge = (top + 0.5) * w;
     // asphalt: the lanes, the shoulder, the median strip; the entrance lane up to its taper
-    for (const l of main) patch(patches, l.start_s_m, l.end_s_m, l.centre_d_m, w, egoS, COLORS.asphalt);
+    for (const l of main) patch(patches, l.start_s_m, l.end_s_m, l.centre_d_m, w, egoS, tint && l.lane === r.ego_lane ? GUI_COLORS.egoLane : COLORS.asphalt);
     patch(patches, from, to, leftEdge + MEDIAN_STRIP_M / 2, MEDIAN_STRIP_M, egoS, COLORS.shoulder);
     const accEnd = acc ? acc.end_s_m - TAPER_M : null;
     if (acc) {

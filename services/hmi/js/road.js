@@ -66,13 +66,14 @@ export function createRoad(scene3, shared) {
     if (ramp.mesh) ramp.mesh.position.z = egoS;
   }
 
-  function draw(msg) {
+  // tint = false: the ego's lane not tinted (the driver view without the GUI's layers)
+  function draw(msg, tint = true) {
     const r = msg.road, egoS = msg.ego.s_m, w = r.lane_width_m;
     const byLane = new Map(r.lanes.map((l) => [l.lane, l]));
     const lanes = r.lanes.slice(0, MAX_LANES);
     lanes.forEach((l, i) => {
       patchAt(lanePatches, i, l.start_s_m, l.end_s_m, l.centre_d_m, w, egoS);
-      lanePatches.setColorAt(i, patchColor.setHex(l.lane === r.ego_lane ? COLORS.egoLane : COLORS.asphalt));
+      lanePatches.setColorAt(i, patchColor.setHex(tint && l.lane === r.ego_lane ? COLORS.egoLane : COLORS.asphalt));
     });
     lanePatches.count = lanes.length;
     let n = 0;

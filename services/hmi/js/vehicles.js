@@ -9,9 +9,9 @@ import { basic, instanced, lambert } from "./three_setup.js";
 const MAX_VEHICLES = 256;
 // the prediction arrow: upright beside the vehicle, facing the camera behind, pointing to +x
 // (outwards on the right side; mirrored for the left)
-const ARROW = Object.freeze({ length_m: 2.4, half_height_m: 0.75 });
+export const ARROW = Object.freeze({ length_m: 2.4, half_height_m: 0.75 });
 
-function arrowGeometry() {
+export function arrowGeometry() {
   const s = new THREE.Shape(), L = ARROW.length_m, H = ARROW.half_height_m;
   s.moveTo(0, -0.3); s.lineTo(L * 0.55, -0.3); s.lineTo(L * 0.55, -H); s.lineTo(L, 0); s.lineTo(L * 0.55, H); s.lineTo(L * 0.55, 0.3); s.lineTo(0, 0.3);
   s.closePath();
