@@ -195,3 +195,26 @@ def test_the_gui_layers_are_in_the_driver_view_only_when_the_drive_asks(browser,
     assert page.evaluate("window.driver.state.layers") == "off"
     ctx.close()
     assert not errors, errors
+
+
+def test_each_panel_draws_only_what_it_sees_and_the_pixels_stay_the_same(browser, hmi) -> None:
+    """Per-panel culling (``driver_cull.js``): every type ahead, beside and behind the ego, some at
+    the panels' edges, the ego turned a little; the three panels' pixels are those of drawing every
+    instance in every panel (``?cull=0``), with far fewer triangles drawn."""
+    places = [("car", 135.0, 0.0), ("sports_car", 111.0, 6.2), ("van", 160.0, 3.8), ("truck", 190.0, 7.0), ("bus", 150.0, 0.0),
+              ("car", 104.0, -1.5), ("car", 101.0, 7.0), ("van", 99.0, 0.2), ("truck", 80.0, 0.0), ("car", 60.0, 7.0),
+              ("sports_car", 300.0, 3.5), ("bus", 118.0, 7.4)]  # fmt: skip
+    cars = [{"id": f"{t}{i}", "vtype": t, "s_m": s, "d_m": d, "length_m": TYPES[t][0], "width_m": TYPES[t][1], "brake_light": i % 2 == 0}
+            for i, (t, s, d) in enumerate(places)]  # fmt: skip
+    msg = scene(cars, ego_yaw_rad=0.04)
+    shots, work = {}, {}
+    for query in ("", "?cull=0"):
+        ctx, page, errors = open_driver(browser, with_token(hmi + "driver" + query), {"width": 1536, "height": 288})
+        shots[query] = screenshot(page, msg)
+        work[query] = page.evaluate("window.driver.frameWork()")
+        ctx.close()
+        assert not errors, errors
+    a, b = shots[""], shots["?cull=0"]
+    changed = sum(differs(a.getpixel((x, y)), b.getpixel((x, y)), 0) for x in range(a.width) for y in range(a.height))
+    assert changed == 0, f"{changed} pixels differ with the culling"
+    assert work[""]["triangles"] < 0.6 * work["?cull=0"]["triangles"], work

@@ -18,6 +18,7 @@
 // Page state for tests and tools: window.driver. Nothing is drawn or sent at import: main() does it.
 import { SCHEMAS, FEEDBACK_REASONS } from "./contracts.js";
 import { createCockpit } from "./driver_cockpit.js";
+import { createPanelCulling } from "./driver_cull.js";
 import { createFleet } from "./driver_fleet.js";
 import { createDriverInput } from "./driver_input.js";
 import { createDriverLayers, layersShown } from "./driver_layers.js";
@@ -78,7 +79,7 @@ async function main() {
       const road = createDriverRoad(group), fleet = createFleet(group, shared);
       const cockpit = createCockpit(group, state.display), layers = createDriverLayers(group, fleet.heightOf);
       return {
-        group, fog: new THREE.Fog(HAZE, 90, 850), sky: SKY, ground: GRASS, groundLast: true,
+        group, fog: new THREE.Fog(HAZE, 90, 850), sky: SKY, ground: GRASS, groundLast: true, panels: createPanelCulling(group),
         draw(msg, on) {
           road.draw(msg, on);
           fleet.draw(msg, state, on);
@@ -120,6 +121,7 @@ async function main() {
     for (const [k, w] of Object.entries(worlds)) w.group.visible = k === name;
     world = worlds[name];
     view.scene.fog = world.fog;
+    view.hooks.panels = params.get("cull") === "0" ? null : world.panels ?? null; // ?cull=0: every instance in every panel (the tests' reference)
     view.scene.background.setHex(world.sky);
     view.ground.material.color.setHex(world.ground);
     // the grass drawn after everything opaque: only the pixels nothing else covers are shaded

@@ -76,6 +76,8 @@ export function createDriverView(renderer, container, display, only) {
   }
 
   const work = { calls: 0, triangles: 0 };
+  // panels.cull(camera) before each panel, panels.restore() after the last (driver_cull.js), if set
+  const hooks = { panels: null };
   function render() {
     const H = window.innerHeight;
     work.calls = work.triangles = 0;
@@ -88,10 +90,12 @@ export function createDriverView(renderer, container, display, only) {
       const i = display.panels.indexOf(v.panel);
       renderer.setViewport(v.x, H - v.y - v.height, v.width, v.height);
       renderer.setScissor(v.x, H - v.y - v.height, v.width, v.height);
+      hooks.panels?.cull(cameras[i]);
       renderer.render(scene, cameras[i]);
       work.calls += renderer.info.render.calls;
       work.triangles += renderer.info.render.triangles;
     }
+    hooks.panels?.restore();
     renderer.setScissorTest(false);
   }
 
@@ -120,5 +124,5 @@ export function createDriverView(renderer, container, display, only) {
     return null;
   }
 
-  return { scene, cameras, ground, place, render, resize, panelPixel, pagePixel, pointPixel, work, viewports: () => viewports };
+  return { scene, cameras, ground, hooks, place, render, resize, panelPixel, pagePixel, pointPixel, work, viewports: () => viewports };
 }
