@@ -3,7 +3,8 @@
 // at all; with three panels each panel drew every instance, though a side panel sees few of the
 // vehicles ahead and no panel those behind the ego. Software WebGL pays per instance drawn, seen or
 // not, so before each panel's render every instanced mesh under `root` is given only the instances
-// whose bounding sphere meets that panel's frustum; after the last panel each gets its own again.
+// whose bounding sphere meets that panel's frustum, nearest first; after the last panel each gets
+// its own again.
 //
 // The modules keep writing their instances as before (setMatrixAt, their instanced attributes):
 // those arrays stay theirs. A panel draws from spare arrays of the same size, filled with the
@@ -13,6 +14,7 @@ import * as THREE from "three";
 export function createPanelCulling(root) {
   const frustum = new THREE.Frustum(), viewProj = new THREE.Matrix4(), inst = new THREE.Matrix4(), sphere = new THREE.Sphere();
   const spares = new WeakMap(); // attribute -> its spare array
+  const eye = new THREE.Vector3(), seen = [];
   let held = null; // [{ mesh, count, visible, attrs: [[attribute, its own array]] }] while panels are drawn
 
   function instancedMeshes() {
@@ -39,18 +41,23 @@ export function createPanelCulling(root) {
       }
     }
     frustum.setFromProjectionMatrix(viewProj.multiplyMatrices(camera.projectionMatrix, camera.matrixWorldInverse));
+    eye.setFromMatrixPosition(camera.matrixWorld);
     for (const h of held) {
       const { mesh } = h, own = h.attrs[0][1], bound = mesh.geometry.boundingSphere;
-      let k = 0;
+      seen.length = 0;
       for (let i = 0; i < h.count; i++) {
         inst.fromArray(own, i * 16).premultiply(mesh.matrixWorld);
         sphere.copy(bound).applyMatrix4(inst);
-        if (!frustum.intersectsSphere(sphere)) continue;
+        if (frustum.intersectsSphere(sphere)) seen.push([sphere.center.distanceToSquared(eye), i]);
+      }
+      seen.sort((p, q) => p[0] - q[0]); // nearest first: what they hide fails the depth test unshaded
+      const k = seen.length;
+      for (let j = 0; j < k; j++) {
+        const i = seen[j][1];
         for (const [a, src] of h.attrs) {
           const n = a.itemSize;
-          spares.get(a).set(src.subarray(i * n, (i + 1) * n), k * n);
+          spares.get(a).set(src.subarray(i * n, (i + 1) * n), j * n);
         }
-        k += 1;
       }
       mesh.count = k;
       mesh.visible = k > 0; // no draw call, and nothing uploaded, for a kind this panel does not see
