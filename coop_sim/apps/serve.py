@@ -180,6 +180,8 @@ def serve(
             ready=ready,
         )
     finally:
+        if recorder is not None:  # the last markers shipped to a recorder before the process ends
+            recorder.close()
         bus.close()
 
 

@@ -29,6 +29,7 @@ so a session's recording tells its drives apart (``docs/STUDY.md``, reading an X
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping
 from dataclasses import asdict
 from typing import Any
@@ -43,6 +44,11 @@ MARKERS_NAME, EGO_NAME = "CoopSimEvents", "CoopSimEgo"
 
 
 STAMPS = ("measured", "simulation")
+#: How long the outlets stay open after the drive's last marker while a recorder is on them:
+#: liblsl ships samples from a thread, and what it has not shipped when the outlet goes (the
+#: service's process ending a moment after ``drive_end``) is lost; on a loaded machine a
+#: LabRecorder file lacked a drive's ``drive_end``.
+LINGER_S = 2.0
 
 
 class LslOutlets:
@@ -112,7 +118,10 @@ class LslOutlets:
         deadline = lsl.local_clock() + timeout_s
         return all(o.wait_for_consumers(deadline - lsl.local_clock()) for o in (self.markers, self.ego))
 
-    def close(self) -> None:
+    def close(self, linger_s: float = LINGER_S) -> None:
+        """Close both outlets, after ``linger_s`` if a recorder is on either (:data:`LINGER_S`)."""
+        if linger_s > 0 and any(o.has_consumers() for o in (self.markers, self.ego)):
+            time.sleep(linger_s)
         del self.markers, self.ego
 
 

@@ -163,6 +163,10 @@ class Outlet:
     def push(self, values: Sequence[Any], stamp_s: float) -> None:
         self._outlet.push_sample(list(values), stamp_s)
 
+    def has_consumers(self) -> bool:
+        """Whether an inlet (a recorder) is connected to the stream now."""
+        return bool(self._outlet.have_consumers())
+
     def wait_for_consumers(self, timeout_s: float) -> bool:
         """Whether an inlet (a recorder) is connected to the stream within ``timeout_s``."""
         return bool(self._outlet.wait_for_consumers(max(0.0, timeout_s)))
