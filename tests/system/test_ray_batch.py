@@ -117,7 +117,9 @@ def _long_ray_batch(
             assert "1 runs to do" in first, first
             scenario.wait_held(_running_task_pids, 1)
         act(proc, wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run"))
-        stdout, stderr = proc.communicate(timeout=300)
+        # a deadline, not a pace: with two busy loops on 2 cores Ray's retry of a killed task (a new
+        # worker, then the whole long run again) took longer than 300 s
+        stdout, stderr = proc.communicate(timeout=900)
     finally:
         if scenario is not None:
             scenario.close()
@@ -127,6 +129,7 @@ def _long_ray_batch(
     return proc.returncode, first + stdout, stderr
 
 
+@pytest.mark.timeout(1500)  # the batch's deadline of 900 s after the worker's start (120 s)
 def test_a_worker_killed_mid_run_is_retried_and_leaves_no_partial_run(cluster, tmp_path) -> None:
     out = tmp_path / "killed"
     code, stdout, stderr = _long_ray_batch(cluster, tmp_path, out, lambda batch, pids: os.kill(pids[0], signal.SIGKILL))
