@@ -581,6 +581,7 @@ def test_a_local_program_without_the_secret_cannot_press(tmp_path) -> None:
     opens /ws/driver without Origin and without the secret is refused and counted, and nothing it
     does reaches the bus; with the secret the same program's press is published."""
     import threading
+    import time
 
     from coop_sim.transport.zenoh_bus import ServiceBus
 
@@ -589,10 +590,11 @@ def test_a_local_program_without_the_secret_cannot_press(tmp_path) -> None:
     ticking = threading.Event()
 
     def clock() -> None:  # the co-simulation service's clock: the HMI maps the press with it
-        t = 0.0
+        # real time since the start, not a count of waits: a thread held up by a loaded machine
+        # sends late, not a clock that jumps (which the HMI's fit would take for a new run)
+        t0 = time.monotonic()
         while not ticking.wait(0.05):
-            t += 0.05
-            bus.publish_clock(t)
+            bus.publish_clock(time.monotonic() - t0)
 
     ticker = threading.Thread(target=clock, daemon=True)
     ticker.start()
@@ -601,6 +603,10 @@ def test_a_local_program_without_the_secret_cannot_press(tmp_path) -> None:
         port = int(url.rsplit(":", 1)[1].strip("/"))
         with hmi:
             wait_until(lambda: bus.clock_pub.matching_status.matching, 20, "the HMI following the clock")
+            # a press before the HMI has fitted the service's clock is held back (counted as
+            # input_waiting_for_clock): wait until it knows the clock's rate
+            status = lambda: json.load(urllib.request.urlopen(url + "api/status"))  # noqa: E731
+            wait_until(lambda: status()["driver_clock_rate"] is not None, 30, "the HMI fitting the service's clock", poll_s=0.05)
             without = drive_by_program(port, "without the secret", None)
             with_secret = drive_by_program(port, "with the secret", HMI_TOKEN)
             pressed: list[dict] = []
@@ -609,13 +615,16 @@ def test_a_local_program_without_the_secret_cannot_press(tmp_path) -> None:
                 pressed.extend(m for topic, m in bus.drain() if topic == "button")
                 return any(m.get("input") == "with the secret" for m in pressed)
 
-            wait_until(arrived, 20, "the press with the secret on the bus", poll_s=0.05)
+            assert (without, with_secret) == (403, 101)
+            try:
+                wait_until(arrived, 20, "the press with the secret on the bus", poll_s=0.05)
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}; the HMI's status: {status()}") from None
             # one publisher, in order: a press without the secret would have arrived before it
             assert [m["input"] for m in pressed] == ["with the secret"], pressed
-            assert (without, with_secret) == (403, 101)
-            status = json.load(urllib.request.urlopen(url + "api/status"))
-            assert status["sockets_refused"] == 1 and status["buttons_published"] == 1, status
-            assert "without this HMI's secret" in status["last_error"]
+            st = status()
+            assert st["sockets_refused"] == 1 and st["buttons_published"] == 1, st
+            assert "without this HMI's secret" in st["last_error"]
     finally:
         ticking.set()
         ticker.join()
