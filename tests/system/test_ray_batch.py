@@ -33,14 +33,20 @@ TABLES = ("summary", "ego", "vehicles", "events")
 
 @pytest.fixture(scope="module")
 def cluster():
-    """A head node and a worker node, one CPU each (two raylets: tasks are spread over both)."""
-    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
-    c.add_node(num_cpus=1)
-    c.wait_for_nodes()
-    try:
-        yield c
-    finally:
-        c.shutdown()
+    """A head node and a worker node, one CPU each (two raylets: tasks are spread over both).
+
+    Ray starts its workers at nice 15 (``RAY_worker_niceness``): beside two busy loops at nice 0 a
+    worker got a few percent of a core, and a retried long run outlasted any deadline. The test's
+    raylets inherit nice 0, as the batch's own processes have."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RAY_worker_niceness", "0")
+        c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+        c.add_node(num_cpus=1)
+        c.wait_for_nodes()
+        try:
+            yield c
+        finally:
+            c.shutdown()
 
 
 def batch(out: Path, *extra: str) -> subprocess.CompletedProcess:
