@@ -17,7 +17,9 @@ world view's frame rate at full resolution with 50 and 100 vehicles against toda
    browser window per physical panel, as a study runs it) and all three panels in one 5760 x 1080
    canvas; the driver's world and today's boxes (``?world=plain``) in the same page, switched in
    alternating windows so both see the same load, printed as a ratio (issue 34: at least 0.7),
-   with each frame's draw calls and triangles (software WebGL: SwiftShader on the CPU).
+   with each frame's draw calls, triangles and fragments (those that pass the depth test, counted
+   by drawing the frame additively: the pixel work, the same on a loaded machine as on an idle
+   one; software WebGL: SwiftShader on the CPU).
 
     python benchmarks/bench_driver.py [--presses 30] [--seconds 8] [--vehicles 50,100]
 """
@@ -196,6 +198,7 @@ def frame_rate(browser, seconds: float, counts: tuple[int, ...]) -> list[dict]:
                     page.evaluate("v => window.driver.world(v)", view)
                     page.wait_for_timeout(300)
                     work = page.evaluate("window.driver.frameWork()")
+                    work["fragments"] = page.evaluate("window.driver.frameFragments()")["fragments"]
                     f, sc, ms = sums[view]
                     out.append(
                         {"n": n, "layout": layout, "view": view, "fps": f / (ms / 1000), "scenes": sc / (ms / 1000), "drawn": drawn, **work}
@@ -237,7 +240,8 @@ def main() -> int:
             print(
                 f"    {n} vehicles, {layout}: world {world['fps']:.1f}, plain {plain['fps']:.1f} = {world['fps'] / plain['fps']:.2f} x "
                 f"({world['drawn']} vehicles in view; {world['scenes']:.1f} and {plain['scenes']:.1f} scenes drawn/s; a frame "
-                f"{world['calls']} and {plain['calls']} draw calls, {world['triangles']} and {plain['triangles']} triangles)"
+                f"{world['calls']} and {plain['calls']} draw calls, {world['triangles']} and {plain['triangles']} triangles, "
+                f"{world['fragments'] / 1e6:.2f} and {plain['fragments'] / 1e6:.2f} million fragments, plain / world {plain['fragments'] / world['fragments']:.2f})"
             )
     return 0
 

@@ -218,3 +218,22 @@ def test_each_panel_draws_only_what_it_sees_and_the_pixels_stay_the_same(browser
     changed = sum(differs(a.getpixel((x, y)), b.getpixel((x, y)), 0) for x in range(a.width) for y in range(a.height))
     assert changed == 0, f"{changed} pixels differ with the culling"
     assert work[""]["triangles"] < 0.6 * work["?cull=0"]["triangles"], work
+
+
+def test_a_frames_fragments_count_its_pixel_work(browser, hmi) -> None:
+    """``frameFragments()`` (the benchmark's pixel work): one per fragment that passes the depth
+    test, so a bus ahead adds its own, and no pixel counts a fragment it does not draw."""
+    ctx, page, errors = open_driver(browser, with_token(hmi + "driver?panel=1"), {"width": 640, "height": 360})
+    counts = {}
+    for name, cars in (("empty", []), ("bus", [{"id": "b", "vtype": "bus", "s_m": 130.0, "d_m": 3.5, "length_m": 12.0, "width_m": 2.55}])):
+        screenshot(page, scene(cars))
+        counts[name] = page.evaluate("window.driver.frameFragments()")
+    ctx.close()
+    assert not errors, errors
+    empty, bus = counts["empty"], counts["bus"]
+    assert empty["pixels"] == 640 * 360, empty
+    # the road, the grass and the cockpit fill the lower part, the sky above has no fragment
+    assert 0.3 * empty["pixels"] < empty["covered"] < empty["pixels"], empty
+    # a covered pixel is drawn once or a few times (one counter step per fragment, not the output's sRGB step of 13)
+    assert empty["covered"] <= empty["fragments"] < 2 * empty["covered"], empty
+    assert bus["fragments"] > empty["fragments"] and bus["covered"] >= empty["covered"], (empty, bus)

@@ -217,6 +217,8 @@ async function main() {
     vehicleInfo: (id) => world.info(id),
     // draw calls and triangles of the last frame, all panels (the benchmark's count of the work)
     frameWork: () => ({ ...view.work }),
+    // fragments that pass the depth test in a frame, all panels (driver_view.js: the pixel work, load aside)
+    frameFragments: () => view.fragments(),
     seek: replay.seek,
     play: replay.play,
     pause: replay.pause,

@@ -99,6 +99,33 @@ export function createDriverView(renderer, container, display, only) {
     renderer.setScissorTest(false);
   }
 
+  // Fragments that pass the depth test in one frame of every panel shown: the frame drawn once with
+  // each fragment adding 1/255 to the red channel (additive, linear output), the canvas read back
+  // and summed (a pixel counts at most 255); `covered`: the pixels with one or more. The pixel work
+  // of a frame, whatever the machine's load (the benchmark's figure beside its frame rates); every
+  // material is the counter's here, so transparency and depth settings of the real ones are not kept.
+  function fragments() {
+    const counter = new THREE.MeshBasicMaterial({ blending: THREE.AdditiveBlending, fog: false, toneMapped: false });
+    counter.color.setRGB(1 / 255, 1 / 255, 1 / 255, THREE.LinearSRGBColorSpace);
+    const kept = { background: scene.background, space: renderer.outputColorSpace };
+    scene.background = new THREE.Color(0x000000);
+    scene.overrideMaterial = counter;
+    renderer.outputColorSpace = THREE.LinearSRGBColorSpace;
+    try {
+      render();
+      const gl = renderer.getContext(), w = gl.drawingBufferWidth, h = gl.drawingBufferHeight, px = new Uint8Array(w * h * 4);
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+      let sum = 0, covered = 0;
+      for (let i = 0; i < px.length; i += 4) { sum += px[i]; covered += px[i] > 0 ? 1 : 0; }
+      return { fragments: sum, covered, pixels: w * h };
+    } finally {
+      scene.overrideMaterial = null;
+      scene.background = kept.background;
+      renderer.outputColorSpace = kept.space;
+      counter.dispose();
+    }
+  }
+
   // The panel and panel pixel under a CSS pixel of the page, or null (between or beside the panels).
   function panelPixel(x, y) {
     for (const v of viewports) {
@@ -124,5 +151,5 @@ export function createDriverView(renderer, container, display, only) {
     return null;
   }
 
-  return { scene, cameras, ground, hooks, place, render, resize, panelPixel, pagePixel, pointPixel, work, viewports: () => viewports };
+  return { scene, cameras, ground, hooks, place, render, resize, panelPixel, pagePixel, pointPixel, work, fragments, viewports: () => viewports };
 }
