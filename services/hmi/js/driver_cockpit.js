@@ -75,16 +75,22 @@ export function createCockpit(scene3, display, egoSize = { length_m: 4.8, width_
   const hudH = (HUD.width_m * HUD.px[1]) / HUD.px[0];
   const hud = new THREE.Mesh(new THREE.PlaneGeometry(HUD.width_m, hudH),
     new THREE.MeshBasicMaterial({ map: texture, transparent: true, depthTest: false, depthWrite: false, fog: false }));
-  hud.renderOrder = 10;
   hud.name = "hud";
   const hudC = ec - HUD.ahead_m * Math.tan((HUD.down_deg * Math.PI) / 180);
   hud.position.copy(local([ea + HUD.ahead_m, eb, hudC]));
   hud.rotation.x = -Math.atan2(ec - hudC, HUD.ahead_m); // tilted to face the eye
-  group.add(hud);
+  // drawn last of all (a group of its own: three.js orders by the nearest group's renderOrder
+  // first), over everything, the vehicles' shadows too
+  const hudLayer = new THREE.Group();
+  hudLayer.renderOrder = 10;
+  hudLayer.add(hud);
+  group.add(hudLayer);
   // all but the head-up image merged into one mesh, lit by baked vertex colours (one draw call,
-  // drawn first: what it covers is never shaded)
+  // drawn first: what it covers is never shaded), its parts nearest the eye first (the mirrors'
+  // glass before their housings, the pillars and the dashboard before the bonnet they hide: drawn
+  // in the order built, the bonnet first, 40 % of the cockpit's fragments were shaded twice)
   const merged = parts();
-  for (const m of group.children.filter((c) => c !== hud)) {
+  for (const m of group.children.filter((c) => c !== hudLayer).reverse()) {
     m.updateMatrix();
     addGeometry(merged, m.geometry.clone().applyMatrix4(m.matrix), new THREE.Color(m.material.color).toArray());
     group.remove(m);

@@ -42,6 +42,7 @@ function shadowTexture() {
 export function createFleet(scene3, shared) {
   const models = buildModels();
   const group = new THREE.Group();
+  group.renderOrder = -1; // the vehicles before the road they stand on (after the cockpit): the road under them is not shaded
   scene3.add(group);
   const material = vehicleMaterial(LAMP);
   const meshes = {};
@@ -54,7 +55,6 @@ export function createFleet(scene3, shared) {
     meshes[name].name = `vehicles-${name}`;
   }
   const shadows = instanced(shared.unitPlane, new THREE.MeshBasicMaterial({ map: shadowTexture(), transparent: true, depthWrite: false, polygonOffset: true, polygonOffsetFactor: -2, polygonOffsetUnits: -8 }), MAX_VEHICLES, group);
-  shadows.renderOrder = -1; // on the road, before the bodies
   shadows.name = "shadows";
   const drawn = new Map(); // id -> { model, paint, ... }
   const blinkers = []; // [model, instance, phase, left on, right on] of every vehicle indicating
