@@ -23,7 +23,8 @@ import { createFleet } from "./driver_fleet.js";
 import { createDriverInput } from "./driver_input.js";
 import { createDriverLayers, layersShown } from "./driver_layers.js";
 import { createDriverReplay } from "./driver_replay.js";
-import { createDriverRoad, GROUND_LAST } from "./driver_road.js";
+import { DRAW_ORDER } from "./driver_order.js";
+import { createDriverRoad } from "./driver_road.js";
 import { createDriverView } from "./driver_view.js";
 import { authorized, NO_SECRET } from "./input.js";
 import { createRoad } from "./road.js";
@@ -126,7 +127,7 @@ async function main() {
     view.ground.material.color.setHex(world.ground);
     // the grass drawn after everything opaque: only the pixels nothing else covers are shaded
     // (software WebGL tests depth before shading)
-    view.ground.renderOrder = world.groundLast ? GROUND_LAST : 0;
+    view.ground.renderOrder = world.groundLast ? DRAW_ORDER.grass : 0;
     state.world = name;
     if (lastMsg) draw(lastMsg);
   }

@@ -11,6 +11,7 @@ import * as THREE from "three";
 import { BANNER_S } from "./state.js";
 import { addGeometry, buildModels, finish, modelOf, parts } from "./driver_models.js";
 import { blinkLit } from "./driver_fleet.js";
+import { DRAW_ORDER } from "./driver_order.js";
 
 const EGO_PAINT = 0x1f3a5f, INTERIOR = 0x1a1b1e, PILLAR = 0x232427, MIRROR_GLASS = 0x8da2b8;
 // the head-up image: 2.6 m ahead of the eye, 5 degrees below its line of sight, 0.75 m wide
@@ -38,7 +39,7 @@ function box(center, size, material) {
 
 export function createCockpit(scene3, display, egoSize = { length_m: 4.8, width_m: 1.9 }) {
   const group = new THREE.Group();
-  group.renderOrder = -2;
+  group.renderOrder = DRAW_ORDER.cockpit;
   scene3.add(group);
   const [ea, eb, ec] = display.eye_m;
   const L = egoSize.length_m, W = egoSize.width_m;
@@ -79,10 +80,9 @@ export function createCockpit(scene3, display, egoSize = { length_m: 4.8, width_
   const hudC = ec - HUD.ahead_m * Math.tan((HUD.down_deg * Math.PI) / 180);
   hud.position.copy(local([ea + HUD.ahead_m, eb, hudC]));
   hud.rotation.x = -Math.atan2(ec - hudC, HUD.ahead_m); // tilted to face the eye
-  // drawn last of all (a group of its own: three.js orders by the nearest group's renderOrder
-  // first), over everything, the vehicles' shadows too
+  // drawn last of all: a group of its own (three.js orders by the nearest group's renderOrder first)
   const hudLayer = new THREE.Group();
-  hudLayer.renderOrder = 10;
+  hudLayer.renderOrder = DRAW_ORDER.hud;
   hudLayer.add(hud);
   group.add(hudLayer);
   // all but the head-up image merged into one mesh, lit by baked vertex colours (one draw call,
@@ -96,7 +96,7 @@ export function createCockpit(scene3, display, egoSize = { length_m: 4.8, width_
     group.remove(m);
   }
   const body = new THREE.Mesh(finish(merged), new THREE.MeshBasicMaterial({ vertexColors: true }));
-  body.renderOrder = -2;
+  body.renderOrder = DRAW_ORDER.cockpit;
   body.name = "cockpit";
   group.add(body);
   group.updateMatrixWorld(true);

@@ -9,6 +9,7 @@
 // driver_models.vehicleGeometry) and one for all shadows, whatever the number of vehicles.
 import * as THREE from "three";
 import { buildModels, hash, modelOf, PAINTS, vehicleGeometry, vehicleMaterial, TYPE_SHAPES } from "./driver_models.js";
+import { DRAW_ORDER } from "./driver_order.js";
 import { instanced } from "./three_setup.js";
 import { COLORS as GUI_COLORS } from "./state.js";
 
@@ -42,7 +43,7 @@ function shadowTexture() {
 export function createFleet(scene3, shared) {
   const models = buildModels();
   const group = new THREE.Group();
-  group.renderOrder = -1; // the vehicles before the road they stand on (after the cockpit): the road under them is not shaded
+  group.renderOrder = DRAW_ORDER.vehicles;
   scene3.add(group);
   const material = vehicleMaterial(LAMP);
   const meshes = {};

@@ -11,6 +11,7 @@
 import * as THREE from "three";
 import { boundarySegments } from "./road.js";
 import { box, finish, hash, parts, shadedBox, treeGeometry } from "./driver_models.js";
+import { DRAW_ORDER } from "./driver_order.js";
 import { instanced } from "./three_setup.js";
 import { COLORS as GUI_COLORS } from "./state.js";
 
@@ -90,11 +91,6 @@ function signTexture(text) {
   return new THREE.CanvasTexture(c);
 }
 
-// Draw order within the road (three.js renderOrder; the roadside 0): the marks, then the asphalt;
-// the grass (driver_view.js) comes after all of them (GROUND_LAST).
-export const ROAD_ORDER = Object.freeze({ marks: 1, asphalt: 2 });
-export const GROUND_LAST = 3;
-
 export function createDriverRoad(scene3) {
   const group = new THREE.Group();
   scene3.add(group);
@@ -104,11 +100,9 @@ export function createDriverRoad(scene3) {
   const patches = quads(group, basic(0xffffff, { vertexColors: true, side: THREE.DoubleSide }), 2048);
   const marks = quads(group, basic(0xffffff, { vertexColors: true, side: THREE.DoubleSide, polygonOffset: true, polygonOffsetFactor: -1, polygonOffsetUnits: -4 }), 2048);
   marks.mesh.position.y = 0.02;
-  // drawn after what stands on the road (the vehicles, a group drawn first; the roadside here), the
-  // marks before the asphalt (their depth offset wins the test): what covers the asphalt is never
-  // shaded twice (software WebGL shades on the CPU and tests depth first). Only the grass after them.
-  marks.mesh.renderOrder = ROAD_ORDER.marks;
-  patches.mesh.renderOrder = ROAD_ORDER.asphalt;
+  // after what stands on the road, the marks before the asphalt (driver_order.js)
+  marks.mesh.renderOrder = DRAW_ORDER.marks;
+  patches.mesh.renderOrder = DRAW_ORDER.asphalt;
   // every roadside box (rails, posts, delineators and their bands and reflectors, barriers, sign
   // posts) one instance of a shaded unit box, in its own colour; every tree one of a tree: two draw calls
   const furniture = instanced(shadedBox(), new THREE.MeshBasicMaterial({ vertexColors: true }), 1024, group);
@@ -174,7 +168,7 @@ export function createDriverRoad(scene3) {
         const g = new THREE.BufferGeometry();
         g.setAttribute("position", new THREE.Float32BufferAttribute(pos, 3));
         ramp.mesh = new THREE.Mesh(g, basic(COLORS.asphalt, { side: THREE.DoubleSide }));
-        ramp.mesh.renderOrder = ROAD_ORDER.asphalt;
+        ramp.mesh.renderOrder = DRAW_ORDER.asphalt;
         group.add(ramp.mesh);
       }
     }
