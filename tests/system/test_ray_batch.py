@@ -123,8 +123,8 @@ def _long_ray_batch(
             assert "1 runs to do" in first, first
             scenario.wait_held(_running_task_pids, 1)
         act(proc, wait_until(_running_task_pids, timeout_s=120, what="a Ray worker running the run"))
-        # a deadline, not a pace: with two busy loops on 2 cores Ray's retry of a killed task (a new
-        # worker, then the whole long run again) took longer than 300 s
+        # a deadline, not a pace: Ray's retry of a killed task is a new worker, then the whole long
+        # run again (beside two busy loops, before the workers ran at nice 0, more than 300 s)
         stdout, stderr = proc.communicate(timeout=900)
     finally:
         if scenario is not None:
