@@ -99,6 +99,24 @@ def hold_the_break(station: Station, number: int) -> None:
     station.page.wait_for_selector("#break", state="hidden", timeout=10_000)
 
 
+class Recorder:
+    """LabRecorder's recording, closed on :meth:`close`. Its file is complete (the last chunks and
+    the streams' footers written) only once the ``Recording`` is destroyed: its destructor joins the
+    stream threads. Deleting a local name does not destroy it when a snapshot of the frame's locals
+    (``frame.f_locals``, taken by a library inspecting its callers) still refers to it, and the
+    test then read a file whose last drive_end was still in the writer's buffer; held here, the
+    attribute is its only reference."""
+
+    def __init__(self, recording) -> None:
+        self.recording = recording
+
+    def close(self) -> None:
+        if self.recording is not None:
+            self.recording.stop()
+            self.recording = None  # the destructor: the threads joined, the footers written, the file closed
+            gc.collect()
+
+
 @dataclass
 class Session:
     out: Path
@@ -125,7 +143,9 @@ def live(browser, tmp_path_factory) -> Session:
         except ImportError:
             xdf = None
         else:  # watching for the streams: each drive's service makes them anew under the same source ids
-            recording = labrecorder.Recording(str(xdf), [], watchfor=[f"source_id='coop-sim-{session}-{k}'" for k in ("events", "ego")])
+            recording = Recorder(
+                labrecorder.Recording(str(xdf), [], watchfor=[f"source_id='coop-sim-{session}-{k}'" for k in ("events", "ego")])
+            )
         # each drive waits for the recorder on its streams (up to a minute), so the file has it from its first step
         wait = ("--lsl-wait", "60") if recording is not None else ()
         station = Station(browser, tmp_path, session, zport, study_file(tmp_path), *wait)
@@ -167,10 +187,8 @@ def live(browser, tmp_path_factory) -> Session:
         gui_ctx.close()
         assert not errors, errors
     finally:
-        if recording is not None:  # stopped, and the file closed when the recording is gone
-            recording.stop()
-            del recording
-            gc.collect()
+        if recording is not None:
+            recording.close()
         if station is not None:
             station.console.stop()
         hmi.stop()
@@ -226,6 +244,7 @@ def test_labrecorders_file_of_the_session_joins_the_dataset_by_participant_drive
 
     assert live.xdf is not None and live.xdf.stat().st_size > 0
     streams = xdf.load(live.xdf)
+    assert all(s.get("footer", {}).get("info") for s in streams), "LabRecorder closed the file: every stream has its footer"
     assert sorted(s["info"]["name"][0] for s in streams) == ["CoopSimEgo", "CoopSimEvents"], "one stream each, kept across the drives"
     ego = table(live.out, "ego")
     done = sorted((d["participant"], d["drive"]) for d in table(live.out, "drives") if d["status"] == "done")
