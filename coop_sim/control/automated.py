@@ -190,7 +190,10 @@ class AutomatedController:
                 if tick.need_mps2 > lr.comfort_decel_mps2 and self.fallback:
                     self.jerk_mps3 = min(self.jerk_mps3, 0.0)
                 slack = min((r.safety_slack_m for r in tick.all if r.solved), default=math.inf)
-                detail = f"no safe plan: safety bound violated by {slack:.2f} m at best; need {tick.need_mps2:.2f} m/s^2; {how}"
+                headway = (
+                    f", {tick.headway_need_mps2:.2f} with the {lim.t_safe_s:g} s headway" if tick.headway_need_mps2 > tick.need_mps2 else ""
+                )
+                detail = f"no safe plan: safety bound violated by {slack:.2f} m at best; need {tick.need_mps2:.2f} m/s^2{headway}; {how}"
             else:
                 detail = f"all {len(tick.all)} candidates failed"
             self.hazard = emergency

@@ -9,7 +9,9 @@ within the planner's tolerance, where each bound allows, until the horizon's las
 violation there is now: a vehicle that cut in too close is too close for a moment whatever the ego
 does; what matters is that it gets no closer and that the safe gap is back by the horizon's end. So a faster vehicle that cut in close asks for
 little braking and a stopped one for as much as stops the ego behind it. When not even that is
-possible, the ego brakes at the physical limit (the emergency) and the event gives the need.
+possible, the ego brakes at the physical limit (the emergency), and the event gives the need: for
+the ego's centre alone, and for it with the safety rows' headway, which a vehicle predicted to cut
+in close can make far larger (docs/AUTOMATED_RESULTS.md, s3's emergency ticks).
 """
 
 from __future__ import annotations
@@ -68,22 +70,25 @@ def relaxed_bounds(upper_m: np.ndarray, violation_now_m: float) -> np.ndarray:
     return out
 
 
-def braking_need(s0_m: float, v0_mps: float, times_s: np.ndarray, bounds_m: Sequence[np.ndarray]) -> float:
+def braking_need(s0_m: float, v0_mps: float, times_s: np.ndarray, bounds_m: Sequence[np.ndarray], headway_s: float = 0.0) -> float:
     """The least constant deceleration (m/s^2, from now) that keeps the ego's centre within every
     branch's bound at every knot (``bounds_m``: one array per branch at ``times_s``, relative);
     inf when a bound is already behind the ego. A kinematic figure for the events, independent of
-    any cost."""
+    any cost. ``headway_s`` > 0: the centre plus that headway at the speed it then has, as the
+    planner's safety rows hold it (``s + t_safe * v <= bound``); what a vehicle predicted to cut in
+    close asks for can be far more with the headway than without."""
     v = max(v0_mps, 0.0)
     need = 0.0
     for upper in bounds_m:
         for t, u in zip(times_s, upper, strict=True):
             room = float(u) - s0_m
-            if not math.isfinite(room) or v * t <= room:
+            if not math.isfinite(room) or v * (t + headway_s) <= room:
                 continue
             if room <= 0.0:
                 return math.inf
-            a = 2.0 * (v * t - room) / (t * t)  # still moving at t
+            # still moving at t: s + h v = v (t + h) - a (t^2 / 2 + h t)
+            a = (v * (t + headway_s) - room) / (0.5 * t * t + headway_s * t)
             if a * t > v:
-                a = v * v / (2.0 * room)  # stops before t
+                a = v * v / (2.0 * room)  # stops before t, with no speed left for the headway
             need = max(need, a)
     return need

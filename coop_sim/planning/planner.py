@@ -54,6 +54,9 @@ class TickPlan:
     need_mps2: float = 0.0
     """The least constant braking that keeps the committed behaviour's safety bounds (a kinematic
     figure, for the events; 0 when nothing needs braking)."""
+    headway_need_mps2: float = 0.0
+    """The same with the safety rows' headway (``t_safe_s`` at the speed then): what the plan's
+    safety bound asks, where a vehicle predicted to cut in close makes it far more than ``need_mps2``."""
     d_plan_m: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
     """The chosen plan's lateral position at the knots (its lateral plan; empty: none chosen)."""
     cost_terms: dict[str, float] = field(default_factory=dict)
@@ -161,11 +164,12 @@ class Planner:
         chosen = select_behaviour(results, self.config.hysteresis)
         status, jerk_limit = "ok", self.limits.j_max_mps3
         committed = results[0]
-        need = 0.0
+        need = headway_need = 0.0
         if chosen is None and not any(r.solved for r in results):
             status = "failed"  # the solver fails (not the scene): the careful driver's fallback
         elif chosen is None:
             need = braking_need(ego.s_m, ego.v_mps, times[1:], committed.safety_bounds_m)
+            headway_need = braking_need(ego.s_m, ego.v_mps, times[1:], committed.safety_bounds_m, self.limits.t_safe_s)
             # no safe plan within the comfort limits: the same optimisation within the physical
             # ones, over what the ego is doing and an evasive lane change that moves at once
             extra = evasive_candidates(ego, current, self.corridor, cfg.least_risk.evasive_lane_change_s)
@@ -207,7 +211,7 @@ class Planner:
             terms |= {"lateral": chosen.lateral_cost, "behaviour": self._behaviour_cost(chosen.candidate)}
         return TickPlan(chosen=chosen, all=tuple(results), qps_solved=n_qps, solve_time_ms=solve_ms,
                         jerk_first_mps3=jerk, times_s=times, s_plan_m=s_plan, v_plan_mps=v_plan,
-                        status=status, jerk_limit_mps3=jerk_limit, need_mps2=need, d_plan_m=d_plan,
+                        status=status, jerk_limit_mps3=jerk_limit, need_mps2=need, headway_need_mps2=headway_need, d_plan_m=d_plan,
                         cost_terms=terms)  # fmt: skip
 
     def _evaluate(

@@ -53,3 +53,23 @@ def test_the_need_is_the_least_braking_that_keeps_every_knot() -> None:
 
     assert np.all(position(need) <= upper + 1e-6)
     assert np.any(position(0.95 * need) > upper)
+
+
+def test_the_need_with_the_headway_keeps_the_rows_the_planner_holds() -> None:
+    # the planner's safety row: s + h v <= bound. A slower vehicle predicted to cut in 45 m ahead
+    # at 1 s asks more with a 0.5 s headway than of the centre alone; a stopped car
+    # 50 m ahead asks a little more than the 9 m/s^2 that stop the ego at it (at 3 s the ego, still
+    # rolling, would be inside the headway)
+    h = 0.5
+    cut_in = np.where(TIMES < 1.0, np.inf, 45.0 + 20.0 * (TIMES - 1.0))
+    stopped = np.full(len(TIMES), 50.0)
+
+    def row(a: float) -> np.ndarray:
+        t = np.minimum(TIMES, 30.0 / a)
+        return 30.0 * t - 0.5 * a * t * t + h * np.maximum(30.0 - a * TIMES, 0.0)
+
+    for upper in (cut_in, stopped):
+        plain, with_headway = braking_need(0.0, 30.0, TIMES, [upper]), braking_need(0.0, 30.0, TIMES, [upper], headway_s=h)
+        assert 0.0 < plain < with_headway, (plain, with_headway)
+        assert np.all(row(with_headway) <= upper + 1e-6)
+        assert np.any(row(0.95 * with_headway) > upper)
