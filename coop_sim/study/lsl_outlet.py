@@ -46,8 +46,10 @@ MARKERS_NAME, EGO_NAME = "CoopSimEvents", "CoopSimEgo"
 STAMPS = ("measured", "simulation")
 #: How long the outlets stay open after the drive's last marker while a recorder is on them:
 #: liblsl ships samples from a thread, and what it has not shipped when the outlet goes (the
-#: service's process ending a moment after ``drive_end``) is lost; on a loaded machine a
-#: LabRecorder file lacked a drive's ``drive_end``.
+#: service's process ending a moment after ``drive_end``) is lost. Measured with LabRecorder's
+#: own recorder on one outlet after another, 50 markers pushed just before each went: 19-32 of
+#: 250 recorded without the wait, 250 of 250 with 2 s. liblsl has no flush, so this is a margin,
+#: not a condition.
 LINGER_S = 2.0
 
 
