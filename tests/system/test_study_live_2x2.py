@@ -102,9 +102,9 @@ def hold_the_break(station: Station, number: int) -> None:
 class Recorder:
     """LabRecorder's recording, closed on :meth:`close`. Its file is complete (the last chunks and
     the streams' footers written) only once the ``Recording`` is destroyed: its destructor joins the
-    stream threads. Deleting a local name does not destroy it when a snapshot of the frame's locals
-    (``frame.f_locals``, taken by a library inspecting its callers) still refers to it, and the
-    test then read a file whose last drive_end was still in the writer's buffer; held here, the
+    stream threads. ``del`` of the fixture's local name did not destroy it: a dict of the fixture's
+    locals (a ``frame.f_locals`` snapshot, found with ``gc.get_referrers``) still held it, and the
+    next test read a file whose last drive_end was still in the writer's buffer. Held here, the
     attribute is its only reference."""
 
     def __init__(self, recording) -> None:
