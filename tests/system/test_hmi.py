@@ -603,9 +603,12 @@ def test_a_local_program_without_the_secret_cannot_press(tmp_path) -> None:
         port = int(url.rsplit(":", 1)[1].strip("/"))
         with hmi:
             wait_until(lambda: bus.clock_pub.matching_status.matching, 20, "the HMI following the clock")
+
+            def status() -> dict:
+                return json.load(urllib.request.urlopen(url + "api/status"))
+
             # a press before the HMI has fitted the service's clock is held back (counted as
             # input_waiting_for_clock): wait until it knows the clock's rate
-            status = lambda: json.load(urllib.request.urlopen(url + "api/status"))  # noqa: E731
             wait_until(lambda: status()["driver_clock_rate"] is not None, 30, "the HMI fitting the service's clock", poll_s=0.05)
             without = drive_by_program(port, "without the secret", None)
             with_secret = drive_by_program(port, "with the secret", HMI_TOKEN)
